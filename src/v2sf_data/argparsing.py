@@ -1,0 +1,58 @@
+"""The command-line conventions shared by the ``v2sf-*`` tools.
+
+Each tool builds a :class:`CommandParser` with subcommands and hands it to :func:`run`:
+bad arguments end with exit code 2 and one line on stderr, errors in the data a
+command reads end with exit code 1 and one line naming the problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from importlib.metadata import PackageNotFoundError, version
+
+Handler = Callable[[argparse.Namespace], int | None]
+
+USAGE_ERROR = 2
+DATA_ERROR = 1
+
+
+class CommandParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line that points to ``--help``."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(USAGE_ERROR, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def make_parser(prog: str, description: str) -> tuple[CommandParser, argparse._SubParsersAction]:
+    """A top-level parser with ``--version`` and a required subcommand."""
+    parser = CommandParser(prog=prog, description=description)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    subcommands = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND", required=True)
+    return parser, subcommands
+
+
+def add_command(subcommands: argparse._SubParsersAction, name: str, handler: Handler, help: str) -> CommandParser:
+    """Register subcommand ``name``; its ``--help`` shows ``help`` as the description."""
+    command = subcommands.add_parser(name, help=help, description=help)
+    command.set_defaults(handler=handler)
+    return command
+
+
+def run(parser: CommandParser, argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv``, call the chosen subcommand's handler and return the exit code."""
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except (ValueError, OSError) as exc:
+        print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
+        return DATA_ERROR
+
+
+def package_version() -> str:
+    """The installed version of the ``video2swimfish`` distribution."""
+    try:
+        return version("video2swimfish")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        return "0+unknown"
