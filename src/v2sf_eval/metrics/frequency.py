@@ -9,6 +9,9 @@ from v2sf_eval.metrics import _checks
 _MIN_FFT_LENGTH = 8192
 """Zero-padded FFT length floor: 30 Hz / 8192 = 0.004 Hz bin spacing before interpolation."""
 
+_FLAT_RELATIVE_STD = 1e-9
+"""A station whose std is below this fraction of its magnitude is flat (round-off only)."""
+
 
 def dominant_frequency(kappa: np.ndarray, dt: float) -> float:
     """Dominant oscillation frequency (Hz) of a curvature time series.
@@ -46,9 +49,11 @@ def dominant_frequency(kappa: np.ndarray, dt: float) -> float:
         raise ValueError(f"kappa needs at least 2 frames with data, got {len(samples)}")
 
     missing = np.isnan(samples)
-    centred = samples - np.nanmean(samples, axis=0)
+    mean = np.nanmean(samples, axis=0)
+    centred = samples - mean
     centred[missing] = 0.0  # a dropped frame adds nothing to the DFT sum
     variance = (centred**2).sum(axis=0) / (~missing).sum(axis=0)
+    variance[variance <= (_FLAT_RELATIVE_STD * np.maximum(1.0, np.abs(mean))) ** 2] = 0.0
     if not (variance > 0).any():
         return 0.0
 

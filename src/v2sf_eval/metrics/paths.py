@@ -32,8 +32,8 @@ def to_start_frame(xy: np.ndarray, heading0: float, body_length: float) -> np.nd
         Positions in the start frame (BL); the first row is exactly (0, 0).
 
     >>> to_start_frame([[1.0, 1.0], [1.0, 1.2]], heading0=np.pi / 2, body_length=0.1).round(12)
-    array([[ 0.,  0.],
-           [ 2., -0.]])
+    array([[0., 0.],
+           [2., 0.]])
     """
     array = np.asarray(xy, dtype=float)
     _checks.points("xy", array, dims=2, min_points=1)
