@@ -77,26 +77,28 @@ def frechet_distance(P: np.ndarray, Q: np.ndarray) -> float:
 
 
 @numba.njit(cache=True, nogil=True)
+def _squared_distance(P: np.ndarray, i: int, Q: np.ndarray, j: int) -> float:
+    total = 0.0
+    for k in range(P.shape[1]):
+        delta = P[i, k] - Q[j, k]
+        total += delta * delta
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
 def _frechet_squared(P: np.ndarray, Q: np.ndarray) -> float:
     # One DP row over Q of squared coupling distances; sqrt is monotone, so the
     # max/min recursion on squares gives the square of the Frechet distance.
-    n, m, d = P.shape[0], Q.shape[0], P.shape[1]
+    m = Q.shape[0]
     row = np.empty(m)
-    for i in range(n):
-        diagonal = 0.0  # row[j - 1] of the previous i
-        for j in range(m):
-            dist = 0.0
-            for k in range(d):
-                delta = P[i, k] - Q[j, k]
-                dist += delta * delta
-            if i == 0 and j == 0:
-                best = dist
-            elif i == 0:
-                best = max(row[j - 1], dist)
-            elif j == 0:
-                best = max(row[0], dist)
-            else:
-                best = max(min(row[j], diagonal, row[j - 1]), dist)
-            diagonal = row[j]
-            row[j] = best
+    row[0] = _squared_distance(P, 0, Q, 0)
+    for j in range(1, m):
+        row[j] = max(row[j - 1], _squared_distance(P, 0, Q, j))
+    for i in range(1, P.shape[0]):
+        diagonal = row[0]  # coupling value at (i - 1, j - 1) for the next j
+        row[0] = max(row[0], _squared_distance(P, i, Q, 0))
+        for j in range(1, m):
+            up = row[j]
+            row[j] = max(min(up, diagonal, row[j - 1]), _squared_distance(P, i, Q, j))
+            diagonal = up
     return row[m - 1]
