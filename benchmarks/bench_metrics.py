@@ -16,6 +16,7 @@ import argparse
 import platform
 import statistics
 import time
+from importlib.metadata import version
 
 import numpy as np
 import similaritymeasures
@@ -38,14 +39,14 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     frechet_distance(rng.normal(size=(5, 2)), rng.normal(size=(5, 2)))  # compile (or load the cache)
-    print(f"python {platform.python_version()}, numpy {np.__version__}, similaritymeasures {similaritymeasures.__version__ if hasattr(similaritymeasures, '__version__') else '?'}")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, similaritymeasures {version('similaritymeasures')}")
     print(f"{'points':>11}  {'ours (ms)':>10}  {'similaritymeasures (ms)':>23}  {'ratio':>7}  {'|difference|':>12}")
     for n in (150, 1000):
         P = rng.normal(size=(n, 2)).cumsum(axis=0)
         Q = rng.normal(size=(n, 2)).cumsum(axis=0)
         difference = abs(frechet_distance(P, Q) - similaritymeasures.frechet_dist(P, Q))
         ours = median_seconds(frechet_distance, P, Q, repeats=args.repeats)
-        theirs = median_seconds(similaritymeasures.frechet_dist, P, Q, repeats=max(3, args.repeats // 2) if n > 500 else args.repeats)
+        theirs = median_seconds(similaritymeasures.frechet_dist, P, Q, repeats=args.repeats)
         print(f"{f'{n}x{n}':>11}  {ours * 1e3:>10.3f}  {theirs * 1e3:>23.3f}  {theirs / ours:>6.0f}x  {difference:>12.1e}")
 
 

@@ -32,6 +32,7 @@ def test_help_lists_commands(script):
         ("v2sf-eval", "nonsense"),
         ("v2sf-eval", "demo", "--episodes", "0"),
         ("v2sf-eval", "demo", "--body-length", "nan"),
+        ("v2sf-eval", "demo", "--episodes", "many"),
         ("v2sf-eval", "score", "a.npz"),
         ("v2sf-leaderboard", "reference", "--format", "xml"),
     ],

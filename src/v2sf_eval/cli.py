@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2sf_data.argparsing import add_command, make_parser, run
+from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
 from v2sf_eval.demo import run_demo
 from v2sf_eval.metrics import Trajectory, episode_metrics, names
 
@@ -70,32 +70,18 @@ def _format_number(value: float) -> str:
     return "nan" if math.isnan(value) else f"{value:.3f}"
 
 
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser, commands = make_parser("v2sf-eval", "Score swimming policies against the real fish.")
     demo = add_command(commands, "demo", _demo, "Score three analytic swimmers against a reference fish and print the metrics.")
-    demo.add_argument("--episodes", type=_positive_int, default=5, help="episodes per swimmer (default: 5)")
-    demo.add_argument("--body-length", type=_positive_float, default=0.12, help="body length in metres (default: 0.12)")
+    demo.add_argument("--episodes", type=positive_int, default=5, help="episodes per swimmer (default: 5)")
+    demo.add_argument("--body-length", type=positive_float, default=0.12, help="body length in metres (default: 0.12)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     demo.add_argument("--json", action="store_true", help="print every aggregate metric as JSON")
 
     score = add_command(commands, "score", _score, "Score one simulated swim against a real one; print every metric as JSON.")
     score.add_argument("sim", type=Path, help="simulated swim: .npz with xy (T,2) m, heading (T,) rad, curvature (T,20), dt s")
     score.add_argument("real", type=Path, help="real swim, same layout")
-    score.add_argument("--body-length", type=_positive_float, required=True, help="the fish's body length in metres")
+    score.add_argument("--body-length", type=positive_float, required=True, help="the fish's body length in metres")
     return parser
 
 
