@@ -61,9 +61,10 @@ class BehaviourPreset:
     min_speed_bl_s: float = 0.2
     """Speed floor when converting a turning rate into a body bend."""
     wall_clearance_m: float = 0.003
-    depth_tau_s: float = 6.0
-    depth_sigma: float = 0.25
-    """Depth noise as a fraction of the usable water column."""
+    depth_tau_s: float = 2.5
+    """Time constant with which the fish approaches a new depth."""
+    depth_change: float = 0.3
+    """Probability of choosing a new depth at each change of behaviour."""
     look_ahead_s: float = 0.8
     wall_alert_bl: float = 0.35
     """A cruise or glide turns away once the look-ahead point is this close to a wall (BL)."""
@@ -162,12 +163,11 @@ def simulate(
     alert = np.minimum(preset.wall_alert_bl * bl, 0.45 * tank_xy)
     z_low = half_height + preset.wall_clearance_m + 0.01
     z_high = tank.water_depth_m - half_height - preset.wall_clearance_m - 0.01
-    z_mean, z_sigma = (z_low + z_high) / 2, preset.depth_sigma * (z_high - z_low)
 
     rows = {name: np.empty(n) for name in ("heading", "phase", "tail_beat_hz", "amplitude", "bias", "behaviour", "speed")}
     centroid = np.empty((n, 3))
     position = rng.uniform(low, high)
-    depth = float(np.clip(rng.normal(z_mean, z_sigma), z_low, z_high))
+    depth = depth_target = rng.uniform(z_low, z_high)
     heading = rng.uniform(-np.pi, np.pi)
     waypoint = rng.uniform(low, high)
     behaviour, time_left = Behaviour.CRUISE, rng.uniform(*preset.cruise_s)
@@ -192,6 +192,8 @@ def simulate(
                 behaviour, time_left = Behaviour.TURN, rng.uniform(*preset.turn_s)
             if behaviour == Behaviour.TURN:
                 waypoint = _far_waypoint(position, heading, low, high, rng)
+            if rng.random() < preset.depth_change:
+                depth_target = rng.uniform(z_low, z_high)
         if np.linalg.norm(waypoint - position) < 0.5 * bl:
             waypoint = rng.uniform(low, high)
 
@@ -200,7 +202,8 @@ def simulate(
         elif behaviour == Behaviour.GLIDE:
             freq_target, amplitude_target = 0.5 * fish.cruise_hz, fish.tail_amplitude * preset.glide_amplitude
         else:
-            freq_target, amplitude_target = fish.cruise_hz * cruise_jitter, fish.tail_amplitude
+            freq_target = float(np.clip(fish.cruise_hz * cruise_jitter, *plan.gait.cruise_hz))
+            amplitude_target = fish.tail_amplitude
         freq += (freq_target - freq) * dt / preset.gait_tau_s
         amplitude += (amplitude_target - amplitude) * dt / preset.gait_tau_s
         if behaviour == Behaviour.GLIDE:
@@ -223,8 +226,7 @@ def simulate(
         position = centroid[i, :2] + speed * dt * np.array([np.cos(heading), np.sin(heading)])
         heading += turn_rate * dt
         phase += 2 * np.pi * freq * dt
-        depth += (z_mean - depth) * dt / preset.depth_tau_s + z_sigma * np.sqrt(2 * dt / preset.depth_tau_s) * rng.normal()
-        depth = float(np.clip(depth, z_low, z_high))
+        depth += (depth_target - depth) * dt / preset.depth_tau_s
 
     t = np.arange(n) * dt
     planar_speed = np.linalg.norm(np.gradient(centroid[:, :2], dt, axis=0), axis=1)

@@ -27,6 +27,9 @@ FRONT_CAMERA_DISTANCE_M = 0.78
 """Front camera in front of the front wall."""
 _SUBPIXEL_BITS = 4
 _SUBPIXEL = 1 << _SUBPIXEL_BITS
+_RASTER_GROWTH_PX = 0.5
+"""OpenCV fills every pixel whose centre lies on or inside an outline, which grows a filled
+shape by about half a pixel on each side; outlines are drawn that much inside to keep areas true."""
 _OUTLINE_STEP = 2
 """Draw body outlines through every second dense midline point (50 quads)."""
 
@@ -35,7 +38,7 @@ _OUTLINE_STEP = 2
 class Look:
     """Appearance constants of the synthetic recordings (opacities in [0, 1], lengths in BL or m)."""
 
-    fin_opacity: float = 0.45
+    fin_opacity: float = 0.25
     reflection_opacity: float = 0.32
     reflection_falloff_bl: float = 0.6
     """Wall reflections fade with the fish's distance to the wall over this many BL."""
@@ -92,7 +95,9 @@ def _fill(target: np.ndarray, shape: Shape, origin: np.ndarray, value) -> None:
         for convex in np.round((polygon - origin) * _SUBPIXEL).astype(np.int32):
             cv2.fillConvexPoly(target, convex, value, shift=_SUBPIXEL_BITS)
     if shape.ellipses is not None and len(shape.ellipses):
-        scaled = np.round(shape.ellipses[:, :4] * _SUBPIXEL).astype(np.int64)
+        ellipses = shape.ellipses.copy()
+        ellipses[:, 2:4] = np.maximum(np.abs(ellipses[:, 2:4]) - _RASTER_GROWTH_PX, 0.25)
+        scaled = np.round(ellipses[:, :4] * _SUBPIXEL).astype(np.int64)
         scaled[:, :2] -= np.round(origin * _SUBPIXEL).astype(np.int64)
         scaled[:, 2:] = np.maximum(np.abs(scaled[:, 2:]), 1)
         for (u, v, a, b), angle in zip(scaled.tolist(), shape.ellipses[:, 4].tolist()):
@@ -167,6 +172,11 @@ def draw_fish_look(plan: BodyPlan, rng: np.random.Generator) -> FishLook:
     return FishLook(rng.uniform(0.15, 0.95, plan.n_marks), rng.uniform(-0.7, 0.7, plan.n_marks), 0.012)
 
 
+def _inset(half_extent_px: np.ndarray) -> np.ndarray:
+    """Half-extents drawn ``_RASTER_GROWTH_PX`` inside, so the filled silhouette has the true size."""
+    return np.maximum(half_extent_px - _RASTER_GROWTH_PX, 0.25)
+
+
 def _mix(a: RGB, b: RGB, weight_a: float) -> RGB:
     return tuple(weight_a * x + (1 - weight_a) * y for x, y in zip(a, b))
 
@@ -192,7 +202,7 @@ def top_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length: f
     scale = camera.px_per_m
     points = camera.project(midline)
     normal = _normals(points)
-    half_width = plan.width(DENSE_XI)[:, None] * body_length * scale
+    half_width = _inset(plan.width(DENSE_XI)[:, None] * body_length * scale)
     colours = plan.colours
     body = _strip(points + half_width * normal, points - half_width * normal)
     tail_dir = points[-1] - points[-4]
@@ -236,7 +246,7 @@ def front_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length:
     scale = camera.px_per_m
     points = camera.project(midline)
     up = np.array([0.0, -1.0])  # image direction of +z
-    half_height = plan.height(DENSE_XI)[:, None] * body_length * scale
+    half_height = _inset(plan.height(DENSE_XI)[:, None] * body_length * scale)
     half_width = plan.width(DENSE_XI) * body_length * scale
     tangent = np.gradient(midline[:, :2], axis=0)
     sin_view = np.abs(tangent[:, 1]) / np.linalg.norm(tangent, axis=1)  # how much the fish faces the camera
@@ -332,10 +342,10 @@ def background(camera: Camera, tank: Tank, rng: np.random.Generator) -> tuple[np
     else:
         z = across
         water = inside & (z <= tank.water_depth_m)
-        wall_colour = np.array([0.70, 0.76, 0.78], np.float32) * (0.85 + 0.15 * np.clip(z / tank.water_depth_m, 0, 1))[..., None]
+        wall_colour = np.array([0.84, 0.88, 0.90], np.float32) * (0.92 + 0.08 * np.clip(z / tank.water_depth_m, 0, 1))[..., None]
         image[:] = np.array([0.22, 0.22, 0.24], np.float32)
         image[water] = (wall_colour * (1 + texture[..., None]))[water]
-        image[inside & (z > tank.water_depth_m)] = (0.86, 0.88, 0.90)
+        image[inside & (z > tank.water_depth_m)] = (0.93, 0.94, 0.95)
         image[inside & (z < 0.012)] = (np.array([0.62, 0.58, 0.50], np.float32) * (1 + 2 * texture[..., None]))[inside & (z < 0.012)]
         meniscus = inside & (np.abs(z - tank.water_depth_m) < 0.0015)
         image[meniscus] = (0.45, 0.50, 0.52)
