@@ -35,6 +35,11 @@ def test_help_lists_commands(script):
         ("v2sf-eval", "demo", "--episodes", "many"),
         ("v2sf-eval", "score", "a.npz"),
         ("v2sf-leaderboard", "reference", "--format", "xml"),
+        ("v2sf-data", "synth", "out", "--species", "catfsh"),
+        ("v2sf-data", "synth", "out", "--seconds", "0"),
+        ("v2sf-data", "synth", "out", "--seconds", "-3"),
+        ("v2sf-data", "synth", "out", "--fish-per-species", "0"),
+        ("v2sf-data", "synth"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args):
@@ -104,3 +109,32 @@ def test_contracts_and_reference_tables():
 def test_version(script):
     result = cli(script, "--version")
     assert result.returncode == 0 and result.stdout.startswith(f"{script} 0.")
+
+
+def test_unknown_species_gets_a_suggestion():
+    result = cli("v2sf-data", "synth", "out", "--species", "catfsh")
+    assert "unknown species 'catfsh' (did you mean 'catfish'?" in result.stderr
+
+
+def test_synth_refuses_what_it_cannot_do(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    for args, message in [
+        ((str(blocker / "sub"),), "cannot write to"),
+        ((str(tmp_path / "out"), "--mini", "--seconds", "5"), "--mini makes the fixed default set; drop --seconds"),
+    ]:
+        result = cli("v2sf-data", "synth", *args)
+        assert result.returncode == 1
+        assert len(result.stderr.strip().splitlines()) == 1 and message in result.stderr
+
+
+def test_synth_makes_recordings_and_resumes(tmp_path):
+    args = ("v2sf-data", "synth", str(tmp_path), "--species", "bluegill", "white_bass", "--seconds", "0.25",
+            "--scale", "0.1", "--workers", "2")
+    first = cli(*args)
+    assert first.returncode == 0, first.stderr
+    assert "making 2" in first.stdout
+    for fish in ("bluegill/bluegill_001", "white_bass/white_bass_001"):
+        assert sorted(p.name for p in (tmp_path / fish).iterdir()) == ["front.mp4", "recording.json", "top.mp4", "truth.npz"]
+    second = cli(*args)
+    assert second.returncode == 0 and "2 already there, making 0" in second.stdout

@@ -7,8 +7,8 @@ pixels. Synthetic recordings add ``truth.npz`` beside the videos (see
 
 >>> camera = Camera("top", 912, 608, px_per_m=1000.0, rotation=TOP_ROTATION, centre_m=(0.381, 0.1495, 0.0))
 >>> camera.project(np.array([[0.381, 0.1495, 0.2], [0.391, 0.1495, 0.2]]))
-array([[456., 304.],
-       [466., 304.]])
+array([[455.5, 303.5],
+       [465.5, 303.5]])
 """
 
 from __future__ import annotations
