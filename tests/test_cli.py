@@ -138,3 +138,17 @@ def test_synth_makes_recordings_and_resumes(tmp_path):
         assert sorted(p.name for p in (tmp_path / fish).iterdir()) == ["front.mp4", "recording.json", "top.mp4", "truth.npz"]
     second = cli(*args)
     assert second.returncode == 0 and "2 already there, making 0" in second.stdout
+
+
+def test_demo_on_synthetic_recordings(tmp_path):
+    made = cli("v2sf-data", "synth", str(tmp_path), "--species", "white_bass", "catfish", "--seconds", "5.5",
+               "--scale", "0.1", "--workers", "1")
+    assert made.returncode == 0, made.stderr
+    result = cli("v2sf-eval", "demo", "--recordings", str(tmp_path), "--json")
+    assert result.returncode == 0, result.stderr
+    scores = json.loads(result.stdout)
+    assert all(row["n_fish"] == 2 for row in scores.values())
+    for metric in ("wasserstein_curvature", "dominant_freq_error_hz", "swim_speed_error"):
+        assert min(scores, key=lambda name: scores[name][metric]) == "faithful_twin", metric
+    empty = cli("v2sf-eval", "demo", "--recordings", str(tmp_path / "none"))
+    assert empty.returncode == 1 and "no recordings" in empty.stderr

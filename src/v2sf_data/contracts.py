@@ -79,6 +79,29 @@ def time_to_frame(t: float | np.ndarray, fps: float) -> int | np.ndarray:
     return index if index.ndim else int(index)
 
 
+def resample(t_s: np.ndarray, values: np.ndarray, rate_hz: float = CONTROL_RATE_HZ) -> tuple[np.ndarray, np.ndarray]:
+    """Linearly resample samples ``values (T, ...)`` taken at times ``t_s (T,)`` to ``rate_hz``.
+
+    The new grid starts at ``t_s[0]`` and ends at or before ``t_s[-1]``. Angles must be
+    unwrapped first. Returns ``(t_new (T',), values_new (T', ...))``.
+
+    >>> resample(np.array([0.0, 0.5, 1.0]), np.array([0.0, 1.0, 2.0]), rate_hz=4.0)[1]
+    array([0. , 0.5, 1. , 1.5, 2. ])
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    values = np.asarray(values, dtype=float)
+    _check_rate(rate_hz)
+    if t_s.ndim != 1 or len(t_s) < 2 or len(values) != len(t_s) or np.any(np.diff(t_s) <= 0):
+        raise ValueError(
+            f"t_s must be increasing with one entry per row of values and at least 2 samples, "
+            f"got t_s {t_s.shape} and values {values.shape}"
+        )
+    t_new = t_s[0] + np.arange(int(np.floor((t_s[-1] - t_s[0]) * rate_hz + 1e-9)) + 1) / rate_hz
+    flat = values.reshape(len(t_s), -1)
+    resampled = np.column_stack([np.interp(t_new, t_s, column) for column in flat.T])
+    return t_new, resampled.reshape((len(t_new),) + values.shape[1:])
+
+
 def make_fish_id(species: str, number: int) -> str:
     """The fish id ``<species>_<NNN>`` of individual ``number`` (1-999) of ``species``."""
     if not 1 <= int(number) <= 999:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
-from v2sf_eval.demo import run_demo
+from v2sf_eval.demo import run_demo, run_demo_on_recordings
 from v2sf_eval.metrics import Trajectory, episode_metrics, names
 
 SUMMARY_COLUMNS = (
@@ -25,14 +25,18 @@ TRAJECTORY_KEYS = ("xy", "heading", "curvature", "dt")
 
 
 def _demo(args: argparse.Namespace) -> None:
-    results = run_demo(n_episodes=args.episodes, body_length=args.body_length, seed=args.seed)
+    if args.recordings:
+        results = run_demo_on_recordings(args.recordings, seed=args.seed)
+        title = (f"Metric demo: three travelling-wave swimmers fitted to each fish under {args.recordings}, "
+                 f"scored against its truth (first 5 s at 30 Hz), averaged over fish (seed {args.seed}).")
+    else:
+        results = run_demo(n_episodes=args.episodes, body_length=args.body_length, seed=args.seed)
+        title = (f"Metric demo: three analytic swimmers scored against one reference fish "
+                 f"({args.episodes} episodes of 5 s each, BL {args.body_length} m, seed {args.seed}).")
     if args.json:
         print(json.dumps(results, indent=2, sort_keys=True))
         return
-    print(
-        f"Metric demo: three analytic swimmers scored against one reference fish "
-        f"({args.episodes} episodes of 5 s each, BL {args.body_length} m, seed {args.seed}).\n"
-    )
+    print(title + "\n")
     print(format_table({name: {key: row[key] for key in SUMMARY_COLUMNS} for name, row in results.items()}))
 
 
@@ -76,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--episodes", type=positive_int, default=5, help="episodes per swimmer (default: 5)")
     demo.add_argument("--body-length", type=positive_float, default=0.12, help="body length in metres (default: 0.12)")
     demo.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
+    demo.add_argument("--recordings", type=Path, metavar="DIR",
+                      help="score against the truth of the synthetic recordings under DIR (from 'v2sf-data synth')")
     demo.add_argument("--json", action="store_true", help="print every aggregate metric as JSON")
 
     score = add_command(commands, "score", _score, "Score one simulated swim against a real one; print every metric as JSON.")

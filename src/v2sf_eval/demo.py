@@ -1,20 +1,25 @@
-"""A self-contained demonstration of the metrics on analytic travelling-wave swimmers.
+"""A demonstration of the metrics: analytic travelling-wave swimmers against a fish.
 
-A reference "real" fish and three candidate swimmers are generated from travelling-wave
-gaits; each candidate is scored against the fish over a few seeded episodes. The
-faithful twin should score best on every fidelity metric, the stiff and frantic
-swimmers worse. Used by ``v2sf-eval demo`` until the synthetic tank data set lands.
+Three candidate swimmers (a faithful twin, a stiff and a frantic swimmer) are scored
+against either an analytic reference fish over a few seeded episodes
+(:func:`run_demo`), or against the truth of each fish of a folder of synthetic
+recordings, with gaits fitted to that fish (:func:`run_demo_on_recordings`). The
+faithful twin should score best on every fidelity metric. This is the README's main job
+until the simulator and policies land.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
-from v2sf_data.contracts import CONTROL_DT_S, STATIONS
-from v2sf_eval.metrics import Trajectory, aggregate, episode_metrics
+from v2sf_data.contracts import CONTROL_DT_S, STATIONS, resample
+from v2sf_data.recording import RECORDING_FILE, RecordingInfo
+from v2sf_data.synth import Truth
+from v2sf_eval.metrics import Trajectory, aggregate, aggregate_over_fish, episode_metrics
 
 
 @dataclass(frozen=True)
@@ -36,11 +41,19 @@ class Gait:
 
 
 REFERENCE_FISH = Gait()
-CANDIDATES: Mapping[str, Gait] = {
-    "faithful_twin": replace(REFERENCE_FISH, tail_beat_hz=2.05, speed_bl_s=0.78),
-    "stiff_swimmer": replace(REFERENCE_FISH, tail_beat_hz=1.2, tail_amplitude=0.6, speed_bl_s=0.4),
-    "frantic_swimmer": replace(REFERENCE_FISH, tail_beat_hz=4.0, tail_amplitude=2.5, speed_bl_s=1.3, turn_rate_rad_s=0.0),
-}
+EPISODE_S = 5.0
+"""Length of one demo episode (s), as the benchmark's windows."""
+
+
+def candidates(fish: Gait) -> dict[str, Gait]:
+    """The three swimmers compared with ``fish``."""
+    return {
+        "faithful_twin": replace(fish, tail_beat_hz=fish.tail_beat_hz * 1.025, speed_bl_s=fish.speed_bl_s * 0.975),
+        "stiff_swimmer": replace(fish, tail_beat_hz=fish.tail_beat_hz * 0.6, tail_amplitude=fish.tail_amplitude * 0.4,
+                                 speed_bl_s=fish.speed_bl_s * 0.5),
+        "frantic_swimmer": replace(fish, tail_beat_hz=fish.tail_beat_hz * 2.0, tail_amplitude=fish.tail_amplitude * 1.6,
+                                   speed_bl_s=fish.speed_bl_s * 1.6, turn_rate_rad_s=0.0),
+    }
 
 
 def travelling_wave_swim(
@@ -48,7 +61,7 @@ def travelling_wave_swim(
     body_length: float,
     rng: np.random.Generator,
     *,
-    duration_s: float = 5.0,
+    duration_s: float = EPISODE_S,
     dt: float = CONTROL_DT_S,
 ) -> Trajectory:
     """Sample one swim of ``gait`` for ``duration_s`` seconds at step ``dt``, random start pose and phase."""
@@ -67,11 +80,11 @@ def travelling_wave_swim(
 
 
 def run_demo(n_episodes: int = 5, body_length: float = 0.12, seed: int = 0) -> dict[str, dict[str, float]]:
-    """Aggregate metrics of each candidate against the reference fish, keyed by candidate name."""
+    """Aggregate metrics of each candidate against the analytic reference fish, keyed by candidate name."""
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     results = {}
-    for index, (name, gait) in enumerate(CANDIDATES.items()):
+    for index, (name, gait) in enumerate(candidates(REFERENCE_FISH).items()):
         rng = np.random.default_rng([seed, index])
         episodes = [
             episode_metrics(
@@ -83,3 +96,50 @@ def run_demo(n_episodes: int = 5, body_length: float = 0.12, seed: int = 0) -> d
         ]
         results[name] = aggregate(episodes)
     return results
+
+
+def truth_swim(truth: Truth) -> Trajectory:
+    """The fish's first ``EPISODE_S`` seconds from its truth, resampled to the 30 Hz control rate."""
+    columns = np.column_stack([truth.centroid_m[:, :2], truth.heading_rad, truth.kappa_bl])
+    t, resampled = resample(truth.t_s, columns)
+    if t[-1] - t[0] < EPISODE_S - 1e-9:
+        raise ValueError(f"recording is {truth.t_s[-1]:.2f} s long; the demo needs at least {EPISODE_S:g} s")
+    window = slice(0, int(round(EPISODE_S / CONTROL_DT_S)))
+    return Trajectory(xy=resampled[window, :2], heading=resampled[window, 2], curvature=resampled[window, 3:], dt=CONTROL_DT_S)
+
+
+def fitted_gait(truth: Truth) -> Gait:
+    """The travelling-wave gait closest to a fish's first ``EPISODE_S`` seconds: its median
+    tail-beat frequency and speed, its net turning rate and its tail amplitude."""
+    window = truth.t_s <= truth.t_s[0] + EPISODE_S
+    heading = truth.heading_rad[window]
+    return Gait(
+        tail_beat_hz=float(np.median(truth.tail_beat_hz[window])),
+        tail_amplitude=float(np.percentile(np.abs(truth.kappa_bl[window, -1]), 95)),
+        speed_bl_s=float(np.median(truth.speed_m_s[window]) / truth.body_length_m),
+        turn_rate_rad_s=float((heading[-1] - heading[0]) / (truth.t_s[window][-1] - truth.t_s[0])),
+        curvature_noise=0.0,
+    )
+
+
+def run_demo_on_recordings(root: str | Path, seed: int = 0) -> dict[str, dict[str, float]]:
+    """Each candidate, fitted to every synthetic fish under ``root``, scored against that fish's truth.
+
+    Returns, per candidate, the metrics aggregated over fish (each fish weighs the same).
+    """
+    folders = sorted(path.parent for path in Path(root).glob(f"*/*/{RECORDING_FILE}"))
+    if not folders:
+        raise ValueError(f"{root}: no recordings (<species>/<fish_id>/{RECORDING_FILE}); make some with 'v2sf-data synth --mini {root}'")
+    per_candidate: dict[str, dict[str, list]] = {}
+    for index, folder in enumerate(folders):
+        info = RecordingInfo.load(folder)
+        if info.truth is None:
+            raise ValueError(f"{folder}: a real recording has no truth; the demo needs synthetic recordings")
+        truth = Truth.load(folder / info.truth)
+        real = truth_swim(truth)
+        rng = np.random.default_rng([seed, index])
+        for name, gait in candidates(fitted_gait(truth)).items():
+            sim = travelling_wave_swim(gait, truth.body_length_m, rng)
+            per_candidate.setdefault(name, {}).setdefault(info.fish_id, []).append(
+                episode_metrics(sim, real, truth.body_length_m))
+    return {name: aggregate_over_fish(per_fish) for name, per_fish in per_candidate.items()}

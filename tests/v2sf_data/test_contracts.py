@@ -42,3 +42,24 @@ def test_malformed_fish_ids_are_rejected(bad):
 def test_fish_number_range():
     with pytest.raises(ValueError, match="fish number must be in 1..999"):
         contracts.make_fish_id("catfish", 0)
+
+
+@given(st.floats(-5, 5), st.floats(-3, 3), st.sampled_from([32.0, 25.0, 60.0]), st.integers(3, 200))
+def test_resample_is_exact_on_linear_signals(offset, slope, fps, n_frames):
+    t = np.arange(n_frames) / fps
+    values = np.column_stack([offset + slope * t, 2 * t])
+    t_new, resampled = contracts.resample(t, values)
+    assert np.all(np.diff(t_new) == pytest.approx(contracts.CONTROL_DT_S))
+    assert t_new[0] == 0.0 and t_new[-1] <= t[-1] + 1e-12
+    np.testing.assert_allclose(resampled[:, 0], offset + slope * t_new, atol=1e-9)
+    np.testing.assert_allclose(resampled[:, 1], 2 * t_new, atol=1e-9)
+
+
+def test_resample_keeps_trailing_shape_and_checks_input():
+    t = np.arange(64) / 32
+    _, resampled = contracts.resample(t, np.zeros((64, 20, 3)))
+    assert resampled.shape[1:] == (20, 3) and len(resampled) == 60
+    with pytest.raises(ValueError, match="t_s must be increasing"):
+        contracts.resample(np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    with pytest.raises(ValueError, match="one entry per row"):
+        contracts.resample(t, np.zeros(10))

@@ -44,9 +44,9 @@ class BehaviourPreset:
     burst_s: tuple[float, float] = (0.3, 0.6)
     after_cruise: tuple[float, float, float, float] = (0.15, 0.40, 0.30, 0.15)
     """Probabilities of cruise, turn, glide, burst after a cruise."""
-    cruise_turn_rate: float = 1.2
-    turn_turn_rate: float = 3.0
-    steering_gain: float = 2.5
+    cruise_turn_rate: float = 0.8
+    turn_turn_rate: float = 2.2
+    steering_gain: float = 1.5
     """Turning rate (rad/s) per radian of heading error to the waypoint."""
     gait_tau_s: float = 0.25
     speed_tau_s: float = 0.35
@@ -54,7 +54,7 @@ class BehaviourPreset:
     turn_tau_s: float = 0.15
     burst_amplitude: float = 1.3
     glide_amplitude: float = 0.1
-    max_bias: float = 2.5
+    max_bias: float = 2.0
     """Largest uniform bend (kappa*BL) from turning."""
     max_curvature: float = 3.8
     """The wave is scaled down so |kappa*BL| stays below this (the extractor rejects > 4)."""
@@ -169,7 +169,7 @@ def simulate(
     position = rng.uniform(low, high)
     depth = depth_target = rng.uniform(z_low, z_high)
     heading = rng.uniform(-np.pi, np.pi)
-    waypoint = rng.uniform(low, high)
+    waypoint = _patrol_waypoint(position, low, high, rng)
     behaviour, time_left = Behaviour.CRUISE, rng.uniform(*preset.cruise_s)
     freq, amplitude = fish.cruise_hz, fish.tail_amplitude
     speed = fish.stride_bl * freq * bl
@@ -190,12 +190,13 @@ def simulate(
                 time_left = rng.uniform(*getattr(preset, f"{behaviour.name.lower()}_s"))
             if heading_into_wall:
                 behaviour, time_left = Behaviour.TURN, rng.uniform(*preset.turn_s)
-            if behaviour == Behaviour.TURN:
+                waypoint = _patrol_waypoint(position, low, high, rng)
+            elif behaviour == Behaviour.TURN:
                 waypoint = _far_waypoint(position, heading, low, high, rng)
             if rng.random() < preset.depth_change:
                 depth_target = rng.uniform(z_low, z_high)
-        if np.linalg.norm(waypoint - position) < 0.5 * bl:
-            waypoint = rng.uniform(low, high)
+        if np.linalg.norm(waypoint - position) < bl:
+            waypoint = _patrol_waypoint(position, low, high, rng)
 
         if behaviour == Behaviour.BURST:
             freq_target, amplitude_target = plan.gait.burst_hz, fish.tail_amplitude * preset.burst_amplitude
@@ -246,6 +247,13 @@ def _keep_inside(plan: BodyPlan, fish: Individual, tank: Tank, preset: Behaviour
     inner_high = np.array([tank.length_m, tank.width_m]) - preset.wall_clearance_m
     shift = np.maximum(inner_low - lowest, 0.0) - np.maximum(highest - inner_high, 0.0)
     centroid[i, :2] += shift
+
+
+def _patrol_waypoint(position: np.ndarray, low: np.ndarray, high: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A waypoint near the far end of the tank: fish in a long narrow tank patrol along its length."""
+    end_zone = 0.2 * (high[0] - low[0])
+    x = rng.uniform(high[0] - end_zone, high[0]) if position[0] < (low[0] + high[0]) / 2 else rng.uniform(low[0], low[0] + end_zone)
+    return np.array([x, rng.uniform(low[1], high[1])])
 
 
 def _far_waypoint(position: np.ndarray, heading: float, low: np.ndarray, high: np.ndarray,
