@@ -41,31 +41,24 @@ def _species(text: str) -> str:
 
 
 def _synth(args: argparse.Namespace) -> None:
-    from v2sf_data.synth import MINI_SET, SynthRequest, is_complete, recording_dir, synthesize
+    from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize  # heavy: cv2, av
 
-    if args.mini:
-        clashing = [flag for flag, value in (("--species", args.species), ("--fish-per-species", args.fish_per_species),
-                                             ("--seconds", args.seconds), ("--scale", args.scale), ("--seed", args.seed))
-                    if value is not None]
-        if clashing:
-            raise ValueError(f"--mini makes the fixed default set; drop {', '.join(clashing)}")
-        settings = MINI_SET
-    else:
-        settings = {"fish_per_species": args.fish_per_species or 1, "seconds": args.seconds or 20.0,
-                    "scale": args.scale or MINI_SET["scale"], "seed": args.seed or 0}
+    chosen = {"fish_per_species": args.fish_per_species, "seconds": args.seconds, "scale": args.scale, "seed": args.seed}
+    chosen = {key: value for key, value in chosen.items() if value is not None}
+    if args.mini and (chosen or args.species):
+        flags = [f"--{key.replace('_', '-')}" for key in chosen] + (["--species"] if args.species else [])
+        raise ValueError(f"--mini makes the fixed default set; drop {', '.join(flags)}")
+    settings = MINI_SET if args.mini else SynthSettings(**chosen)
     _check_writable(args.out)
-    requests = [
-        SynthRequest(species, number, settings["seconds"], settings["scale"], settings["seed"])
-        for species in (args.species or contracts.SPECIES)
-        for number in range(1, settings["fish_per_species"] + 1)
-    ]
+    requests = settings.requests(tuple(args.species or contracts.SPECIES))
     todo = [request for request in requests if not is_complete(recording_dir(args.out, request))]
     print(f"{len(requests)} recordings under {args.out}: {len(requests) - len(todo)} already there, making {len(todo)} "
-          f"({settings['seconds']:g} s each at scale {settings['scale']:.3g}, seed {settings['seed']})")
+          f"({settings.seconds:g} s each at scale {settings.scale:.3g}, seed {settings.seed})")
     workers = min(args.workers or os.cpu_count() or 1, max(len(todo), 1))
     with tqdm(total=len(todo), unit="fish", desc="synth") as bar:
         if workers == 1:
             for request in todo:
+                bar.set_postfix_str(recording_dir(args.out, request).name)
                 synthesize(args.out, request)
                 bar.update()
         else:

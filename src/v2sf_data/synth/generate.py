@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import shutil
 from dataclasses import dataclass
+from contextlib import ExitStack
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from v2sf_data.contracts import SPECIES, STATIONS, frame_to_time, make_fish_id
-from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VIDEO, TRUTH_FILE, Generator, RecordingInfo, Tank
+from v2sf_data.recording import (FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VIDEO, TRUTH_FILE, Camera, Generator,
+                                 RecordingInfo, Tank)
 from v2sf_data.synth import kinematics, render
-from v2sf_data.synth.species import BODY_PLANS, draw_body_length
+from v2sf_data.synth.species import BODY_PLANS, BodyPlan, draw_body_length
 from v2sf_data.synth.truth import Truth
 from v2sf_data.video import VideoWriter
 
@@ -30,6 +32,27 @@ SUBSTEPS = 4
 """Kinematic samples per video frame; frames are exposed over the neighbouring samples."""
 EXPOSURE_SAMPLES = (-1, 0, 1)
 """Samples (in substeps around the frame instant) averaged for motion blur."""
+
+
+@dataclass(frozen=True)
+class SynthSettings:
+    """What every fish of a synthetic set shares."""
+
+    fish_per_species: int = 1
+    seconds: float = 20.0
+    """Recording length (s)."""
+    scale: float = 1 / 3
+    """Image scale of the paper's 2736 x 1824 cameras."""
+    seed: int = 0
+
+    def requests(self, species: tuple[str, ...] = SPECIES) -> list[SynthRequest]:
+        """One request per fish, species by species, fish numbers from 1."""
+        return [SynthRequest(name, number, self.seconds, self.scale, self.seed)
+                for name in species for number in range(1, self.fish_per_species + 1)]
+
+
+MINI_SET = SynthSettings(fish_per_species=2, seconds=20.0, scale=1 / 3, seed=0)
+"""The embedded default data set: every species, two fish each, 20 s at one third resolution."""
 
 
 @dataclass(frozen=True)
@@ -65,50 +88,25 @@ def synthesize(out: Path, request: SynthRequest, tank: Tank = PAPER_TANK) -> Pat
         shutil.rmtree(partial)
     partial.mkdir(parents=True)
 
-    body_rng, behaviour_rng, look_rng, scene_rng = (
+    body_rng, behaviour_rng, markings_rng, scene_rng = (
         np.random.default_rng(child) for child in np.random.SeedSequence(fish_seed(request)).spawn(4)
     )
     plan = BODY_PLANS[request.species]
     body_length = draw_body_length(request.species, body_rng)
     fish = kinematics.draw_individual(plan, body_length, body_rng)
     n_frames = int(round(request.seconds * FPS))
-    swim = kinematics.simulate(plan, fish, tank, (n_frames - 1) / FPS + 2 / (FPS * SUBSTEPS), 1 / (FPS * SUBSTEPS), behaviour_rng)
-    frame_rows = np.arange(n_frames) * SUBSTEPS
-    truth = make_truth(plan, fish, swim.take(frame_rows), tank, n_frames)
+    step = 1 / (FPS * SUBSTEPS)
+    exposure_margin = max(EXPOSURE_SAMPLES) * step  # the last frame is exposed a little past its instant
+    swim = kinematics.simulate(plan, fish, tank, (n_frames - 1) / FPS + exposure_margin, step, behaviour_rng)
+    truth = make_truth(plan, fish, swim.take(np.arange(n_frames) * SUBSTEPS), tank, n_frames)
     truth.save(partial / TRUTH_FILE)
 
     cameras = render.paper_cameras(plan, tank, request.scale)
-    look = render.draw_fish_look(plan, look_rng)
-    particles = render.simulate_particles(n_frames, FPS, tank, scene_rng)
-    views = {name: render.background(camera, tank, scene_rng) for name, camera in cameras.items()}
-    noise = {name: render.noise_bank(camera, scene_rng) for name, camera in cameras.items()}
-    draw = {"top": render.top_view, "front": render.front_view}
-    files = {"top": TOP_VIDEO, "front": FRONT_VIDEO}
-    blur = {name: render.DEFAULT_LOOK.defocus_px * request.scale * 3 for name in cameras}
-
-    writers = {name: VideoWriter(partial / files[name], camera.width, camera.height, FPS) for name, camera in cameras.items()}
     try:
-        for frame in range(n_frames):
-            rows = np.clip(frame * SUBSTEPS + np.array(EXPOSURE_SAMPLES), 0, len(swim.t) - 1)
-            midlines = kinematics.midline(plan, fish, swim.take(rows))
-            for name, camera in cameras.items():
-                image = views[name][0].copy()
-                gain = views[name][1]
-                instant = midlines[len(rows) // 2]
-                for axis, position, opacity in render.mirrors(instant, tank, name, body_length):
-                    reflection = draw[name](plan, look, render.mirror(instant, axis, position), body_length, camera, detail=False)
-                    render.composite(image, gain, [reflection], blur[name], opacity)
-                for particle in render.particle_shapes(particles, frame, camera):
-                    render.composite(image, gain, [[particle]], 0.0)
-                render.composite(image, gain, [draw[name](plan, look, m, body_length, camera) for m in midlines], blur[name])
-                writers[name].write(cv2.add(image, noise[name][frame % len(noise[name])], dtype=cv2.CV_8U))
-    except BaseException as error:
-        for writer in writers.values():
-            writer.__exit__(type(error), error, None)
+        _write_videos(partial, n_frames, plan, fish, swim, tank, cameras, request.scale, markings_rng, scene_rng)
+    except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
-    for writer in writers.values():
-        writer.__exit__(None, None, None)
 
     info = RecordingInfo(
         species=request.species,
@@ -127,7 +125,38 @@ def synthesize(out: Path, request: SynthRequest, tank: Tank = PAPER_TANK) -> Pat
     return final
 
 
-def make_truth(plan, fish: kinematics.Individual, swim: kinematics.Swim, tank: Tank, n_frames: int) -> Truth:
+def _write_videos(folder: Path, n_frames: int, plan: BodyPlan, fish: kinematics.Individual, swim: kinematics.Swim, tank: Tank,
+                  cameras: dict[str, Camera], scale: float, markings_rng: np.random.Generator,
+                  scene_rng: np.random.Generator) -> None:
+    """Render and encode both views, frame by frame (memory independent of the length)."""
+    markings = render.draw_markings(plan, markings_rng)
+    particles = render.simulate_particles(n_frames, FPS, tank, scene_rng)
+    backgrounds = {name: render.background(camera, tank, scene_rng) for name, camera in cameras.items()}
+    noise = {name: render.noise_bank(camera, scene_rng) for name, camera in cameras.items()}
+    draw = {"top": render.top_view, "front": render.front_view}
+    files = {"top": TOP_VIDEO, "front": FRONT_VIDEO}
+    blur_px = render.DEFAULT_LOOK.defocus_px * scale
+    with ExitStack() as stack:
+        writers = {name: stack.enter_context(VideoWriter(folder / files[name], camera.width, camera.height, FPS))
+                   for name, camera in cameras.items()}
+        for frame in range(n_frames):
+            rows = np.clip(frame * SUBSTEPS + np.array(EXPOSURE_SAMPLES), 0, len(swim.t) - 1)
+            exposure = kinematics.midline(plan, fish, swim.take(rows))
+            instant = exposure[EXPOSURE_SAMPLES.index(0)]
+            for name, camera in cameras.items():
+                image, light = backgrounds[name][0].copy(), backgrounds[name][1]
+                for axis, position, opacity in render.mirrors(instant, tank, name, fish.body_length_m):
+                    mirrored = render.mirror(instant, axis, position)
+                    silhouette = draw[name](plan, markings, mirrored, fish.body_length_m, camera, detail=False)
+                    render.composite(image, light, [silhouette], blur_px, opacity)
+                for particle in render.particle_shapes(particles, frame, camera):
+                    render.composite(image, light, [[particle]], 0.0)
+                samples = [draw[name](plan, markings, midline, fish.body_length_m, camera) for midline in exposure]
+                render.composite(image, light, samples, blur_px)
+                writers[name].write(cv2.add(image, noise[name][frame % len(noise[name])], dtype=cv2.CV_8U))
+
+
+def make_truth(plan: BodyPlan, fish: kinematics.Individual, swim: kinematics.Swim, tank: Tank, n_frames: int) -> Truth:
     """The truth arrays of the frame-instant samples ``swim`` (one per video frame)."""
     midline = kinematics.midline(plan, fish, swim)
     return Truth(

@@ -46,8 +46,8 @@ class Look:
     noise_sigma: float = 2.2
     """Sensor noise standard deviation, in 8-bit grey levels."""
     noise_bank: int = 4
-    defocus_px: float = 0.7
-    """Gaussian blur of the sprites (optics) at full resolution, scaled with the image."""
+    defocus_px: float = 2.1
+    """Gaussian blur (sigma) of the sprites (optics) at full resolution; scales with the image."""
     bubble_rate_hz: float = 0.25
     n_debris: int = 3
 
@@ -159,7 +159,7 @@ def composite(frame: np.ndarray, gain: np.ndarray, samples: list[list[Shape]], b
 # --- the fish ----------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class FishLook:
+class Markings:
     """Per-fish texture: flank marks at fixed body coordinates."""
 
     marks_xi: np.ndarray
@@ -168,8 +168,8 @@ class FishLook:
     mark_radius_bl: float
 
 
-def draw_fish_look(plan: BodyPlan, rng: np.random.Generator) -> FishLook:
-    return FishLook(rng.uniform(0.15, 0.95, plan.n_marks), rng.uniform(-0.7, 0.7, plan.n_marks), 0.012)
+def draw_markings(plan: BodyPlan, rng: np.random.Generator) -> Markings:
+    return Markings(rng.uniform(0.15, 0.95, plan.n_marks), rng.uniform(-0.7, 0.7, plan.n_marks), 0.012)
 
 
 def _inset(half_extent_px: np.ndarray) -> np.ndarray:
@@ -193,7 +193,7 @@ def _strip(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     return np.stack([left[:-1], left[1:], right[1:], right[:-1]], axis=1)
 
 
-def top_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length: float, camera: Camera,
+def top_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_length: float, camera: Camera,
              detail: bool = True) -> list[Shape]:
     """Shapes of the fish seen from above; ``midline`` (101, 3) in the tank frame.
 
@@ -228,9 +228,9 @@ def top_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length: f
         back = points[base + 6] + side * half_width[base + 6, 0] * normal[base + 6]
         pectoral.append(np.array([root, tip, back]))
     stripe = _strip(points + 0.5 * half_width * normal, points - 0.5 * half_width * normal)
-    index = np.clip(np.round(look.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
-    centres = points[index] + (look.marks_side[:, None] * half_width[index]) * normal[index]
-    radius = np.full(len(index), max(0.6, look.mark_radius_bl * body_length * scale))
+    index = np.clip(np.round(markings.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
+    centres = points[index] + (markings.marks_side[:, None] * half_width[index]) * normal[index]
+    radius = np.full(len(index), max(0.6, markings.mark_radius_bl * body_length * scale))
     marks = np.column_stack([centres, radius, radius, np.zeros(len(index))])
     return [
         Shape((np.stack(pectoral), caudal), colour=colours.fins, opacity=fin_opacity),
@@ -240,7 +240,7 @@ def top_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length: f
     ]
 
 
-def front_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length: float, camera: Camera,
+def front_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_length: float, camera: Camera,
                detail: bool = True) -> list[Shape]:
     """Shapes of the fish seen through the front wall; ``midline`` (101, 3) in the tank frame."""
     scale = camera.px_per_m
@@ -274,9 +274,9 @@ def front_view(plan: BodyPlan, look: FishLook, midline: np.ndarray, body_length:
         return [fins, shapes_body]
     back = _strip(points + half_height * up, points + 0.3 * half_height * up)
     belly = _strip(points - 0.45 * half_height * up, points - half_height * up)
-    index = np.clip(np.round(look.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
-    centres = points[index] + (look.marks_side[:, None] * 0.8 * half_height[index]) * up
-    radius = np.full(len(index), max(0.6, look.mark_radius_bl * body_length * scale))
+    index = np.clip(np.round(markings.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
+    centres = points[index] + (markings.marks_side[:, None] * 0.8 * half_height[index]) * up
+    radius = np.full(len(index), max(0.6, markings.mark_radius_bl * body_length * scale))
     eye = points[int(0.05 * (len(points) - 1))] + 0.25 * half_height[int(0.05 * (len(points) - 1))] * up
     eye_r = max(0.8, 0.013 * body_length * scale)
     return [
