@@ -338,7 +338,7 @@ def background(camera: Camera, tank: Tank, rng: np.random.Generator) -> tuple[np
     image = np.empty((height, width, 3), np.float32)
     if camera.name == "top":
         floor = np.array([0.80, 0.80, 0.76], np.float32)
-        image[:] = np.where(inside[..., None], floor * (1 + texture[..., None]), np.array([0.30, 0.30, 0.32], np.float32))
+        image[:] = np.where(inside[..., None], floor * (1 + texture[..., None]), np.array([0.68, 0.66, 0.62], np.float32))
     else:
         z = across
         water = inside & (z <= tank.water_depth_m)
