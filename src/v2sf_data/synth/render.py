@@ -187,6 +187,15 @@ def _normals(points_xy: np.ndarray) -> np.ndarray:
     return np.column_stack([-tangent[:, 1], tangent[:, 0]])
 
 
+def _marks(markings: Markings, points: np.ndarray, across: np.ndarray, direction: np.ndarray, body_px: float) -> np.ndarray:
+    """Ellipses ``(k, 5)`` of the flank marks: at their stations along ``points``, offset by
+    their side fraction of ``across`` (n, 1) half-extents along ``direction`` (n, 2) or (2,)."""
+    index = np.round(markings.marks_xi * (len(points) - 1)).astype(int)
+    offset = markings.marks_side[:, None] * across[index] * (direction[index] if np.ndim(direction) == 2 else direction)
+    radius = np.full(len(index), max(0.6, markings.mark_radius_bl * body_px))
+    return np.column_stack([points[index] + offset, radius, radius, np.zeros(len(index))])
+
+
 def _strip(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """Convex quads between two polylines ``(n, 2)`` through every ``_OUTLINE_STEP``-th point."""
     left, right = left[::_OUTLINE_STEP], right[::_OUTLINE_STEP]
@@ -214,7 +223,7 @@ def top_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_lengt
                         points[-1] + fin_length * tail_dir - thickness * tail_normal, points[-1] - thickness * tail_normal]])
     fin_opacity = DEFAULT_LOOK.fin_opacity
     marks_colour = _mix(colours.marks, colours.dorsal, 0.6)
-    flank = tuple(0.5 * (a + b) for a, b in zip(colours.dorsal, colours.flank))
+    flank = _mix(colours.dorsal, colours.flank, 0.5)
     if not detail:
         return [Shape((caudal,), colour=colours.fins, opacity=fin_opacity), Shape((body,), colour=flank)]
     base = int(0.25 * (len(points) - 1))
@@ -228,10 +237,7 @@ def top_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_lengt
         back = points[base + 6] + side * half_width[base + 6, 0] * normal[base + 6]
         pectoral.append(np.array([root, tip, back]))
     stripe = _strip(points + 0.5 * half_width * normal, points - 0.5 * half_width * normal)
-    index = np.clip(np.round(markings.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
-    centres = points[index] + (markings.marks_side[:, None] * half_width[index]) * normal[index]
-    radius = np.full(len(index), max(0.6, markings.mark_radius_bl * body_length * scale))
-    marks = np.column_stack([centres, radius, radius, np.zeros(len(index))])
+    marks = _marks(markings, points, half_width, normal, body_length * scale)
     return [
         Shape((np.stack(pectoral), caudal), colour=colours.fins, opacity=fin_opacity),
         Shape((body,), colour=flank),
@@ -274,9 +280,7 @@ def front_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_len
         return [fins, shapes_body]
     back = _strip(points + half_height * up, points + 0.3 * half_height * up)
     belly = _strip(points - 0.45 * half_height * up, points - half_height * up)
-    index = np.clip(np.round(markings.marks_xi * (len(points) - 1)).astype(int), 0, len(points) - 1)
-    centres = points[index] + (markings.marks_side[:, None] * 0.8 * half_height[index]) * up
-    radius = np.full(len(index), max(0.6, markings.mark_radius_bl * body_length * scale))
+    marks = _marks(markings, points, 0.8 * half_height, up, body_length * scale)
     eye = points[int(0.05 * (len(points) - 1))] + 0.25 * half_height[int(0.05 * (len(points) - 1))] * up
     eye_r = max(0.8, 0.013 * body_length * scale)
     return [
@@ -284,7 +288,7 @@ def front_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_len
         shapes_body,
         Shape((back,), colour=colours.dorsal),
         Shape((belly,), colour=colours.belly),
-        Shape(ellipses=np.column_stack([centres, radius, radius, np.zeros(len(index))]), colour=marks_colour),
+        Shape(ellipses=marks, colour=marks_colour),
         Shape(ellipses=np.array([[*eye, eye_r, eye_r, 0.0]]), colour=(0.05, 0.05, 0.05)),
     ]
 
