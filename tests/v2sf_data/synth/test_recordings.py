@@ -176,3 +176,12 @@ def test_stale_partial_folder_is_replaced(tmp_path):
     directory = synthesize(tmp_path, request)
     assert not stale.exists()
     assert video_info(directory / "top.mp4").n_frames == 8
+
+
+def test_full_resolution_works(tmp_path):
+    directory = synthesize(tmp_path, SynthRequest("brown_trout", 1, 4 / FPS, 1.0, seed=2))
+    info = RecordingInfo.load(directory)
+    assert info.cameras["top"].px_per_m == pytest.approx(104 / INCH_M)
+    for view in ("top", "front"):
+        video = video_info(directory / f"{view}.mp4")
+        assert (video.width, video.height, video.n_frames) == (2736, 1824, 4)
