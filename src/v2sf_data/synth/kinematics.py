@@ -116,10 +116,17 @@ class Swim:
 
 
 def curvature(plan: BodyPlan, fish: Individual, swim: Swim, xi: np.ndarray) -> np.ndarray:
-    """kappa*BL ``(N, len(xi))`` of every sample of ``swim`` at stations ``xi``."""
+    """kappa*BL ``(N, len(xi))`` of every sample of ``swim`` at stations ``xi``.
+
+    The body wave lengthens a little when the tail beats faster than cruising, and the
+    turning bend is strongest towards the tail, as in real fish; both keep the curvature
+    from being an exactly low-rank signal.
+    """
     xi = np.asarray(xi, dtype=float)
-    wave = np.sin(swim.phase[:, None] - 2 * np.pi * xi[None, :] / fish.wavelength_bl)
-    return swim.amplitude[:, None] * plan.gait.envelope(xi)[None, :] * wave + swim.bias[:, None]
+    gait = plan.gait
+    wavelength = fish.wavelength_bl * (1 + gait.wavelength_gain * (swim.tail_beat_hz / fish.cruise_hz - 1))
+    wave = np.sin(swim.phase[:, None] - 2 * np.pi * xi[None, :] / wavelength[:, None])
+    return swim.amplitude[:, None] * gait.envelope(xi)[None, :] * wave + swim.bias[:, None] * gait.turn_bend(xi)[None, :]
 
 
 def midline(plan: BodyPlan, fish: Individual, swim: Swim) -> np.ndarray:
@@ -217,7 +224,7 @@ def simulate(
         turn_rate += (np.clip(preset.steering_gain * error, -limit, limit) - turn_rate) * dt / preset.turn_tau_s
         bias_target = np.clip(turn_rate * bl / max(speed, preset.min_speed_bl_s * bl), -preset.max_bias, preset.max_bias)
         bias += (bias_target - bias) * dt / preset.turn_tau_s
-        wave_amplitude = min(amplitude, preset.max_curvature - abs(bias))
+        wave_amplitude = min(amplitude, preset.max_curvature - abs(bias) * plan.gait.turn_bend(1.0))
 
         for name, value in (("heading", heading), ("phase", phase), ("tail_beat_hz", freq), ("amplitude", wave_amplitude),
                             ("bias", bias), ("behaviour", behaviour), ("speed", speed)):

@@ -88,10 +88,18 @@ class Gait:
     """Tail-beat frequency of a burst (Hz)."""
     stride_bl: tuple[float, float]
     """Distance travelled per tail beat (BL); speed = stride x frequency."""
+    wavelength_gain: float = 0.1
+    """Relative lengthening of the body wave per unit of relative tail-beat frequency above cruising."""
+    turn_bend_head: float = 0.7
+    """Turning bend at the snout relative to the body's mean bend; it rises linearly to ``2 - turn_bend_head`` at the tail."""
 
     def envelope(self, xi: np.ndarray) -> np.ndarray:
         """Relative wave amplitude at stations ``xi``: ``envelope_head`` at the snout, 1 at the tail."""
         return self.envelope_head + (1.0 - self.envelope_head) * np.asarray(xi, dtype=float) ** self.envelope_power
+
+    def turn_bend(self, xi: np.ndarray) -> np.ndarray:
+        """Shape of the turning bend along the body (mean 1 over xi in [0, 1]); bends concentrate posteriorly."""
+        return self.turn_bend_head + 2 * (1.0 - self.turn_bend_head) * np.asarray(xi, dtype=float)
 
     @property
     def cruise_speed_bl_s(self) -> tuple[float, float]:
