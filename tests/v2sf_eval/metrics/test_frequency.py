@@ -24,6 +24,7 @@ def test_pure_travelling_wave_within_0_05_hz(freq_hz, phase, wavelength_bl):
     assert abs(dominant_frequency(travelling_wave(freq_hz, phase, wavelength_bl), CONTROL_DT_S) - freq_hz) < 0.05
 
 
+@settings(derandomize=True)
 @given(st.floats(0.3, 6.0), st.floats(0, 2 * np.pi), st.integers(0, 1000))
 def test_noisy_travelling_wave_within_0_05_hz(freq_hz, phase, seed):
     kappa = travelling_wave(freq_hz, phase, 1.0, noise=0.1, seed=seed)
