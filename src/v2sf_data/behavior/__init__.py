@@ -1,0 +1,1 @@
+"""Behaviour extraction from video: segmentation and midlines (work in progress, see docs/architecture.md)."""

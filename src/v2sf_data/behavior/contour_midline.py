@@ -1,0 +1,72 @@
+"""A fish's midline from its silhouette contour, without skeletonisation.
+
+The two ends of the body are the contour point farthest from the centroid and the point
+farthest from that one; the contour splits there into two sides, each resampled to the
+same number of points by arc length, and the midline is their average. The head is the
+end of the wider half (every species of the benchmark is widest in its front half);
+:func:`orient` keeps the head consistent from frame to frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+
+N_MIDLINE_POINTS = 41
+CONTOUR_SMOOTHING = 0.01
+"""Gaussian smoothing of the contour, as a fraction of its perimeter."""
+
+
+
+@dataclass(frozen=True)
+class Midline:
+    """An ordered midline ``points (n, 2)`` and the body's half-width ``(n,)`` along it (pixels)."""
+
+    points: np.ndarray
+    half_width: np.ndarray
+
+    def reversed(self) -> Midline:
+        return Midline(self.points[::-1].copy(), self.half_width[::-1].copy())
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+
+
+def _resample(chain: np.ndarray, n: int) -> np.ndarray:
+    step = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(step)])
+    target = np.linspace(0.0, along[-1], n)
+    return np.column_stack([np.interp(target, along, chain[:, k]) for k in (0, 1)])
+
+
+def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: int = N_MIDLINE_POINTS) -> Midline:
+    """Midline of a closed silhouette contour ``(k, 2)`` (pixels), head first."""
+    contour = np.asarray(contour, dtype=float)
+    if len(contour) < 8:
+        raise ValueError(f"contour has {len(contour)} points; a fish outline needs at least 8")
+    perimeter = float(np.linalg.norm(np.diff(np.vstack([contour, contour[:1]]), axis=0), axis=1).sum())
+    sigma = max(1.0, CONTOUR_SMOOTHING * len(contour))
+    smooth = gaussian_filter1d(contour, sigma, axis=0, mode="wrap")
+    first = int(np.argmax(np.linalg.norm(smooth - centroid, axis=1)))
+    second = int(np.argmax(np.linalg.norm(smooth - smooth[first], axis=1)))
+    start, end = sorted((first, second))
+    side_a = smooth[start : end + 1]
+    side_b = np.vstack([smooth[end:], smooth[: start + 1]])[::-1]
+    if len(side_a) < 3 or len(side_b) < 3 or perimeter <= 0:
+        raise ValueError("degenerate contour: its two sides could not be separated")
+    a, b = _resample(side_a, n_points), _resample(side_b, n_points)
+    line = Midline((a + b) / 2, np.linalg.norm(a - b, axis=1) / 2)
+    front, back = line.half_width[: n_points * 2 // 5].mean(), line.half_width[-(n_points * 2 // 5) :].mean()
+    return line if front >= back else line.reversed()
+
+
+def orient(line: Midline, previous_head: np.ndarray | None) -> Midline:
+    """``line`` turned so its head is the end nearer the previous frame's head (if known)."""
+    if previous_head is None:
+        return line
+    if np.linalg.norm(line.points[-1] - previous_head) < np.linalg.norm(line.points[0] - previous_head):
+        return line.reversed()
+    return line
