@@ -58,9 +58,41 @@ def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: in
     if len(side_a) < 3 or len(side_b) < 3 or perimeter <= 0:
         raise ValueError("degenerate contour: its two sides could not be separated")
     a, b = _resample(side_a, n_points), _resample(side_b, n_points)
-    line = Midline((a + b) / 2, np.linalg.norm(a - b, axis=1) / 2)
+    centre, half_width = _recentre((a + b) / 2, smooth)
+    line = Midline(centre, half_width)
     front, back = line.half_width[: n_points * 2 // 5].mean(), line.half_width[-(n_points * 2 // 5) :].mean()
     return line if front >= back else line.reversed()
+
+
+def _recentre(centre: np.ndarray, outline: np.ndarray, passes: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Move each inner midline point to the middle of the body's cross-section through it
+    (perpendicular to the midline), then put the two tips where the midline's end
+    directions leave the outline. Returns the points and the half-width at each."""
+    centre = centre.copy()
+    half_width = np.zeros(len(centre))
+    for _ in range(passes):
+        tangent = np.gradient(centre, axis=0)
+        tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+        offset = outline[None, :, :] - centre[:, None, :]
+        along = np.abs(np.einsum("nkd,nd->nk", offset, tangent))
+        across = np.einsum("nkd,nd->nk", offset, normal)
+        left = np.argmin(np.where(across > 0, along, np.inf), axis=1)
+        right = np.argmin(np.where(across < 0, along, np.inf), axis=1)
+        rows = np.arange(len(centre))
+        inner = slice(1, len(centre) - 1)
+        middle = (outline[left] + outline[right]) / 2
+        half_width = (across[rows, left] - across[rows, right]) / 2
+        centre[inner] = middle[inner]
+        for tip, before in ((0, 1), (len(centre) - 1, len(centre) - 2)):
+            direction = centre[before] - centre[before + (1 if before > tip else -1)]
+            direction /= np.linalg.norm(direction) + 1e-12
+            ahead = (outline - centre[before]) @ direction
+            sideways = np.abs((outline - centre[before]) @ np.array([-direction[1], direction[0]]))
+            nearest = np.argmin(np.where(ahead > 0, sideways, np.inf))
+            centre[tip] = centre[before] + max(ahead[nearest], 0.0) * direction
+    half_width[[0, -1]] = 0.0
+    return _resample(centre, len(centre)), half_width
 
 
 def orient(line: Midline, previous_head: np.ndarray | None) -> Midline:

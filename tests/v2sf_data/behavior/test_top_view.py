@@ -1,7 +1,7 @@
 """Top-view segmentation and contour midlines, against the synthetic truth.
 
-Work in progress for the extraction issue: carangiform species meet the curvature
-target here; the blunt heads of catfish and sturgeon do not yet (see the closing note).
+Work in progress for the extraction issue: bluegill and trout meet the curvature target
+here; catfish (a head-end bias) and sturgeon are not there yet (docs/architecture.md).
 """
 
 import numpy as np
