@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
 from v2sf_data.contracts import N_STATIONS
+from v2sf_data.files import load_npz, save_npz_atomic
 
 OWN_BASIS = "own"
 POOLED_BASIS = "species_pooled"
@@ -93,18 +93,11 @@ class BLM:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write ``blm.npz`` through a temporary name and a rename."""
-        path = Path(path)
-        partial = path.with_name(f".{path.stem}.partial.npz")
-        np.savez(partial, **{field.name: np.asarray(getattr(self, field.name)) for field in fields(self)})
-        os.replace(partial, path)
+        save_npz_atomic(path, {field.name: getattr(self, field.name) for field in fields(self)})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> BLM:
-        with np.load(path) as archive:
-            missing = [field.name for field in fields(cls) if field.name not in archive]
-            if missing:
-                raise ValueError(f"{path}: not a BLM file, missing {missing}")
-            values = {field.name: archive[field.name] for field in fields(cls)}
+        values = load_npz(path, [field.name for field in fields(cls)], "BLM")
         return cls(**{**values, "basis_source": str(values["basis_source"]), "n_clean": int(values["n_clean"])})
 
 

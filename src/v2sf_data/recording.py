@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from v2sf_data.contracts import parse_fish_id
+from v2sf_data.files import write_text_atomic
 
 RECORDING_FILE = "recording.json"
 TOP_VIDEO = "top.mp4"
@@ -142,13 +143,6 @@ class RecordingInfo:
         if not path.is_file():
             raise ValueError(f"{directory}: no {RECORDING_FILE}; is this a recording folder <species>/<fish_id>/?")
         return cls.from_json(path.read_text(), source=str(path))
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary name and a rename."""
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text)
-    os.replace(partial, path)
 
 
 def _tuples(camera: dict[str, Any]) -> dict[str, Any]:

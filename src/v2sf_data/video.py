@@ -18,6 +18,8 @@ from types import TracebackType
 import av
 import numpy as np
 
+from v2sf_data.files import partial_path
+
 
 @dataclass(frozen=True)
 class EncoderSettings:
@@ -45,7 +47,7 @@ class VideoWriter:
             raise ValueError(f"video size must be even and positive for yuv420p, got {width}x{height}")
         self.path = Path(path)
         self.width, self.height = int(width), int(height)
-        self._partial = self.path.with_name(f".{self.path.name}.partial")
+        self._partial = partial_path(self.path)
         self._container = av.open(str(self._partial), mode="w", format="mp4")
         rate = Fraction(fps).limit_denominator(1001)
         self._stream = self._container.add_stream("libx264", rate=rate)

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from v2sf_data.contracts import SPECIES, STATIONS, frame_to_time, make_fish_id
+from v2sf_data.files import partial_path
 from v2sf_data.recording import (FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VIDEO, TRUTH_FILE, Camera, Generator,
                                  RecordingInfo, Tank)
 from v2sf_data.synth import kinematics, render
@@ -83,7 +84,7 @@ def synthesize(out: Path, request: SynthRequest, tank: Tank = PAPER_TANK) -> Pat
     final = recording_dir(out, request)
     if is_complete(final):
         return final
-    partial = final.with_name(f".{final.name}.partial")
+    partial = partial_path(final)
     if partial.exists():
         shutil.rmtree(partial)
     partial.mkdir(parents=True)

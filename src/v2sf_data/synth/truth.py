@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, fields
-from pathlib import Path
 
 import numpy as np
+
+from v2sf_data.files import load_npz, save_npz_atomic
 
 
 @dataclass(frozen=True)
@@ -50,17 +51,9 @@ class Truth:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write as compressed ``.npz`` through a temporary name and a rename."""
-        path = Path(path)
-        partial = path.with_name(f".{path.stem}.partial.npz")
-        np.savez_compressed(partial, **{field.name: getattr(self, field.name) for field in fields(self)})
-        os.replace(partial, path)
+        save_npz_atomic(path, {field.name: getattr(self, field.name) for field in fields(self)})
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Truth:
-        with np.load(path) as archive:
-            missing = [field.name for field in fields(cls) if field.name not in archive]
-            if missing:
-                raise ValueError(f"{path}: not a truth file, missing {missing}")
-            values = {field.name: archive[field.name] for field in fields(cls)}
-        values["body_length_m"] = float(values["body_length_m"])
-        return cls(**values)
+        values = load_npz(path, [field.name for field in fields(cls)], "truth")
+        return cls(**{**values, "body_length_m": float(values["body_length_m"])})

@@ -1,0 +1,44 @@
+"""Writing files so that an interruption never leaves one that looks finished.
+
+Everything is written to a hidden ``.<name>.partial`` beside its target and renamed into
+place when complete (``os.replace`` is atomic on one file system).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+
+def partial_path(path: str | os.PathLike) -> Path:
+    """The temporary name ``.<name>.partial`` a file is written under before it is renamed to ``path``."""
+    path = Path(path)
+    return path.with_name(f".{path.name}.partial")
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through its partial name and a rename."""
+    partial = partial_path(path)
+    partial.write_text(text)
+    os.replace(partial, path)
+
+
+def save_npz_atomic(path: str | os.PathLike, arrays: Mapping[str, object]) -> None:
+    """Write ``arrays`` as a compressed ``.npz`` at ``path`` through its partial name and a rename."""
+    partial = partial_path(path)
+    with open(partial, "wb") as file:
+        np.savez_compressed(file, **{name: np.asarray(value) for name, value in arrays.items()})
+    os.replace(partial, path)
+
+
+def load_npz(path: str | os.PathLike, names: Iterable[str], kind: str) -> dict[str, np.ndarray]:
+    """The arrays ``names`` of the ``.npz`` at ``path``; ``ValueError`` naming the ``kind`` of file if any is missing."""
+    names = list(names)
+    with np.load(path) as archive:
+        missing = [name for name in names if name not in archive]
+        if missing:
+            raise ValueError(f"{path}: not a {kind} file, missing {missing}")
+        return {name: archive[name] for name in names}
