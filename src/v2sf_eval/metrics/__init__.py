@@ -24,8 +24,8 @@ from v2sf_eval.metrics.episode import (
     completion,
     episode_metrics,
 )
-from v2sf_eval.metrics.frequency import dominant_frequency
-from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity
 from v2sf_eval.metrics.paths import frechet_distance, to_start_frame
 
 __all__ = [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from v2sf_eval.metrics import _checks
+from v2sf_data import array_checks as _checks
 
 
 def wasserstein_curvature(sim_kappa: np.ndarray, real_kappa: np.ndarray) -> tuple[float, np.ndarray]:

@@ -9,11 +9,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from v2sf_data.contracts import N_STATIONS
-from v2sf_eval.metrics import _checks
+from v2sf_data import array_checks as _checks
 from v2sf_eval.metrics import names as n
 from v2sf_eval.metrics.curvature import wasserstein_curvature
-from v2sf_eval.metrics.frequency import dominant_frequency
-from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity
 from v2sf_eval.metrics.paths import frechet_distance, to_start_frame
 
 EpisodeMetrics = dict[str, float]

@@ -7,7 +7,7 @@ import math
 import numba
 import numpy as np
 
-from v2sf_eval.metrics import _checks
+from v2sf_data import array_checks as _checks
 
 
 def to_start_frame(xy: np.ndarray, heading0: float, body_length: float) -> np.ndarray:

@@ -1,6 +1,6 @@
-"""Input coercion and validation shared by the metric functions.
+"""Input coercion and validation shared by the array functions (locomotion signals, metrics).
 
-Every public metric calls these on entry so that a bad argument fails with a
+Every public array function calls these on entry so that a bad argument fails with a
 ``ValueError`` naming the argument, the expected form and what was received.
 """
 

@@ -1,10 +1,14 @@
-"""Tail-beat frequency from curvature: the dominant frequency of the body wave."""
+"""Locomotion signals summarised: tail-beat frequency of the body wave, mean swim speed.
+
+One definition shared by the extractor's per-fish summary and the benchmark's metrics
+(``v2sf_eval.metrics`` re-exports both).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from v2sf_eval.metrics import _checks
+from v2sf_data import array_checks as _checks
 
 _MIN_FFT_LENGTH = 8192
 """Zero-padded FFT length floor: 30 Hz / 8192 = 0.004 Hz bin spacing before interpolation."""
@@ -84,3 +88,35 @@ def _weighted_median(values: np.ndarray, weights: np.ndarray) -> float:
     order = np.argsort(values)
     cumulative = np.cumsum(weights[order])
     return float(values[order][np.searchsorted(cumulative, 0.5 * cumulative[-1])])
+
+
+def swim_speed(xy: np.ndarray, dt: float, body_length: float) -> float:
+    """Mean planar speed in body lengths per second.
+
+    Parameters
+    ----------
+    xy : (n, 2) float
+        Positions in the tank frame (m), one every ``dt`` seconds. A step touching a
+        NaN frame is dropped; at least one finite step is needed.
+    dt : float
+        Sampling interval (s).
+    body_length : float
+        Body length (m).
+
+    Returns
+    -------
+    float
+        Mean of the per-step speeds |x_{t+1} - x_t| / dt, in BL/s.
+
+    >>> swim_speed([[0.0, 0.0], [0.03, 0.04], [0.06, 0.08]], dt=0.5, body_length=0.1)
+    1.0
+    """
+    array = np.asarray(xy, dtype=float)
+    _checks.points("xy", array, dims=2)
+    dt = _checks.positive("dt", dt)
+    body_length = _checks.positive("body_length", body_length)
+    step = np.linalg.norm(np.diff(array, axis=0), axis=1)
+    step = step[~np.isnan(step)]
+    if step.size == 0:
+        raise ValueError("xy has no two consecutive finite frames; speed is undefined")
+    return float(step.mean() / dt / body_length)
