@@ -11,6 +11,8 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 
 def partial_path(path: str | os.PathLike) -> Path:
@@ -23,6 +25,13 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` through its partial name and a rename."""
     partial = partial_path(path)
     partial.write_text(text)
+    os.replace(partial, path)
+
+
+def write_parquet_atomic(path: str | os.PathLike, table: pa.Table) -> None:
+    """Write a pyarrow ``table`` as Parquet at ``path`` through its partial name and a rename."""
+    partial = partial_path(path)
+    pq.write_table(table, partial)
     os.replace(partial, path)
 
 

@@ -29,6 +29,8 @@ class EncoderSettings:
     """Constant rate factor (lower = better quality; about 18 is visually lossless)."""
     preset: str = "ultrafast"
     """x264 speed/compression trade-off."""
+    keyframe_interval_s: float = 1.0
+    """A keyframe every second: readers can sample the video cheaply (background estimation)."""
 
 
 DEFAULT_ENCODER = EncoderSettings()
@@ -56,7 +58,7 @@ class VideoWriter:
         self._stream.options = {
             "crf": str(encoder.crf),
             "preset": encoder.preset,
-            "x264-params": "bframes=0:threads=1",
+            "x264-params": f"bframes=0:threads=1:keyint={max(1, round(fps * encoder.keyframe_interval_s))}",
         }
         self.frames_written = 0
 
@@ -86,6 +88,10 @@ class VideoWriter:
                 self._partial.unlink(missing_ok=True)
 
 
+class VideoError(ValueError):
+    """A video that cannot be opened or decoded; the message names the file."""
+
+
 @dataclass(frozen=True)
 class VideoInfo:
     """What a video file says about itself."""
@@ -95,22 +101,113 @@ class VideoInfo:
     width: int
     height: int
     codec: str
+    n_keyframes: int
+
+
+def _open(path: str | os.PathLike) -> av.container.InputContainer:
+    if not Path(path).is_file():
+        raise VideoError(f"{path}: no such video file")
+    try:
+        container = av.open(str(path))
+    except av.error.FFmpegError as exc:
+        raise VideoError(f"{path}: not a readable video ({exc})") from None
+    if not container.streams.video:
+        container.close()
+        raise VideoError(f"{path}: the file holds no video stream")
+    return container
 
 
 def video_info(path: str | os.PathLike) -> VideoInfo:
-    """Frame count, rate, size and codec of the first video stream of ``path``."""
-    with av.open(str(path)) as container:
+    """Frame and keyframe counts (from the packets, without decoding), rate, size and codec."""
+    with _open(path) as container:
         stream = container.streams.video[0]
-        n_frames = stream.frames or sum(1 for _ in container.demux(stream) if _.size)
-        return VideoInfo(n_frames, float(stream.average_rate), stream.width, stream.height, stream.codec_context.name)
+        n_frames = n_keyframes = 0
+        try:
+            for packet in container.demux(stream):
+                if packet.size:
+                    n_frames += 1
+                    n_keyframes += bool(packet.is_keyframe)
+        except av.error.FFmpegError:
+            pass  # a truncated file: count what is there
+        rate = float(stream.average_rate or stream.guessed_rate or 0.0)
+        return VideoInfo(n_frames, rate, stream.width, stream.height, stream.codec_context.name, n_keyframes)
+
+
+_PLANAR_LUMA = {"yuv420p", "yuvj420p", "yuv422p", "yuvj422p", "yuv444p", "yuvj444p", "nv12", "gray"}
+
+
+def _luma(frame: av.VideoFrame) -> np.ndarray:
+    """The grey levels ``(height, width) uint8`` of a decoded frame (its Y plane, without conversion when planar)."""
+    if frame.format.name not in _PLANAR_LUMA:
+        return frame.to_ndarray(format="gray")
+    plane = frame.planes[0]
+    return np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, : plane.width]
+
+
+class FrameReader:
+    """Decode a video frame by frame: iterate for ``(time_s, image)``.
+
+    ``luma=True`` yields grey levels ``(height, width) uint8`` (the Y plane, read-only
+    view), otherwise RGB ``(height, width, 3) uint8``. Streams: memory does not grow with
+    the length. A decoding error after the first frame (a truncated file) ends the
+    iteration instead of raising; ``error`` then says what happened and ``frames_read``
+    how far it got. Times are the frames' timestamps relative to the first frame.
+    """
+
+    def __init__(self, path: str | os.PathLike, luma: bool = False) -> None:
+        self.path, self.luma = Path(path), luma
+        self.error: str | None = None
+        self.frames_read = 0
+
+    def __iter__(self) -> Iterator[tuple[float, np.ndarray]]:
+        with _open(self.path) as container:
+            stream = container.streams.video[0]
+            start = None
+            frames = container.decode(stream)
+            while True:
+                try:
+                    frame = next(frames)
+                except StopIteration:
+                    break
+                except av.error.FFmpegError as exc:
+                    if self.frames_read == 0:
+                        raise VideoError(f"{self.path}: cannot decode the first frame ({exc})") from None
+                    self.error = f"decoding stopped after frame {self.frames_read}: {exc}"
+                    break
+                start = frame.pts if start is None else start
+                self.frames_read += 1
+                image = _luma(frame) if self.luma else frame.to_ndarray(format="rgb24")
+                yield float((frame.pts - start) * stream.time_base), image
 
 
 def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
-    """Decode ``path`` frame by frame, yielding ``(time_s, rgb (height, width, 3) uint8)``.
+    """Decode ``path`` frame by frame, yielding ``(time_s, rgb (height, width, 3) uint8)`` (see :class:`FrameReader`)."""
+    return iter(FrameReader(path))
 
-    Streams: memory does not grow with the length of the video.
+
+def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None = None) -> list[np.ndarray]:
+    """About ``n_samples`` grey frames spread evenly over the video, for a background estimate.
+
+    Keyframes are decoded alone when there are at least ``n_samples // 2`` of them (a
+    pass that costs about one keyframe interval's share of a full decode); otherwise the
+    whole video is decoded once and every k-th frame kept. Memory: ``n_samples`` frames.
     """
-    with av.open(str(path)) as container:
+    info = info or video_info(path)
+    if info.n_frames == 0:
+        raise VideoError(f"{path}: the video has no frames")
+    keyframes_only = info.n_keyframes >= max(n_samples // 2, 1)
+    count = info.n_keyframes if keyframes_only else info.n_frames
+    wanted = set(np.linspace(0, count - 1, min(n_samples, count)).round().astype(int).tolist())
+    samples = []
+    with _open(path) as container:
         stream = container.streams.video[0]
-        for frame in container.decode(stream):
-            yield float(frame.pts * stream.time_base), frame.to_ndarray(format="rgb24")
+        if keyframes_only:
+            stream.codec_context.skip_frame = "NONKEY"
+        try:
+            for index, frame in enumerate(container.decode(stream)):
+                if index in wanted:
+                    samples.append(_luma(frame).copy())
+        except av.error.FFmpegError as exc:
+            if not samples:
+                raise VideoError(f"{path}: cannot decode ({exc})") from None
+    return samples

@@ -17,7 +17,8 @@ from scipy.ndimage import gaussian_filter1d
 N_MIDLINE_POINTS = 41
 CONTOUR_SMOOTHING = 0.01
 """Gaussian smoothing of the contour, as a fraction of its perimeter."""
-
+MAX_OUTLINE_POINTS = 600
+"""Cross-sections are found on at most this many outline points (every k-th of a long contour)."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,8 @@ def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: in
     if len(side_a) < 3 or len(side_b) < 3 or perimeter <= 0:
         raise ValueError("degenerate contour: its two sides could not be separated")
     a, b = _resample(side_a, n_points), _resample(side_b, n_points)
-    centre, half_width = _recentre((a + b) / 2, smooth)
+    outline = smooth[:: max(1, len(smooth) // MAX_OUTLINE_POINTS)]
+    centre, half_width = _recentre((a + b) / 2, outline)
     line = Midline(centre, half_width)
     front, back = line.half_width[: n_points * 2 // 5].mean(), line.half_width[-(n_points * 2 // 5) :].mean()
     return line if front >= back else line.reversed()

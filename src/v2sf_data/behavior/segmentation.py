@@ -1,8 +1,9 @@
-"""Finding the fish in a top-view frame: background, tank mask, foreground, blob choice.
+"""Finding the fish in a frame: background, view mask, foreground, blob choice.
 
-All thresholds are relative (to the frame's own noise or to the fish's own contrast) and
-all sizes are relative to the blob, so the same settings work from a 1.5 cm fry at one
-third resolution to a 31 cm catfish at full resolution.
+All thresholds are relative (to the video's own noise or to the fish's own contrast) and
+all sizes are relative to the fish, so the same settings work from a 1.5 cm fry at one
+third resolution to a 31 cm catfish at full resolution. Frames are grey levels
+``(H, W) uint8``; the fish is darker than the tank behind it.
 """
 
 from __future__ import annotations
@@ -26,81 +27,142 @@ class SegmentationPreset:
     gate_bl: float = 1.0
     """A blob whose centroid moved more than this many body lengths since the last frame is not taken
     while a closer one exists."""
+    window_bl: float = 0.9
+    """While tracking, the search window's half-size around the last centroid (BL: the fish's own
+    half-extent plus a fast frame-to-frame move); the whole view is searched when the window
+    holds no blob or cuts the one it holds."""
+    background_samples: int = 25
+    """Frames (spread over the video) whose per-pixel median is the empty tank."""
 
 
 DEFAULT_SEGMENTATION = SegmentationPreset()
 
 
-def grey(frame: np.ndarray) -> np.ndarray:
-    """Float32 grey levels ``(H, W)`` of an RGB frame ``(H, W, 3)``."""
-    return frame.astype(np.float32).mean(axis=2)
+def view_mask(camera: Camera, tank: Tank) -> np.ndarray:
+    """Pixels ``(H, W) bool`` of a view that look into the water (walls, air and what lies beyond excluded).
 
-
-def median_background(frames: list[np.ndarray]) -> np.ndarray:
-    """Per-pixel median of grey frames ``[(H, W), ...]``: the empty tank where the fish keeps moving."""
-    if len(frames) < 3:
-        raise ValueError(f"a median background needs at least 3 frames, got {len(frames)}")
-    return np.median(np.stack(frames), axis=0).astype(np.float32)
-
-
-def tank_mask(camera: Camera, tank: Tank) -> np.ndarray:
-    """Pixels ``(H, W) bool`` of the top view that look into the tank (the walls and what lies beyond excluded)."""
+    The view's image plane spans two tank axes (x, y for the top view; x, z for the front
+    view); a pixel is inside when both coordinates lie within the water volume.
+    """
     v, u = np.mgrid[0 : camera.height, 0 : camera.width]
     world = camera.unproject(np.column_stack([u.ravel(), v.ravel()])).reshape(camera.height, camera.width, 3)
-    return (world[..., 0] > 0) & (world[..., 0] < tank.length_m) & (world[..., 1] > 0) & (world[..., 1] < tank.width_m)
+    extent = np.array([tank.length_m, tank.width_m, tank.water_depth_m])
+    in_plane = np.flatnonzero(np.abs(np.asarray(camera.rotation)[:2]).sum(axis=0) > 0.5)
+    inside = np.ones((camera.height, camera.width), bool)
+    for axis in in_plane:
+        inside &= (world[..., axis] > 0) & (world[..., axis] < extent[axis])
+    return inside
 
 
-def noise_sigma(difference: np.ndarray, roi: np.ndarray) -> float:
-    """Robust standard deviation (MAD) of a background difference inside ``roi``."""
-    values = difference[roi]
-    return float(1.4826 * np.median(np.abs(values - np.median(values)))) + 1e-3
+@dataclass(frozen=True)
+class Background:
+    """The empty view: median grey levels (0 outside the water) and the candidate threshold."""
+
+    image: np.ndarray
+    """(H, W) uint8, 0 where ``mask`` is False (so nothing there is ever darker)."""
+    mask: np.ndarray
+    """(H, W) bool, pixels that look into the water."""
+    threshold: float
+    """Grey levels a pixel must be darker than the background by to be a candidate."""
+
+    @classmethod
+    def from_frames(cls, frames: list[np.ndarray], mask: np.ndarray,
+                    preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Background:
+        """Per-pixel median (upper median for an even count) of grey frames ``[(H, W) uint8, ...]``; the threshold from their robust noise."""
+        if len(frames) < 3:
+            raise ValueError(f"a median background needs at least 3 frames, got {len(frames)}")
+        stack = np.stack(frames)
+        if stack.shape[1:] != mask.shape:
+            raise ValueError(f"frames of {stack.shape[1:]} do not match the view's {mask.shape} pixels; "
+                             "is the calibration in recording.json for this video?")
+        middle = len(stack) // 2
+        median = np.empty(stack.shape[1:], np.uint8)
+        for row in range(0, stack.shape[1], 64):  # in bands of rows: the partition stays in cache
+            median[row : row + 64] = np.partition(stack[:, row : row + 64], middle, axis=0)[middle]
+        sample = mask & (np.arange(mask.size).reshape(mask.shape) % 7 == 0)  # a 1/7 pixel sample sets the noise
+        residual = stack[:, sample].astype(np.int16) - median[sample]
+        sigma = 1.4826 * float(np.median(np.abs(residual))) + 0.5  # MAD; +0.5: quantised grey levels
+        image = np.where(mask, median, 0).astype(np.uint8)
+        return cls(image, mask, preset.noise_threshold * sigma)
 
 
 @dataclass(frozen=True)
 class Blob:
-    """One connected dark region: its mask (in its bounding box), contour and centroid, in pixels."""
+    """One dark region: its mask (in its bounding box), contour and centroid, in image pixels."""
 
     mask: np.ndarray
     """(h, w) bool inside the box."""
     origin: tuple[int, int]
     """(u, v) of the box's top-left pixel."""
     contour: np.ndarray
-    """(k, 2) outer contour points (u, v), in image pixels."""
+    """(k, 2) outer contour points (u, v)."""
     centroid: np.ndarray
     """(2,) area centroid (u, v)."""
     area: int
+    cut_by_edge: bool
+    """The region touches the image border: part of the fish is out of view."""
 
 
-def find_fish(frame_grey: np.ndarray, background: np.ndarray, roi: np.ndarray,
-              previous: np.ndarray | None = None, body_length_px: float | None = None,
-              preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Blob | None:
-    """The fish in one frame: the largest dark blob inside the tank (or, once the fish is
-    being tracked, the largest one near its previous centroid). None if there is none."""
-    darker = np.where(roi, background - frame_grey, 0.0).astype(np.float32)
-    sigma = noise_sigma(darker, roi)
-    candidates = (darker > preset.noise_threshold * sigma).astype(np.uint8)
-    count, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
-    order = [i for i in np.argsort(-stats[1:, cv2.CC_STAT_AREA]) + 1 if stats[i, cv2.CC_STAT_AREA] >= preset.min_area_px]
-    if not order:
+def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | None = None,
+              body_length_px: float | None = None, preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Blob | None:
+    """The fish in one grey frame: the largest dark blob in the water or, once tracked (``previous``
+    centroid and ``body_length_px`` known), the largest one near the previous centroid. None if none."""
+    if frame.shape != background.image.shape:
+        raise ValueError(f"frame of {frame.shape} pixels does not match the background's {background.image.shape}")
+    if previous is not None and body_length_px:
+        half = preset.window_bl * body_length_px
+        u0, v0 = (max(int(c - half), 0) for c in previous)
+        u1, v1 = min(int(previous[0] + half) + 1, frame.shape[1]), min(int(previous[1] + half) + 1, frame.shape[0])
+        if u1 > u0 and v1 > v0:
+            blob = _find_in(frame, background, (u0, v0, u1, v1), previous, body_length_px, preset)
+            if blob is not None and not _touches(blob, (u0, v0, u1, v1), frame.shape):
+                return blob
+    return _find_in(frame, background, (0, 0, frame.shape[1], frame.shape[0]), previous, body_length_px, preset)
+
+
+def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, int]) -> bool:
+    """The blob reaches a side of the window that is not the image border (the window may cut it)."""
+    u0, v0, u1, v1 = window
+    v, u = np.nonzero(blob.mask)
+    u, v = u + blob.origin[0], v + blob.origin[1]
+    return bool((u0 > 0 and u.min() <= u0) or (v0 > 0 and v.min() <= v0)
+                or (u1 < shape[1] and u.max() >= u1 - 1) or (v1 < shape[0] and v.max() >= v1 - 1))
+
+
+def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, int, int], previous: np.ndarray | None,
+             body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
+    u0, v0, u1, v1 = window
+    darker = cv2.subtract(background.image[v0:v1, u0:u1], frame[v0:v1, u0:u1])
+    candidates = (darker > background.threshold).astype(np.uint8)
+    _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
+    labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= preset.min_area_px) + 1
+    if not labels_big.size:
         return None
+    order = labels_big[np.argsort(-stats[labels_big, cv2.CC_STAT_AREA], kind="stable")]
     chosen = order[0]
     if previous is not None and body_length_px:
-        near = [i for i in order if np.linalg.norm(centroids[i] - previous) <= preset.gate_bl * body_length_px]
-        chosen = near[0] if near else chosen
+        distance = np.linalg.norm(centroids[order] + (u0, v0) - previous, axis=1)
+        near = order[distance <= preset.gate_bl * body_length_px]
+        chosen = near[0] if near.size else chosen
     x, y, w, h = (int(stats[chosen, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     pad = 2
     x0, y0 = max(x - pad, 0), max(y - pad, 0)
-    x1, y1 = min(x + w + pad, frame_grey.shape[1]), min(y + h + pad, frame_grey.shape[0])
+    x1, y1 = min(x + w + pad, darker.shape[1]), min(y + h + pad, darker.shape[0])
     box = darker[y0:y1, x0:x1]
     region = labels[y0:y1, x0:x1] == chosen
     contrast = float(np.percentile(box[region], 90))
-    body = (box > preset.body_fraction * contrast) & cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    near_region = cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    body = (box > preset.body_fraction * contrast) & near_region
     count, sub_labels, sub_stats, _ = cv2.connectedComponentsWithStats(body.astype(np.uint8), connectivity=8)
     if count < 2:
         return None
     largest = 1 + int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA]))
     mask = sub_labels == largest
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    contour = max(contours, key=len)[:, 0, :].astype(float) + [x0, y0]
+    origin = (x0 + u0, y0 + v0)
+    contour = max(contours, key=len)[:, 0, :].astype(float) + origin
     v, u = np.nonzero(mask)
-    return Blob(mask, (x0, y0), contour, np.array([u.mean() + x0, v.mean() + y0]), int(mask.sum()))
+    height, width = frame.shape
+    cut = bool(u.min() + origin[0] == 0 or v.min() + origin[1] == 0
+               or u.max() + origin[0] == width - 1 or v.max() + origin[1] == height - 1)
+    return Blob(mask, origin, contour, np.array([u.mean() + origin[0], v.mean() + origin[1]]), int(mask.sum()), cut)

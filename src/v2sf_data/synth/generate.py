@@ -8,6 +8,7 @@ into place when complete; a finished recording is never rewritten.
 
 from __future__ import annotations
 
+import os
 import shutil
 from dataclasses import dataclass
 from contextlib import ExitStack
@@ -79,9 +80,9 @@ def is_complete(directory: Path) -> bool:
     return (directory / RECORDING_FILE).is_file()
 
 
-def synthesize(out: Path, request: SynthRequest, tank: Tank = PAPER_TANK) -> Path:
+def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER_TANK) -> Path:
     """Make the recording of ``request`` under ``out`` unless it already exists; returns its folder."""
-    final = recording_dir(out, request)
+    final = recording_dir(Path(out), request)
     if is_complete(final):
         return final
     partial = partial_path(final)

@@ -132,15 +132,17 @@ def curvature(plan: BodyPlan, fish: Individual, swim: Swim, xi: np.ndarray) -> n
 def midline(plan: BodyPlan, fish: Individual, swim: Swim) -> np.ndarray:
     """Midline points ``(N, N_SEGMENTS + 1, 3)`` in the tank frame (m) at ``DENSE_XI``.
 
-    Segments have length BL / N_SEGMENTS exactly; the mean segment angle equals the
-    heading and the width-weighted centroid of the points equals ``swim.centroid``.
+    Points run snout first. Segments have length BL / N_SEGMENTS exactly; their mean
+    direction points tail to snout along the heading (the fish swims head first), and the
+    width-weighted centroid of the points equals ``swim.centroid``.
     """
     fine_xi = np.linspace(0.0, 1.0, N_SEGMENTS * _INTEGRATION_SUBSTEPS + 1)
     kappa = curvature(plan, fish, swim, fine_xi)
     step = fine_xi[1] - fine_xi[0]
     angle = np.concatenate([np.zeros((len(kappa), 1)), np.cumsum((kappa[:, 1:] + kappa[:, :-1]) * step / 2, axis=1)], axis=1)
     mid_angle = angle[:, _INTEGRATION_SUBSTEPS // 2 :: _INTEGRATION_SUBSTEPS]
-    mid_angle = mid_angle - mid_angle.mean(axis=1, keepdims=True) + swim.heading[:, None]
+    # the tangent runs snout to tail, so it points opposite to the heading (tail to snout)
+    mid_angle = mid_angle - mid_angle.mean(axis=1, keepdims=True) + swim.heading[:, None] + np.pi
     segment = fish.body_length_m / N_SEGMENTS
     steps = segment * np.stack([np.cos(mid_angle), np.sin(mid_angle)], axis=2)
     points = np.concatenate([np.zeros((len(kappa), 1, 2)), np.cumsum(steps, axis=1)], axis=1)
@@ -222,7 +224,8 @@ def simulate(
         error = np.angle(np.exp(1j * (np.arctan2(*(waypoint - position)[::-1]) - heading)))
         limit = preset.turn_turn_rate if behaviour == Behaviour.TURN else preset.cruise_turn_rate
         turn_rate += (np.clip(preset.steering_gain * error, -limit, limit) - turn_rate) * dt / preset.turn_tau_s
-        bias_target = np.clip(turn_rate * bl / max(speed, preset.min_speed_bl_s * bl), -preset.max_bias, preset.max_bias)
+        # the body lies along its path; read snout to tail (against the motion) the path's curvature changes sign
+        bias_target = np.clip(-turn_rate * bl / max(speed, preset.min_speed_bl_s * bl), -preset.max_bias, preset.max_bias)
         bias += (bias_target - bias) * dt / preset.turn_tau_s
         wave_amplitude = min(amplitude, preset.max_curvature - abs(bias) * plan.gait.turn_bend(1.0))
 

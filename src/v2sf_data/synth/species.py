@@ -218,6 +218,16 @@ def measured_body_lengths() -> dict[str, np.ndarray]:
     return {species: np.array(values) for species, values in lengths.items()}
 
 
+def species_median_body_length(species: str) -> float:
+    """The typical body length (m) of ``species``: the median of the release's measured fish, or for
+    species without measurements the geometric middle of ``BodyPlan.body_length_range_m``."""
+    measured = measured_body_lengths().get(species)
+    if measured is not None and measured.size:
+        return float(np.median(measured))
+    low, high = BODY_PLANS[species].body_length_range_m
+    return float(np.sqrt(low * high))
+
+
 def draw_body_length(species: str, rng: np.random.Generator) -> float:
     """A body length (m) for a new fish of ``species``.
 

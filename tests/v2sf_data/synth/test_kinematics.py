@@ -45,7 +45,7 @@ def test_midline_is_exact(species, body_length, heading, phase, amplitude, bias,
     assert abs(segments.sum() / body_length - 1) < 1e-6
     steps = np.diff(points[:, :2], axis=0)
     mean_angle = np.unwrap(np.arctan2(steps[:, 1], steps[:, 0])).mean()
-    assert np.angle(np.exp(1j * (mean_angle - heading))) == pytest.approx(0, abs=1e-9)
+    assert np.angle(np.exp(1j * (mean_angle - heading - np.pi))) == pytest.approx(0, abs=1e-9)  # snout-to-tail steps
     weights = plan.width(DENSE_XI)
     np.testing.assert_allclose((weights[:, None] * points).sum(0) / weights.sum(), centroid, atol=1e-12)
     truth = kinematics.curvature(plan, fish, sample, DENSE_XI)[0]
@@ -87,6 +87,22 @@ def test_gait_lands_in_documented_ranges(long_swims, species):
     slow, fast = plan.gait.cruise_speed_bl_s
     assert slow <= np.median(speed_bl_s) <= fast
     assert np.abs(kinematics.curvature(plan, fish, swim, DENSE_XI)).max() < 4.0
+
+
+@pytest.mark.parametrize("species", SPECIES)
+def test_fish_swim_head_first_and_bend_into_their_turns(long_swims, species):
+    plan, fish, swim = long_swims[species]
+    points = kinematics.midline(plan, fish, swim)[..., :2]
+    body_axis = points[:, 0] - points[:, -1]  # tail to snout
+    velocity = np.gradient(swim.centroid[:, :2], axis=0)
+    moving = np.linalg.norm(velocity, axis=1) > 0
+    assert np.mean(np.einsum("td,td->t", body_axis, velocity)[moving] > 0) > 0.99
+    # Turning left (heading increasing) the snout points left of the body: read snout to
+    # tail, the midline curves clockwise (negative kappa), and the other way round.
+    turn_rate = np.gradient(np.unwrap(swim.heading))
+    mean_kappa = kinematics.curvature(plan, fish, swim, DENSE_XI).mean(axis=1)
+    turning = np.abs(turn_rate) > np.percentile(np.abs(turn_rate), 75)
+    assert np.mean(np.sign(mean_kappa[turning]) == -np.sign(turn_rate[turning])) > 0.9
 
 
 def test_all_behaviours_occur(long_swims):

@@ -1,0 +1,281 @@
+"""From a recording to the fish's behaviour: body length, 30 Hz path, heading, speed, curvature.
+
+:func:`extract_recording` reads a recording folder (top and front views with their
+calibration); :func:`extract_top_video` does the same for a bare top-view video whose
+scale is given. Both track the fish frame by frame (:mod:`tracking`), turn the top-view
+midlines into metres in the tank frame, measure the body length, grade every frame
+(:mod:`quality`), resample to the 30 Hz control rate and summarise.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import median_filter
+from scipy.signal import savgol_filter
+
+from v2sf_data.argparsing import package_version
+from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify, is_clean
+from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
+from v2sf_data.behavior.table import Behavior, Summary, quality_counts
+from v2sf_data.behavior.tracking import ViewTrack, track_fish
+from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
+from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_data.midline import curvature_at_stations
+from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
+from v2sf_data.synth.species import species_median_body_length
+from v2sf_data.video import video_info
+
+
+@dataclass(frozen=True)
+class BodyLengthPreset:
+    min_frames: int = 150
+    """A view measures the body length only from at least this many valid frames."""
+    running_window: int = 31
+    """Frames in the running median that rejects outlying lengths."""
+    accepted_ratio: tuple[float, float] = (0.4, 2.5)
+    """A frame's length is rejected outside this range of the running median."""
+    min_lateral_ratio: float = 0.9
+    """Front view: only frames where the top-view midline spans at least this fraction of its
+    length along the tank (fish seen from the side within about 25 degrees)."""
+    plausible_m: tuple[float, float] = (0.01, 0.5)
+    """Body lengths outside this range are errors (wrong px-per-metre), never results."""
+    max_view_disagreement: float = 0.10
+    """Relative front/top disagreement above which the summary carries a warning."""
+
+
+@dataclass(frozen=True)
+class ExtractionPreset:
+    segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
+    quality: QualityPreset = DEFAULT_QUALITY
+    body_length: BodyLengthPreset = field(default_factory=BodyLengthPreset)
+    midline_noise_px: float = 0.4
+    """Positional noise of a contour midline point (px); sets the curvature spline's smoothing."""
+    path_window_s: float = 0.3
+    """Savitzky-Golay window smoothing the 30 Hz path and giving its velocity."""
+
+
+DEFAULT_EXTRACTION = ExtractionPreset()
+
+
+class ExtractionError(ValueError):
+    """The recording gives no usable behaviour (no fish, implausible size); the message says why."""
+
+
+@dataclass(frozen=True)
+class Extraction:
+    behavior: Behavior
+    summary: Summary
+
+
+def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = DEFAULT_EXTRACTION,
+                      on_frame: Callable[[], None] | None = None) -> Extraction:
+    """Behaviour of the fish in the recording folder ``directory`` (``recording.json``, ``top.mp4``,
+    ``front.mp4``). ``on_frame`` is called once per decoded video frame (both views)."""
+    directory = Path(directory)
+    info = RecordingInfo.load(directory)
+    top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation, on_frame=on_frame)
+    front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
+                       on_frame=on_frame)
+    return _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
+                    front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
+
+
+def extract_top_video(path: str | os.PathLike, px_per_m: float, species: str, fish_id: str | None = None,
+                      tank: Tank = PAPER_TANK, preset: ExtractionPreset = DEFAULT_EXTRACTION,
+                      on_frame: Callable[[], None] | None = None) -> Extraction:
+    """Behaviour from a bare top-view video at ``px_per_m`` (camera looking straight down, image
+    centre over the tank centre, image x along the tank). The body length comes from this view."""
+    if not (np.isfinite(px_per_m) and px_per_m > 0):
+        raise ValueError(f"px-per-metre must be a finite number > 0, got {px_per_m!r}")
+    if species not in SPECIES:
+        raise ValueError(f"unknown species {species!r}; choose one of {', '.join(SPECIES)}")
+    video = video_info(path)
+    camera = Camera("top", video.width, video.height, float(px_per_m), TOP_ROTATION,
+                    (tank.length_m / 2, tank.width_m / 2, 0.0))
+    top = track_fish(path, camera, tank, preset=preset.segmentation, on_frame=on_frame)
+    return _extract(top, camera, species, fish_id or f"{species}_000", preset, front=None, source=str(path))
+
+
+def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset: ExtractionPreset,
+             front: tuple[ViewTrack, Camera, float] | None, source: str) -> Extraction:
+    if not top.measured.any():
+        raise ExtractionError(f"{source}: no fish found in any of the {len(top.t_s)} top-view frames "
+                              f"({int(top.found.sum())} had a dark region, none a usable outline); "
+                              "is there a fish, and is the background lighter than the fish?")
+    warnings = [f"top view: {top.decode_error}"] if top.decode_error else []
+    midline_m = camera.unproject(top.midline_px.reshape(-1, 2))[:, :2].reshape(top.midline_px.shape)
+    length_m = np.where(top.measured, np.linalg.norm(np.diff(midline_m, axis=1), axis=2).sum(axis=1), np.nan)
+    noise_m = preset.midline_noise_px / camera.px_per_m
+    kappa_per_m = np.full((len(top.t_s), N_STATIONS), np.nan)
+    for index in np.flatnonzero(top.measured):
+        kappa_per_m[index] = curvature_at_stations(midline_m[index], body_length=1.0, noise_bl=noise_m)
+
+    sizes = preset.body_length
+    top_length = _robust_length(length_m, top.measured, sizes)
+    front_length = None
+    if front is not None:
+        front_track, front_camera, offset = front
+        if front_track.decode_error:
+            warnings.append(f"front view: {front_track.decode_error}")
+        front_length = _front_body_length(front_track, front_camera, offset, top, midline_m, length_m, sizes)
+    body_length, size_source = _choose_body_length(front_length, top_length, species)
+    low, high = sizes.plausible_m
+    if not low <= body_length <= high:
+        raise ExtractionError(
+            f"{source}: measured body length {body_length * 100:.3g} cm ({size_source}) is outside the plausible "
+            f"{low * 100:.3g}-{high * 100:.3g} cm; check the px-per-metre calibration ({camera.px_per_m:g} px/m "
+            "for the top view)")
+    if front_length is not None and top_length is not None and \
+            abs(front_length / top_length - 1) > sizes.max_view_disagreement:
+        warnings.append(f"body length from the front view ({front_length * 100:.3g} cm) and the top view "
+                        f"({top_length * 100:.3g} cm) differ by more than "
+                        f"{sizes.max_view_disagreement:.0%}; check both calibrations")
+
+    kappa_bl = kappa_per_m * body_length
+    with np.errstate(invalid="ignore"):
+        max_kappa = np.max(np.abs(kappa_bl), axis=1)
+    quality = classify(top.found, top.degenerate, length_m, max_kappa, preset.quality)
+    centroid_m = camera.unproject(top.centroid_px)[:, :2]
+    heading = _heading(midline_m)
+    behavior = to_control_rate(top.t_s, centroid_m, heading, kappa_bl, quality, preset.path_window_s)
+
+    clean = behavior.clean
+    if clean.sum() >= 2:
+        kappa_clean = np.where(clean[:, None], behavior.kappa_bl, np.nan)
+        frequency = dominant_frequency(kappa_clean, CONTROL_DT_S) if clean.sum() >= 8 else float("nan")
+        path = np.where(clean[:, None], behavior.xy_m, np.nan)
+        speed = swim_speed(path, CONTROL_DT_S, body_length) if _has_consecutive(clean) else float("nan")
+    else:
+        frequency = speed = float("nan")
+        warnings.append("fewer than 2 clean frames: no tail-beat frequency or swim speed")
+    summary = Summary(
+        fish_id=fish_id, species=species, body_length_m=float(body_length), size_source=size_source,
+        n_frames=behavior.n_frames, n_clean=int(clean.sum()),
+        dominant_freq_hz=_json_number(frequency), swim_speed_bl_s=_json_number(speed),
+        body_length_front_m=front_length, body_length_top_m=top_length,
+        quality_counts=quality_counts(behavior.quality),
+        video={"frames_expected": top.n_frames_expected, "frames_decoded": len(top.t_s),
+               "duration_s": float(top.t_s[-1]) if len(top.t_s) else 0.0},
+        warnings=warnings, extractor_version=package_version(),
+    )
+    return Extraction(behavior, summary)
+
+
+def _json_number(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _has_consecutive(clean: np.ndarray) -> bool:
+    return bool(np.any(clean[1:] & clean[:-1]))
+
+
+def _robust_length(lengths: np.ndarray, valid: np.ndarray, preset: BodyLengthPreset) -> float | None:
+    """Median of ``lengths`` over ``valid`` frames within ``accepted_ratio`` of their running median;
+    None with fewer than ``min_frames`` such frames."""
+    values = lengths[valid & np.isfinite(lengths)]
+    if len(values) < preset.min_frames:
+        return None
+    running = median_filter(values, size=min(preset.running_window, len(values)), mode="nearest")
+    low, high = preset.accepted_ratio
+    kept = values[(values >= low * running) & (values <= high * running)]
+    return float(np.median(kept)) if len(kept) >= preset.min_frames else None
+
+
+def _front_body_length(front: ViewTrack, camera: Camera, sync_offset_s: float, top: ViewTrack,
+                       top_midline_m: np.ndarray, top_length_m: np.ndarray, preset: BodyLengthPreset) -> float | None:
+    """Body length from the side silhouette: its length in the front view, divided by how much of
+    the fish's length lies along the tank at that instant (measured on the synchronised top-view
+    midline), over frames where the fish is seen nearly side-on."""
+    if not front.measured.any():
+        return None
+    span_x = np.abs(top_midline_m[:, 0, 0] - top_midline_m[:, -1, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lateral = span_x / top_length_m
+    index = np.clip(np.searchsorted(front.t_s, top.t_s + sync_offset_s), 0, len(front.t_s) - 1)
+    previous = np.clip(index - 1, 0, len(front.t_s) - 1)
+    nearer = np.abs(front.t_s[previous] - (top.t_s + sync_offset_s)) < np.abs(front.t_s[index] - (top.t_s + sync_offset_s))
+    index = np.where(nearer, previous, index)
+    front_length_m = front.midline_length_px[index] / camera.px_per_m
+    valid = front.measured[index] & top.measured & (lateral >= preset.min_lateral_ratio)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _robust_length(front_length_m / lateral, valid, preset)
+
+
+def _choose_body_length(front_m: float | None, top_m: float | None, species: str) -> tuple[float, str]:
+    if front_m is not None:
+        return front_m, "front_view"
+    if top_m is not None:
+        return top_m, "top_view"
+    return species_median_body_length(species), "species_median"
+
+
+def _heading(midline_m: np.ndarray) -> np.ndarray:
+    """Mean tangent angle (rad) of each head-first midline ``(T, n, 2)``, pointing tail to head."""
+    steps = midline_m[:, :-1] - midline_m[:, 1:]
+    unit = steps / np.linalg.norm(steps, axis=2, keepdims=True)
+    mean = np.nanmean(unit, axis=1) if np.isfinite(unit).any() else np.full((len(midline_m), 2), np.nan)
+    return np.arctan2(mean[:, 1], mean[:, 0])
+
+
+def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.ndarray, kappa_bl: np.ndarray,
+                    quality: np.ndarray, path_window_s: float = DEFAULT_EXTRACTION.path_window_s) -> Behavior:
+    """Resample per-video-frame measurements (times ``t_s``) to the 30 Hz grid starting at ``t_s[0]``.
+
+    Values are interpolated linearly between the two video frames around each 30 Hz instant
+    (NaN if either is missing; the frame itself when the instant falls on it). A 30 Hz frame
+    is clean only if both video frames are; otherwise it takes the first failing code. The
+    path is then smoothed (Savitzky-Golay, ``path_window_s``, quadratic) over each run of
+    measured frames, which also gives the speed.
+    """
+    t_s = np.asarray(t_s, float)
+    n = int(np.floor((t_s[-1] - t_s[0]) * CONTROL_RATE_HZ + 1e-9)) + 1
+    grid = t_s[0] + np.arange(n) / CONTROL_RATE_HZ
+    right = np.clip(np.searchsorted(t_s, grid, side="right"), 1, max(len(t_s) - 1, 1))
+    left = right - 1
+    span = t_s[right] - t_s[left] if len(t_s) > 1 else np.ones(n)
+    weight = np.clip((grid - t_s[left]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
+    on_left = weight < 1e-9
+
+    def interpolate(values: np.ndarray) -> np.ndarray:
+        values = np.asarray(values, float)
+        w = weight.reshape((-1,) + (1,) * (values.ndim - 1))
+        mixed = (1 - w) * values[left] + w * values[right]
+        return np.where(on_left.reshape(w.shape), values[left], mixed)
+
+    unwrapped = _unwrap_with_gaps(heading_rad)
+    heading = np.angle(np.exp(1j * interpolate(unwrapped)))
+    q_left, q_right = quality[left], quality[right]
+    quality_30 = np.where(on_left | (q_left != Quality.OK), q_left, q_right).astype(np.int8)
+    xy, velocity = _smooth_path(interpolate(centroid_m), max(3, int(round(path_window_s * CONTROL_RATE_HZ)) | 1))
+    return Behavior(grid - t_s[0], xy, heading, np.linalg.norm(velocity, axis=1), interpolate(kappa_bl), quality_30)
+
+
+def _unwrap_with_gaps(angle: np.ndarray) -> np.ndarray:
+    """``np.unwrap`` over the finite samples, NaN kept in place."""
+    angle = np.asarray(angle, float).copy()
+    finite = np.isfinite(angle)
+    angle[finite] = np.unwrap(angle[finite])
+    return angle
+
+
+def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Savitzky-Golay smoothed positions and velocity (per second) over each run of finite rows;
+    runs shorter than ``window`` keep their positions and get NaN velocity."""
+    smooth, velocity = xy.copy(), np.full_like(xy, np.nan)
+    finite = np.isfinite(xy).all(axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, finite.astype(np.int8), 0]))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        if stop - start >= window:
+            run = xy[start:stop]
+            smooth[start:stop] = savgol_filter(run, window, 2, axis=0)
+            velocity[start:stop] = savgol_filter(run, window, 2, deriv=1, delta=CONTROL_DT_S, axis=0)
+    return smooth, velocity
+
+
+__all__ = ["DEFAULT_EXTRACTION", "BodyLengthPreset", "Extraction", "ExtractionError", "ExtractionPreset",
+           "extract_recording", "extract_top_video", "is_clean", "to_control_rate"]

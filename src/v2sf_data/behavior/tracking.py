@@ -1,0 +1,126 @@
+"""Tracking the fish through one view: silhouette and midline in every video frame.
+
+One streaming pass over the video (plus a cheap pass over its keyframes for the median
+background); memory holds one frame and the per-frame measurements, never the video.
+The same tracker serves the top view (midline, path, curvature) and the front view (the
+side silhouette's length for the body length).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from v2sf_data.behavior.contour_midline import N_MIDLINE_POINTS, midline_from_contour, orient
+from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, SegmentationPreset, find_fish, view_mask
+from v2sf_data.recording import Camera, Tank
+from v2sf_data.video import FrameReader, VideoError, sample_luma, video_info
+
+HEAD_MEMORY_FRAMES = 3
+"""After a gap longer than this, the head is chosen afresh (wider half) instead of by proximity."""
+MIN_BLOB_FRACTION = 0.25
+"""A region smaller than this fraction of the track's median area is degenerate (a fragment)."""
+
+
+@dataclass(frozen=True)
+class ViewTrack:
+    """Per-video-frame measurements of one view, in image pixels (NaN where absent)."""
+
+    t_s: np.ndarray
+    """(T,) frame time (s) from the video's timestamps, first frame = 0."""
+    found: np.ndarray
+    """(T,) bool, a candidate region was found."""
+    degenerate: np.ndarray
+    """(T,) bool, the region gave no usable midline."""
+    centroid_px: np.ndarray
+    """(T, 2) area centroid (u, v)."""
+    midline_px: np.ndarray
+    """(T, N_MIDLINE_POINTS, 2) midline (u, v), head first."""
+    area_px: np.ndarray
+    """(T,) region area."""
+    n_frames_expected: int
+    """Frames the container announces (a truncated file decodes fewer)."""
+    decode_error: str | None
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(T,) bool, frames with a midline."""
+        return self.found & ~self.degenerate
+
+    @property
+    def midline_length_px(self) -> np.ndarray:
+        return np.linalg.norm(np.diff(self.midline_px, axis=1), axis=2).sum(axis=1)
+
+
+def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
+               preset: SegmentationPreset = DEFAULT_SEGMENTATION,
+               on_frame: Callable[[], None] | None = None) -> ViewTrack:
+    """Find the fish and its midline in every frame of the video at ``path`` seen by ``camera``."""
+    info = video_info(path)
+    if info.n_frames == 0:
+        raise VideoError(f"{path}: the video has no frames")
+    if (info.width, info.height) != (camera.width, camera.height):
+        raise ValueError(f"{path}: video is {info.width}x{info.height} px but its camera '{camera.name}' is "
+                         f"calibrated for {camera.width}x{camera.height}; the calibration does not belong to this video")
+    background = Background.from_frames(sample_luma(path, preset.background_samples, info), view_mask(camera, tank), preset)
+    times, found, degenerate, centroids, midlines, areas = [], [], [], [], [], []
+    previous_centroid = previous_head = None
+    since_seen, length_px = 0, None
+    recent_lengths: list[float] = []
+    reader = FrameReader(path, luma=True)
+    for t, frame in reader:
+        blob = find_fish(frame, background, previous_centroid if since_seen <= HEAD_MEMORY_FRAMES else None,
+                         length_px, preset)
+        line = None
+        if blob is not None and not blob.cut_by_edge and blob.area >= preset.min_area_px:
+            try:
+                line = midline_from_contour(blob.contour, blob.centroid)
+            except ValueError:
+                line = None
+        if line is not None:
+            line = orient(line, previous_head if since_seen <= HEAD_MEMORY_FRAMES else None)
+            previous_centroid, previous_head, since_seen = blob.centroid, line.points[0], 0
+            recent_lengths = (recent_lengths + [line.length])[-31:]
+            length_px = float(np.median(recent_lengths))
+        else:
+            since_seen += 1
+        times.append(t)
+        found.append(blob is not None)
+        degenerate.append(blob is not None and line is None)
+        centroids.append(blob.centroid if blob is not None else (np.nan, np.nan))
+        midlines.append(line.points if line is not None else np.full((N_MIDLINE_POINTS, 2), np.nan))
+        areas.append(blob.area if blob is not None else np.nan)
+        if on_frame is not None:
+            on_frame()
+    track = ViewTrack(np.asarray(times), np.asarray(found), np.asarray(degenerate), np.asarray(centroids, float),
+                      np.asarray(midlines, float), np.asarray(areas, float), info.n_frames, reader.error)
+    return _consistent_heads(_drop_fragments(track))
+
+
+def _drop_fragments(track: ViewTrack) -> ViewTrack:
+    """Mark regions far smaller than the fish's usual silhouette degenerate (a fin or a part cut off)."""
+    if not track.measured.any():
+        return track
+    small = track.area_px < MIN_BLOB_FRACTION * np.nanmedian(track.area_px[track.measured])
+    return replace(track, degenerate=track.degenerate | (track.found & small))
+
+
+def _consistent_heads(track: ViewTrack) -> ViewTrack:
+    """Within each run of consecutive measured frames the head was kept by proximity; turn a whole
+    run around when its 'head' trails the motion more often than it leads (fish swim head first)."""
+    midline = track.midline_px.copy()
+    measured = track.measured
+    edges = np.flatnonzero(np.diff(np.r_[0, measured.astype(np.int8), 0]))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        if stop - start < 3:
+            continue
+        centre = track.centroid_px[start:stop]
+        motion = np.gradient(centre, axis=0)
+        forward = np.einsum("td,td->t", midline[start:stop, 0] - centre, motion)
+        moving = np.abs(forward) > 1e-9
+        if moving.sum() >= 3 and np.mean(forward[moving] < 0) > 0.5:
+            midline[start:stop] = midline[start:stop, ::-1]
+    return replace(track, midline_px=midline)
