@@ -27,13 +27,16 @@ True
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
+from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.contracts import N_STATIONS
-from v2sf_data.files import load_npz, save_npz_atomic
+from v2sf_data.files import load_npz, save_npz_atomic, write_text_atomic
 
 OWN_BASIS = "own"
 POOLED_BASIS = "species_pooled"
@@ -91,9 +94,13 @@ class BLM:
         """The BLM control update ``clip(a + clip(a_hat, -1, 1) * delta_a_max, -a_max, a_max)``."""
         return np.clip(np.asarray(a, float) + np.clip(a_hat, -1.0, 1.0) * self.delta_a_max, -self.a_max, self.a_max)
 
-    def save(self, path: str | os.PathLike) -> None:
-        """Write ``blm.npz`` through a temporary name and a rename."""
-        save_npz_atomic(path, {field.name: getattr(self, field.name) for field in fields(self)})
+    def save(self, path: str | os.PathLike, coefficients: np.ndarray | None = None) -> None:
+        """Write ``blm.npz`` through a temporary name and a rename; ``coefficients (T, k)`` (the fish's
+        frames encoded, NaN where not clean) are stored beside the model when given."""
+        arrays = {field.name: getattr(self, field.name) for field in fields(self)}
+        if coefficients is not None:
+            arrays["coefficients"] = coefficients
+        save_npz_atomic(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> BLM:
@@ -209,3 +216,57 @@ def _curvature(name: str, kappa: np.ndarray) -> np.ndarray:
     if not np.isfinite(array).all():
         raise ValueError(f"{name} contains NaN or infinite values; pass clean frames (NaN rows are not clean)")
     return array
+
+
+# --- files: the BLM of extracted fish ------------------------------------------------
+
+BLM_FILE = "blm.npz"
+BLM_SUMMARY_FILE = "blm.json"
+
+
+def load_coefficients(path: str | os.PathLike) -> np.ndarray:
+    """The per-frame coefficients ``(T, k)`` stored in a ``blm.npz`` (NaN where the frame is not clean)."""
+    return load_npz(path, ["coefficients"], "BLM with coefficients")["coefficients"]
+
+
+def fit_extracted(folders: list[Path], preset: BLMPreset = PAPER_BLM) -> dict[Path, BLM]:
+    """Fit and write the BLM of each extraction folder (``behavior.parquet`` + ``summary.json``).
+
+    A fish with fewer than ``preset.min_clean_frames`` clean frames takes the pooled basis of
+    the other fish of its species among ``folders``. Writes ``blm.npz`` (model and per-frame
+    coefficients) and ``blm.json`` (summary with the held-out reconstruction error) into each.
+    """
+    fish = {}
+    for folder in folders:
+        summary = Summary.load(folder / SUMMARY_FILE)
+        behavior = Behavior.load(folder / BEHAVIOR_FILE)
+        fish[folder] = (summary, behavior)
+    pooled: dict[str, BLM] = {}
+    fitted = {}
+    for folder, (summary, behavior) in fish.items():
+        if behavior.clean.sum() < preset.min_clean_frames and summary.species not in pooled:
+            donors = [(b.kappa_bl, b.clean) for s, b in fish.values()
+                      if s.species == summary.species and b.clean.sum() >= preset.min_clean_frames]
+            if not donors:
+                raise ValueError(
+                    f"{folder}: {summary.fish_id} has {int(behavior.clean.sum())} clean frames "
+                    f"(< {preset.min_clean_frames}) and no other {summary.species} among the fitted folders "
+                    "has enough for a pooled basis; fit it together with its species' other fish")
+            pooled[summary.species] = fit_pooled_basis(donors, preset.n_modes, preset)
+        blm = fit_blm(behavior.kappa_bl, behavior.clean, preset.n_modes, pooled.get(summary.species), preset)
+        clean = behavior.clean
+        coefficients = np.full((behavior.n_frames, blm.n_modes), np.nan)
+        coefficients[clean] = blm.encode(behavior.kappa_bl[clean])
+        blm.save(folder / BLM_FILE, coefficients)
+        report = {
+            "fish_id": summary.fish_id, "species": summary.species, "n_modes": blm.n_modes,
+            "basis_source": blm.basis_source, "n_clean": blm.n_clean,
+            "explained_variance_ratio": blm.explained_variance_ratio.tolist(),
+            "a_max": blm.a_max.tolist(), "delta_a_max": blm.delta_a_max.tolist(),
+            "reconstruction_rmse": reconstruction_rmse(blm, behavior.kappa_bl[clean]),
+            "held_out_rmse": held_out_rmse(behavior.kappa_bl, clean, blm.n_modes)
+            if blm.basis_source == OWN_BASIS else None,
+        }
+        write_text_atomic(folder / BLM_SUMMARY_FILE, json.dumps(report, indent=2, sort_keys=True) + "\n")
+        fitted[folder] = blm
+    return fitted

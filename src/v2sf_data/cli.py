@@ -6,6 +6,7 @@ import argparse
 import difflib
 import json
 import os
+import sys
 import tempfile
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -68,6 +69,108 @@ def _synth(args: argparse.Namespace) -> None:
                     bar.update()
 
 
+def _recordings(paths: list[Path]) -> list[Path]:
+    """Recording folders named directly, or found under recordings roots (``<species>/<fish_id>/``)."""
+    found = []
+    for path in paths:
+        if (path / "recording.json").is_file():
+            found.append(path)
+        elif path.is_dir():
+            below = sorted(marker.parent for marker in path.glob("**/recording.json") if ".partial" not in str(marker))
+            if not below:
+                raise ValueError(f"{path}: no recording.json in it or below it; pass a recording folder or a recordings root")
+            found += below
+        else:
+            raise ValueError(f"{path}: no such folder")
+    return list(dict.fromkeys(found))
+
+
+def _extract_one(recording: Path, out: Path) -> str:
+    from v2sf_data.behavior.extract import extract_recording, save_extraction
+
+    extraction = extract_recording(recording)
+    save_extraction(extraction, out)
+    return _summary_line(extraction.summary)
+
+
+def _summary_line(summary) -> str:
+    frequency = "n/a" if summary.dominant_freq_hz is None else f"{summary.dominant_freq_hz:.2f} Hz"
+    speed = "n/a" if summary.swim_speed_bl_s is None else f"{summary.swim_speed_bl_s:.2f} BL/s"
+    text = (f"{summary.fish_id}: BL {summary.body_length_m * 100:.2f} cm ({summary.size_source}), "
+            f"{summary.n_clean}/{summary.n_frames} frames clean, tail beat {frequency}, speed {speed}")
+    return "\n".join([text] + [f"  warning: {warning}" for warning in summary.warnings])
+
+
+def _extract(args: argparse.Namespace) -> int:
+    from v2sf_data.behavior.extract import extract_recording, is_extracted, save_extraction
+    from v2sf_data.recording import RecordingInfo
+
+    recordings = _recordings(args.recordings)
+    _check_writable(args.out)
+    if len(recordings) == 1:
+        info = RecordingInfo.load(recordings[0])
+        with tqdm(total=2 * info.n_frames, unit="frame", desc=f"extract {info.fish_id}") as bar:
+            extraction = extract_recording(recordings[0], on_frame=bar.update)
+        save_extraction(extraction, args.out)
+        print(_summary_line(extraction.summary))
+        print(f"wrote {args.out / 'behavior.parquet'} and {args.out / 'summary.json'}")
+        return 0
+    targets = {recording: args.out / recording.name for recording in recordings}
+    todo = {recording: out for recording, out in targets.items() if args.force or not is_extracted(out)}
+    print(f"{len(recordings)} recordings: {len(recordings) - len(todo)} already extracted under {args.out}, "
+          f"extracting {len(todo)}")
+    failures = []
+    workers = min(args.workers or os.cpu_count() or 1, max(len(todo), 1))
+    with tqdm(total=len(todo), unit="fish", desc="extract") as bar, \
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(_extract_one, recording, out): recording for recording, out in todo.items()}
+        for future in as_completed(futures):
+            try:
+                tqdm.write(future.result())
+            except (ValueError, OSError) as exc:
+                failures.append(f"{futures[future]}: {exc}")
+            bar.update()
+    for failure in failures:
+        print(f"v2sf-data extract: error: {failure}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _extract_video(args: argparse.Namespace) -> int:
+    from v2sf_data.behavior.extract import extract_top_video, save_extraction
+    from v2sf_data.video import video_info
+
+    total = video_info(args.video).n_frames
+    _check_writable(args.out)
+    with tqdm(total=total, unit="frame", desc=f"extract {args.video.name}") as bar:
+        extraction = extract_top_video(args.video, args.px_per_m, args.species, args.fish_id or args.video.stem,
+                                       on_frame=bar.update)
+    save_extraction(extraction, args.out)
+    print(_summary_line(extraction.summary))
+    return 0
+
+
+def _blm(args: argparse.Namespace) -> int:
+    from v2sf_data.behavior.table import SUMMARY_FILE
+    from v2sf_data.blm import PAPER_BLM, BLMPreset, fit_extracted
+
+    folders = []
+    for path in args.folders:
+        if (path / SUMMARY_FILE).is_file():
+            folders.append(path)
+        else:
+            below = sorted(marker.parent for marker in path.glob(f"*/{SUMMARY_FILE}"))
+            if not below:
+                raise ValueError(f"{path}: no {SUMMARY_FILE} in it or in its subfolders; run 'v2sf-data extract' first")
+            folders += below
+    preset = BLMPreset(args.modes, PAPER_BLM.bound_percentile, PAPER_BLM.min_clean_frames)
+    if not 1 <= args.modes <= contracts.N_STATIONS:
+        raise ValueError(f"--modes must be in 1..{contracts.N_STATIONS}, got {args.modes}")
+    for folder, blm in fit_extracted(folders, preset).items():
+        print(f"{folder}: {blm.n_modes} modes explain {blm.explained_variance_ratio.sum():.2%} "
+              f"({blm.basis_source} basis, {blm.n_clean} clean frames)")
+    return 0
+
+
 def _check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -91,6 +194,30 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--scale", type=positive_float, metavar="F", help="image scale of the 2736x1824 cameras (default: 1/3)")
     synth.add_argument("--seed", type=int, metavar="K", help="random seed (default: 0); same seed, same bytes")
     synth.add_argument("--workers", type=positive_int, metavar="W", help="parallel processes (default: all cores)")
+
+    extract = add_command(commands, "extract", _extract,
+                          "Extract the fish's 30 Hz behaviour (path, heading, speed, curvature, quality) and body length "
+                          "from recordings: writes behavior.parquet and summary.json.")
+    extract.add_argument("recordings", type=Path, nargs="+", metavar="RECORDING_DIR",
+                         help="a recording folder (with recording.json), or a recordings root holding many")
+    extract.add_argument("--out", type=Path, required=True, metavar="OUT_DIR",
+                         help="output folder; with several recordings, one subfolder per fish id")
+    extract.add_argument("--workers", type=positive_int, metavar="W", help="parallel processes for many recordings (default: all cores)")
+    extract.add_argument("--force", action="store_true", help="extract again recordings whose outputs exist")
+
+    video = add_command(commands, "extract-video", _extract_video,
+                        "Extract behaviour from a bare top-view video of known scale (body length then from that view).")
+    video.add_argument("video", type=Path, metavar="TOP.mp4")
+    video.add_argument("--px-per-m", type=positive_float, required=True, metavar="P", help="image scale at the fish (pixels per metre)")
+    video.add_argument("--species", type=_species, required=True, metavar="S", help=f"species ({', '.join(contracts.SPECIES)})")
+    video.add_argument("--fish-id", metavar="ID", help="id written into summary.json (default: the video's file name)")
+    video.add_argument("--out", type=Path, required=True, metavar="OUT_DIR")
+
+    blm = add_command(commands, "blm", _blm,
+                      "Fit each extracted fish's Biological Locomotion Manifold: writes blm.npz and blm.json beside its behaviour.")
+    blm.add_argument("folders", type=Path, nargs="+", metavar="OUT_DIR",
+                     help="an extraction folder (summary.json), or a folder of them (fish of one species pool their basis)")
+    blm.add_argument("--modes", type=int, default=4, metavar="K", help="modes of the manifold (default: 4)")
     return parser
 
 

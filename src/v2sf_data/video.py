@@ -102,6 +102,9 @@ class VideoInfo:
     height: int
     codec: str
     n_keyframes: int
+    n_frames_declared: int
+    """Frames the container's header announces (0 if it does not say); more than ``n_frames`` when
+    the file was cut short."""
 
 
 def _open(path: str | os.PathLike) -> av.container.InputContainer:
@@ -110,7 +113,8 @@ def _open(path: str | os.PathLike) -> av.container.InputContainer:
     try:
         container = av.open(str(path))
     except av.error.FFmpegError as exc:
-        raise VideoError(f"{path}: not a readable video ({exc})") from None
+        raise VideoError(f"{path}: not a readable video ({exc}); a file cut short before its recorder "
+                         "finished it cannot be opened: re-export or re-copy it") from None
     if not container.streams.video:
         container.close()
         raise VideoError(f"{path}: the file holds no video stream")
@@ -118,7 +122,7 @@ def _open(path: str | os.PathLike) -> av.container.InputContainer:
 
 
 def video_info(path: str | os.PathLike) -> VideoInfo:
-    """Frame and keyframe counts (from the packets, without decoding), rate, size and codec."""
+    """Frame and keyframe counts (of the packets present, without decoding), rate, size and codec."""
     with _open(path) as container:
         stream = container.streams.video[0]
         n_frames = n_keyframes = 0
@@ -130,7 +134,8 @@ def video_info(path: str | os.PathLike) -> VideoInfo:
         except av.error.FFmpegError:
             pass  # a truncated file: count what is there
         rate = float(stream.average_rate or stream.guessed_rate or 0.0)
-        return VideoInfo(n_frames, rate, stream.width, stream.height, stream.codec_context.name, n_keyframes)
+        return VideoInfo(n_frames, rate, stream.width, stream.height, stream.codec_context.name, n_keyframes,
+                         int(stream.frames or 0))
 
 
 _PLANAR_LUMA = {"yuv420p", "yuvj420p", "yuv422p", "yuvj422p", "yuv444p", "yuvj444p", "nv12", "gray"}

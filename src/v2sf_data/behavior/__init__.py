@@ -1,1 +1,1 @@
-"""Behaviour extraction from video: segmentation and midlines (work in progress, see docs/architecture.md)."""
+"""Behaviour extraction from video: top-view tracking, midlines, quality codes, 30 Hz behaviour (docs/extraction.md)."""

@@ -21,7 +21,7 @@ from scipy.signal import savgol_filter
 from v2sf_data.argparsing import package_version
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify, is_clean
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
-from v2sf_data.behavior.table import Behavior, Summary, quality_counts
+from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary, quality_counts
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
 from v2sf_data.locomotion import dominant_frequency, swim_speed
@@ -239,18 +239,19 @@ def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.nda
     left = right - 1
     span = t_s[right] - t_s[left] if len(t_s) > 1 else np.ones(n)
     weight = np.clip((grid - t_s[left]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-    on_left = weight < 1e-9
+    on_left, on_right = weight < 1e-9, weight > 1 - 1e-9
 
     def interpolate(values: np.ndarray) -> np.ndarray:
         values = np.asarray(values, float)
-        w = weight.reshape((-1,) + (1,) * (values.ndim - 1))
+        shape = (-1,) + (1,) * (values.ndim - 1)
+        w = weight.reshape(shape)
         mixed = (1 - w) * values[left] + w * values[right]
-        return np.where(on_left.reshape(w.shape), values[left], mixed)
+        return np.where(on_left.reshape(shape), values[left], np.where(on_right.reshape(shape), values[right], mixed))
 
     unwrapped = _unwrap_with_gaps(heading_rad)
     heading = np.angle(np.exp(1j * interpolate(unwrapped)))
     q_left, q_right = quality[left], quality[right]
-    quality_30 = np.where(on_left | (q_left != Quality.OK), q_left, q_right).astype(np.int8)
+    quality_30 = np.where(on_right, q_right, np.where(on_left | (q_left != Quality.OK), q_left, q_right)).astype(np.int8)
     xy, velocity = _smooth_path(interpolate(centroid_m), max(3, int(round(path_window_s * CONTROL_RATE_HZ)) | 1))
     return Behavior(grid - t_s[0], xy, heading, np.linalg.norm(velocity, axis=1), interpolate(kappa_bl), quality_30)
 
@@ -277,5 +278,15 @@ def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     return smooth, velocity
 
 
-__all__ = ["DEFAULT_EXTRACTION", "BodyLengthPreset", "Extraction", "ExtractionError", "ExtractionPreset",
-           "extract_recording", "extract_top_video", "is_clean", "to_control_rate"]
+def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
+    """Write ``behavior.parquet`` then ``summary.json`` (the completion mark) into ``out_dir``, each atomically."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    extraction.behavior.save(out_dir / BEHAVIOR_FILE)
+    extraction.summary.save(out_dir / SUMMARY_FILE)
+    return out_dir
+
+
+def is_extracted(out_dir: str | os.PathLike) -> bool:
+    """Both outputs are there (``summary.json`` is written last)."""
+    return (Path(out_dir) / SUMMARY_FILE).is_file() and (Path(out_dir) / BEHAVIOR_FILE).is_file()

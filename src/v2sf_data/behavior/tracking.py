@@ -96,7 +96,8 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
         if on_frame is not None:
             on_frame()
     track = ViewTrack(np.asarray(times), np.asarray(found), np.asarray(degenerate), np.asarray(centroids, float),
-                      np.asarray(midlines, float), np.asarray(areas, float), info.n_frames, reader.error)
+                      np.asarray(midlines, float), np.asarray(areas, float),
+                      max(info.n_frames, info.n_frames_declared), reader.error)
     return _consistent_heads(_drop_fragments(track))
 
 

@@ -1,19 +1,15 @@
-"""Top-view segmentation and contour midlines, against the synthetic truth.
-
-Work in progress for the extraction issue: bluegill and trout meet the curvature target
-here; catfish (a head-end bias) and sturgeon are not there yet (docs/architecture.md).
-"""
+"""Top-view segmentation and contour midlines, frame by frame, against the synthetic truth."""
 
 import numpy as np
 import pytest
 
 from v2sf_data.behavior.contour_midline import midline_from_contour, orient
-from v2sf_data.behavior.segmentation import find_fish, grey, median_background, tank_mask
+from v2sf_data.behavior.segmentation import Background, find_fish, view_mask
 from v2sf_data.contracts import STATIONS
 from v2sf_data.midline import curvature_at_stations
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.synth import SynthRequest, Truth, synthesize
-from v2sf_data.video import read_frames
+from v2sf_data.video import FrameReader
 
 INTERIOR = (STATIONS >= 0.1) & (STATIONS <= 0.9)
 
@@ -22,18 +18,17 @@ INTERIOR = (STATIONS >= 0.1) & (STATIONS <= 0.9)
 def recording(request, tmp_path_factory):
     directory = synthesize(tmp_path_factory.mktemp("top"), SynthRequest(request.param, 1, 3.0, 1 / 3, seed=4))
     info = RecordingInfo.load(directory)
-    frames = [grey(image) for _, image in read_frames(directory / "top.mp4")]
+    frames = [image.copy() for _, image in FrameReader(directory / "top.mp4", luma=True)]
     return info, Truth.load(directory / "truth.npz"), frames
 
 
 def track(info, truth, frames):
     camera = info.cameras["top"]
-    background = median_background(frames[::8])
-    roi = tank_mask(camera, info.tank)
+    background = Background.from_frames(frames[::8], view_mask(camera, info.tank))
     body_px = truth.body_length_m * camera.px_per_m
     previous_centroid = previous_head = None
     for frame in frames:
-        blob = find_fish(frame, background, roi, previous_centroid, body_px)
+        blob = find_fish(frame, background, previous_centroid, body_px)
         line = orient(midline_from_contour(blob.contour, blob.centroid), previous_head)
         previous_centroid, previous_head = blob.centroid, line.points[0]
         yield blob, line
@@ -66,8 +61,8 @@ def test_midline_head_length_and_curvature(recording):
 
 def test_no_fish_no_blob(recording):
     info, _, frames = recording
-    background = median_background(frames[::8])
-    assert find_fish(background, background, tank_mask(info.cameras["top"], info.tank)) is None
+    background = Background.from_frames(frames[::8], view_mask(info.cameras["top"], info.tank))
+    assert find_fish(background.image, background) is None
 
 
 def test_egg_shaped_outline_has_its_head_at_the_wide_end():
