@@ -125,11 +125,13 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
         front_length = _front_body_length(front_track, front_camera, offset, top, midline_m, length_m, sizes)
     body_length, size_source = _choose_body_length(front_length, top_length, species)
     low, high = sizes.plausible_m
-    if not low <= body_length <= high:
-        raise ExtractionError(
-            f"{source}: measured body length {body_length * 100:.3g} cm ({size_source}) is outside the plausible "
-            f"{low * 100:.3g}-{high * 100:.3g} cm; check the px-per-metre calibration ({camera.px_per_m:g} px/m "
-            "for the top view)")
+    # a fallback must not hide a wrong scale: the top view's own lengths are checked whatever decides
+    for length, how in ((body_length, size_source), (float(np.nanmedian(length_m)), "top-view midlines")):
+        if not low <= length <= high:
+            raise ExtractionError(
+                f"{source}: measured body length {length * 100:.3g} cm ({how}) is outside the plausible "
+                f"{low * 100:.3g}-{high * 100:.3g} cm; check the px-per-metre calibration ({camera.px_per_m:g} px/m "
+                "for the top view)")
     if front_length is not None and top_length is not None and \
             abs(front_length / top_length - 1) > sizes.max_view_disagreement:
         warnings.append(f"body length from the front view ({front_length * 100:.3g} cm) and the top view "
@@ -217,8 +219,9 @@ def _choose_body_length(front_m: float | None, top_m: float | None, species: str
 def _heading(midline_m: np.ndarray) -> np.ndarray:
     """Mean tangent angle (rad) of each head-first midline ``(T, n, 2)``, pointing tail to head."""
     steps = midline_m[:, :-1] - midline_m[:, 1:]
-    unit = steps / np.linalg.norm(steps, axis=2, keepdims=True)
-    mean = np.nanmean(unit, axis=1) if np.isfinite(unit).any() else np.full((len(midline_m), 2), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = steps / np.linalg.norm(steps, axis=2, keepdims=True)
+    mean = unit.sum(axis=1)  # NaN for frames without a midline
     return np.arctan2(mean[:, 1], mean[:, 0])
 
 
