@@ -9,7 +9,8 @@ with its truth resampled to the same 30 Hz grid:
 - curvature RMSE and W1 at the interior stations (0.1 <= xi <= 0.9) over clean frames;
 - tail-beat frequency error: ``dominant_frequency`` of the extracted clean curvature against
   the same estimator on the true curvature, over the whole recording and (median) over the
-  benchmark's 5 s windows;
+  benchmark's 5 s windows with >= 60% clean frames; and the summary's frequency against the
+  median of the true instantaneous tail-beat frequency;
 - swim-speed error: ``swim_speed`` of the extracted path against the true centroid path;
 - body-length error (front view, or its fallback) and the top-view cross-check;
 - fraction of frames clean, overall and on nuisance-free stretches (fish wholly in view,
@@ -39,6 +40,7 @@ from v2sf_eval.metrics import wasserstein_curvature
 INTERIOR = (STATIONS >= 0.1) & (STATIONS <= 0.9)
 WINDOW_S = 5.0
 WALL_MARGIN_BL = 0.3
+MIN_CLEAN_IN_WINDOW = 0.6
 
 
 def _truth_at(truth: Truth, t: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -68,7 +70,7 @@ def evaluate(directory: Path) -> dict[str, object]:
     step = int(WINDOW_S * CONTROL_RATE_HZ)
     for start in range(0, len(t) - step + 1, step):
         window = slice(start, start + step)
-        if clean[window].mean() >= 0.8:
+        if clean[window].mean() >= MIN_CLEAN_IN_WINDOW:
             per_window.append(abs(dominant_frequency(kappa_clean[window], CONTROL_DT_S)
                                   - dominant_frequency(kappa_true[window], CONTROL_DT_S)))
 
@@ -96,6 +98,7 @@ def evaluate(directory: Path) -> dict[str, object]:
         "fish_id": info.fish_id, "species": info.species, "body_length_m": bl,
         "curvature_rmse": rmse, "curvature_w1": float(w1),
         "frequency_error_hz": float(frequency_error),
+        "frequency_vs_tail_beat_hz": float(abs(summary.dominant_freq_hz - np.median(truth.tail_beat_hz))),
         "frequency_error_window_median_hz": float(np.median(per_window)) if per_window else float("nan"),
         "speed_error": float(speed_error),
         "body_length_error": summary.body_length_m / bl - 1, "size_source": summary.size_source,
@@ -128,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         rows = list(pool.map(evaluate, folders))
-    keys = ["curvature_rmse", "curvature_w1", "frequency_error_hz", "frequency_error_window_median_hz", "speed_error",
+    keys = ["curvature_rmse", "curvature_w1", "frequency_error_hz", "frequency_error_window_median_hz",
+            "frequency_vs_tail_beat_hz", "speed_error",
             "body_length_error", "top_length_error", "clean_fraction", "clean_fraction_nuisance_free",
             "wrong_object_rate", "reflection_rate"]
     print("| species | fish | " + " | ".join(keys) + " |")

@@ -17,7 +17,7 @@ from scipy.ndimage import gaussian_filter1d
 N_MIDLINE_POINTS = 41
 CONTOUR_SMOOTHING = 0.01
 """Gaussian smoothing of the contour, as a fraction of its perimeter."""
-MAX_OUTLINE_POINTS = 600
+MAX_OUTLINE_POINTS = 300
 """Cross-sections are found on at most this many outline points (every k-th of a long contour)."""
 
 

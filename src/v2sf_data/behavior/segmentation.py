@@ -31,7 +31,10 @@ class SegmentationPreset:
     """While tracking, the search window's half-size around the last centroid (BL: the fish's own
     half-extent plus a fast frame-to-frame move); the whole view is searched when the window
     holds no blob or cuts the one it holds."""
-    background_samples: int = 25
+    coarse_px_per_bl: int = 100
+    """Candidate regions are searched on a grid of about this many pixels per body length (every
+    k-th pixel of a large fish); only the chosen region is segmented at full resolution."""
+    background_samples: int = 15
     """Frames (spread over the video) whose per-pixel median is the empty tank."""
 
 
@@ -44,13 +47,15 @@ def view_mask(camera: Camera, tank: Tank) -> np.ndarray:
     The view's image plane spans two tank axes (x, y for the top view; x, z for the front
     view); a pixel is inside when both coordinates lie within the water volume.
     """
-    v, u = np.mgrid[0 : camera.height, 0 : camera.width]
-    world = camera.unproject(np.column_stack([u.ravel(), v.ravel()])).reshape(camera.height, camera.width, 3)
+    origin, right, down = camera.unproject(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]))  # the map is affine
+    u = np.arange(camera.width, dtype=np.float64)[None, :]
+    v = np.arange(camera.height, dtype=np.float64)[:, None]
     extent = np.array([tank.length_m, tank.width_m, tank.water_depth_m])
     in_plane = np.flatnonzero(np.abs(np.asarray(camera.rotation)[:2]).sum(axis=0) > 0.5)
     inside = np.ones((camera.height, camera.width), bool)
     for axis in in_plane:
-        inside &= (world[..., axis] > 0) & (world[..., axis] < extent[axis])
+        coordinate = origin[axis] + u * (right[axis] - origin[axis]) + v * (down[axis] - origin[axis])
+        inside &= (coordinate > 0) & (coordinate < extent[axis])
     return inside
 
 
@@ -88,17 +93,16 @@ class Background:
 
 @dataclass(frozen=True)
 class Blob:
-    """One dark region: its mask (in its bounding box), contour and centroid, in image pixels."""
+    """One dark region (the fish's body), in image pixels."""
 
-    mask: np.ndarray
-    """(h, w) bool inside the box."""
-    origin: tuple[int, int]
-    """(u, v) of the box's top-left pixel."""
     contour: np.ndarray
-    """(k, 2) outer contour points (u, v)."""
+    """(k, 2) outer contour points (u, v), pixel centres."""
     centroid: np.ndarray
-    """(2,) area centroid (u, v)."""
-    area: int
+    """(2,) area centroid (u, v) of the region the contour encloses."""
+    area: float
+    """Area enclosed by the contour (px^2)."""
+    bbox: tuple[int, int, int, int]
+    """(u_min, v_min, u_max, v_max) of the region's pixels, inclusive."""
     cut_by_edge: bool
     """The region touches the image border: part of the fish is out of view."""
 
@@ -123,46 +127,55 @@ def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | 
 def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, int]) -> bool:
     """The blob reaches a side of the window that is not the image border (the window may cut it)."""
     u0, v0, u1, v1 = window
-    v, u = np.nonzero(blob.mask)
-    u, v = u + blob.origin[0], v + blob.origin[1]
-    return bool((u0 > 0 and u.min() <= u0) or (v0 > 0 and v.min() <= v0)
-                or (u1 < shape[1] and u.max() >= u1 - 1) or (v1 < shape[0] and v.max() >= v1 - 1))
+    left, top, right, bottom = blob.bbox
+    return bool((u0 > 0 and left <= u0) or (v0 > 0 and top <= v0)
+                or (u1 < shape[1] and right >= u1 - 1) or (v1 < shape[0] and bottom >= v1 - 1))
+
+
+def _coarse_step(body_length_px: float | None, shape: tuple[int, int], preset: SegmentationPreset) -> int:
+    """Pixel step of the candidate search: about ``coarse_px_per_bl`` samples per body length."""
+    if body_length_px:
+        return max(1, int(body_length_px // preset.coarse_px_per_bl))
+    return max(1, min(shape) // (4 * preset.coarse_px_per_bl))
 
 
 def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, int, int], previous: np.ndarray | None,
              body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
+    """Coarse to fine: candidate regions on every ``step``-th pixel of the window, then the chosen
+    one's box at full resolution (relative body threshold, largest part, outline)."""
     u0, v0, u1, v1 = window
-    darker = cv2.subtract(background.image[v0:v1, u0:u1], frame[v0:v1, u0:u1])
-    candidates = (darker > background.threshold).astype(np.uint8)
+    step = _coarse_step(body_length_px, frame.shape, preset)
+    coarse = cv2.subtract(np.ascontiguousarray(background.image[v0:v1:step, u0:u1:step]),
+                          np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
+    candidates = (coarse > background.threshold).astype(np.uint8)
     _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
-    labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] >= preset.min_area_px) + 1
+    labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * step**2 >= preset.min_area_px) + 1
     if not labels_big.size:
         return None
     order = labels_big[np.argsort(-stats[labels_big, cv2.CC_STAT_AREA], kind="stable")]
     chosen = order[0]
     if previous is not None and body_length_px:
-        distance = np.linalg.norm(centroids[order] + (u0, v0) - previous, axis=1)
+        distance = np.linalg.norm(centroids[order] * step + (u0, v0) - previous, axis=1)
         near = order[distance <= preset.gate_bl * body_length_px]
         chosen = near[0] if near.size else chosen
     x, y, w, h = (int(stats[chosen, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
-    pad = 2
-    x0, y0 = max(x - pad, 0), max(y - pad, 0)
-    x1, y1 = min(x + w + pad, darker.shape[1]), min(y + h + pad, darker.shape[0])
-    box = darker[y0:y1, x0:x1]
-    region = labels[y0:y1, x0:x1] == chosen
-    contrast = float(np.percentile(box[region], 90))
-    near_region = cv2.dilate(region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    body = (box > preset.body_fraction * contrast) & near_region
-    count, sub_labels, sub_stats, _ = cv2.connectedComponentsWithStats(body.astype(np.uint8), connectivity=8)
-    if count < 2:
-        return None
-    largest = 1 + int(np.argmax(sub_stats[1:, cv2.CC_STAT_AREA]))
-    mask = sub_labels == largest
-    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    origin = (x0 + u0, y0 + v0)
-    contour = max(contours, key=len)[:, 0, :].astype(float) + origin
-    v, u = np.nonzero(mask)
+    pad = step + 2
     height, width = frame.shape
-    cut = bool(u.min() + origin[0] == 0 or v.min() + origin[1] == 0
-               or u.max() + origin[0] == width - 1 or v.max() + origin[1] == height - 1)
-    return Blob(mask, origin, contour, np.array([u.mean() + origin[0], v.mean() + origin[1]]), int(mask.sum()), cut)
+    x0, y0 = max(u0 + x * step - pad, 0), max(v0 + y * step - pad, 0)
+    x1, y1 = min(u0 + (x + w) * step + pad, width), min(v0 + (y + h) * step + pad, height)
+    inside = coarse[y : y + h, x : x + w][labels[y : y + h, x : x + w] == chosen]
+    contrast = float(np.partition(inside, int(0.9 * (len(inside) - 1)))[int(0.9 * (len(inside) - 1))])  # P90
+    box = cv2.subtract(background.image[y0:y1, x0:x1], frame[y0:y1, x0:x1])
+    body = (box > max(background.threshold, preset.body_fraction * contrast)).astype(np.uint8)
+    contours, _ = cv2.findContours(body, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    outline = max(contours, key=cv2.contourArea)  # the largest dark part: the body without loose fin pixels
+    moments = cv2.moments(outline)
+    if moments["m00"] <= 0:
+        return None
+    left, top, w, h = cv2.boundingRect(outline)
+    bbox = (left + x0, top + y0, left + x0 + w - 1, top + y0 + h - 1)
+    cut = bool(bbox[0] == 0 or bbox[1] == 0 or bbox[2] == width - 1 or bbox[3] == height - 1)
+    centroid = np.array([moments["m10"], moments["m01"]]) / moments["m00"] + (x0, y0)
+    return Blob(outline[:, 0, :].astype(float) + (x0, y0), centroid, float(moments["m00"]), bbox, cut)
