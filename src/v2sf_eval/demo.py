@@ -69,7 +69,7 @@ def travelling_wave_swim(
     phase0 = rng.uniform(0, 2 * np.pi)
     envelope = gait.tail_amplitude * (0.2 + 0.8 * STATIONS**2)
     wave = np.sin(2 * np.pi * (gait.tail_beat_hz * t[:, None] - STATIONS / gait.wavelength_bl) + phase0)
-    turning_bend = gait.turn_rate_rad_s / gait.speed_bl_s
+    turning_bend = -gait.turn_rate_rad_s / gait.speed_bl_s  # the body lies along its path, read snout to tail
     curvature = envelope * wave + turning_bend + gait.curvature_noise * rng.standard_normal(wave.shape)
 
     heading = rng.uniform(-np.pi, np.pi) + gait.turn_rate_rad_s * t

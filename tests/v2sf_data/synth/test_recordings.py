@@ -122,12 +122,15 @@ def test_rendered_silhouette_matches_the_truth(recordings, species, view):
     directory = recordings[species]
     info, truth, plan = RecordingInfo.load(directory), Truth.load(directory / "truth.npz"), BODY_PLANS[species]
     frames = np.stack([image for _, image in read_frames(directory / f"{view}.mp4")]).mean(axis=3)
-    background = np.percentile(frames, 90, axis=0)  # the fish is darker than tank and wall
+    background = frames.max(axis=0)  # the fish is darker than tank and wall; a slow fish would leak into a percentile
     for frame in range(0, len(frames), 6):
         low, high, truth_mask = SILHOUETTES[view](plan, truth, frame, info.cameras[view], frames.shape[1:])
         rendered = np.abs(frames[frame] - background)[low[1] : high[1], low[0] : high[0]] > CONTRAST_THRESHOLD
-        iou = (truth_mask & rendered).sum() / (truth_mask | rendered).sum()
-        assert iou >= 0.9, f"{species} {view} frame {frame}: IoU {iou:.3f}"
+        overlap = (truth_mask & rendered).sum()
+        iou, covered = overlap / (truth_mask | rendered).sum(), overlap / truth_mask.sum()
+        # A small fish's silhouette (about 100 px long here) carries a 1-px defocus and motion-blur
+        # rim above the threshold, about 10% of its area: the body itself must be all there.
+        assert covered >= 0.95 and iou >= 0.88, f"{species} {view} frame {frame}: IoU {iou:.3f}, covered {covered:.3f}"
 
 
 # --- determinism and atomic writes ---------------------------------------------------
