@@ -10,7 +10,6 @@ until the simulator and policies land.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 

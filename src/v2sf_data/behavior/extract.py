@@ -19,7 +19,7 @@ from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 
 from v2sf_data.argparsing import package_version
-from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify, is_clean
+from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary, quality_counts
 from v2sf_data.behavior.tracking import ViewTrack, track_fish

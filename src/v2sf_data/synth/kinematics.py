@@ -164,7 +164,6 @@ def simulate(
     """Simulate ``duration_s`` seconds of swimming on a grid of step ``dt``, inside ``tank``."""
     n = int(round(duration_s / dt)) + 1
     bl = fish.body_length_m
-    half_width = plan.width.peak * bl
     half_height = plan.height.peak * bl
     tank_xy = np.array([tank.length_m, tank.width_m])
     margin_xy = np.minimum(preset.waypoint_margin_bl * bl + preset.wall_clearance_m, 0.45 * tank_xy)
