@@ -227,7 +227,7 @@ def top_view(plan: BodyPlan, markings: Markings, midline: np.ndarray, body_lengt
     if not detail:
         return [Shape((caudal,), colour=colours.fins, opacity=fin_opacity), Shape((body,), colour=flank)]
     base = int(0.25 * (len(points) - 1))
-    forward = points[base] - points[base - 3]
+    forward = points[base - 3] - points[base]  # towards the snout (points run snout to tail)
     forward /= np.linalg.norm(forward)
     fin_reach = body_length * scale
     pectoral = []
