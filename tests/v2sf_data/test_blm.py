@@ -1,5 +1,7 @@
 """The Biological Locomotion Manifold: basis, sign convention, bounds, pooled fallback, round trip."""
 
+import json
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -128,3 +130,35 @@ def test_save_and_load(tmp_path):
 def test_bad_input(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def write_extracted(folder, fish_id: str, kappa: np.ndarray, n_clean: int):
+    """An extraction folder (behavior.parquet + summary.json) whose first ``n_clean`` frames are clean."""
+    from v2sf_data.behavior.quality import Quality
+    from v2sf_data.behavior.table import Behavior, Summary
+
+    n = len(kappa)
+    quality = np.full(n, Quality.NO_BLOB, np.int8)
+    quality[:n_clean] = Quality.OK
+    folder.mkdir(parents=True)
+    Behavior(np.arange(n) / 30, np.zeros((n, 2)), np.zeros(n), np.zeros(n), kappa, quality).save(folder / "behavior.parquet")
+    Summary(fish_id, "bluegill", 0.05, "front_view", n, n_clean, 2.0, 1.0).save(folder / "summary.json")
+    return folder
+
+
+def test_extracted_fish_with_few_clean_frames_take_their_species_basis(tmp_path):
+    from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE, fit_extracted, load_coefficients
+
+    rich = write_extracted(tmp_path / "bluegill_001", "bluegill_001", synthetic_curvature("bluegill", 20.0, seed=1), 600)
+    poor = write_extracted(tmp_path / "bluegill_002", "bluegill_002", synthetic_curvature("bluegill", 20.0, seed=2), 60)
+    fitted = fit_extracted([rich, poor])
+    assert fitted[rich].basis_source == "own" and fitted[poor].basis_source == POOLED_BASIS
+    np.testing.assert_allclose(fitted[poor].components, fitted[rich].components)  # the only donor's basis
+    assert fitted[poor].n_clean == 60
+    report = json.loads((poor / BLM_SUMMARY_FILE).read_text())
+    assert report["basis_source"] == POOLED_BASIS and report["held_out_rmse"] is None
+    coefficients = load_coefficients(poor / BLM_FILE)
+    assert np.isfinite(coefficients[:60]).all() and np.isnan(coefficients[60:]).all()
+    np.testing.assert_allclose(BLM.load(poor / BLM_FILE).a_max, fitted[poor].a_max)
+    with pytest.raises(ValueError, match="no other bluegill"):
+        fit_extracted([poor])

@@ -21,6 +21,8 @@ from v2sf_data.video import FrameReader, VideoError, sample_luma, video_info
 
 HEAD_MEMORY_FRAMES = 3
 """After a gap longer than this, the head is chosen afresh (wider half) instead of by proximity."""
+LENGTH_MEMORY_FRAMES = 31
+"""The running body-length estimate that sizes the search window is the median of this many frames."""
 MIN_BLOB_FRACTION = 0.25
 """A region smaller than this fraction of the track's median area is degenerate (a fragment)."""
 
@@ -83,7 +85,7 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
         if line is not None:
             line = orient(line, previous_head if since_seen <= HEAD_MEMORY_FRAMES else None)
             previous_centroid, previous_head, since_seen = blob.centroid, line.points[0], 0
-            recent_lengths = (recent_lengths + [line.length])[-31:]
+            recent_lengths = (recent_lengths + [line.length])[-LENGTH_MEMORY_FRAMES:]
             length_px = float(np.median(recent_lengths))
         else:
             since_seen += 1

@@ -10,7 +10,7 @@ key                     shape           meaning
 ``kappa_bl_dense``      (T, 101)        kappa*BL at the dense stations
 ``midline_m``           (T, 101, 3)     midline points in the tank frame (m), equal arc steps
 ``centroid_m``          (T, 3)          top-view body-area centroid (m)
-``heading_rad``         (T,)            mean tangent angle of the midline (unwrapped)
+``heading_rad``         (T,)            swimming direction: mean tangent, tail to snout (unwrapped)
 ``depth_m``             (T,)            depth of the midline below the water surface (m)
 ``body_length_m``       ()              standard length (m)
 ``tail_beat_hz``        (T,)            instantaneous tail-beat frequency (Hz)
