@@ -32,6 +32,7 @@ import numpy as np
 
 from v2sf_data.behavior.extract import extract_recording
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, STATIONS
+from v2sf_data.files import write_text_atomic
 from v2sf_data.locomotion import dominant_frequency, swim_speed
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.synth import Truth
@@ -144,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         print(row["fish_id"], {key: round(row[key], 3) for key in keys}, row["size_source"], row["quality_counts"])
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=2) + "\n")
+        write_text_atomic(args.json, json.dumps(rows, indent=2) + "\n")
     return 0
 
 

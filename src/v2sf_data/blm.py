@@ -199,8 +199,7 @@ def held_out_rmse(kappa: np.ndarray, clean: np.ndarray, n_modes: int = PAPER_BLM
     A block split in time, not a random one: neighbouring 30 Hz frames are nearly equal,
     so a random split would leak.
     """
-    kappa = _curvature("kappa", kappa)
-    frames = kappa[np.asarray(clean, dtype=bool)]
+    frames = _curvature("kappa", np.asarray(kappa, dtype=float)[np.asarray(clean, dtype=bool)])
     split = int(round(len(frames) * (1 - held_out)))
     if not 0 < held_out < 1 or split < 2 or split >= len(frames):
         raise ValueError(f"cannot hold out {held_out} of {len(frames)} clean frames")
@@ -253,11 +252,13 @@ def fit_extracted(folders: list[Path], preset: BLMPreset = PAPER_BLM) -> dict[Pa
                     f"(< {preset.min_clean_frames}) and no other {summary.species} among the fitted folders "
                     "has enough for a pooled basis; fit it together with its species' other fish")
             pooled[summary.species] = fit_pooled_basis(donors, preset.n_modes, preset)
-        blm = fit_blm(behavior.kappa_bl, behavior.clean, preset.n_modes, pooled.get(summary.species), preset)
+        try:
+            blm = fit_blm(behavior.kappa_bl, behavior.clean, preset.n_modes, pooled.get(summary.species), preset)
+        except ValueError as exc:
+            raise ValueError(f"{folder}: {summary.fish_id}: {exc}") from None
         clean = behavior.clean
         coefficients = np.full((behavior.n_frames, blm.n_modes), np.nan)
         coefficients[clean] = blm.encode(behavior.kappa_bl[clean])
-        blm.save(folder / BLM_FILE, coefficients)
         report = {
             "fish_id": summary.fish_id, "species": summary.species, "n_modes": blm.n_modes,
             "basis_source": blm.basis_source, "n_clean": blm.n_clean,
@@ -267,6 +268,7 @@ def fit_extracted(folders: list[Path], preset: BLMPreset = PAPER_BLM) -> dict[Pa
             "held_out_rmse": held_out_rmse(behavior.kappa_bl, clean, blm.n_modes)
             if blm.basis_source == OWN_BASIS else None,
         }
-        write_text_atomic(folder / BLM_SUMMARY_FILE, json.dumps(report, indent=2, sort_keys=True) + "\n")
+        blm.save(folder / BLM_FILE, coefficients)
+        write_text_atomic(folder / BLM_SUMMARY_FILE, json.dumps(report, indent=2, sort_keys=True) + "\n")  # last: marks done
         fitted[folder] = blm
     return fitted

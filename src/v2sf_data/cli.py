@@ -103,6 +103,7 @@ def _summary_line(summary) -> str:
 
 def _extract(args: argparse.Namespace) -> int:
     from v2sf_data.behavior.extract import extract_recording, is_extracted, save_extraction
+    from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE
     from v2sf_data.recording import RecordingInfo
 
     recordings = _recordings(args.recordings)
@@ -113,8 +114,13 @@ def _extract(args: argparse.Namespace) -> int:
             extraction = extract_recording(recordings[0], on_frame=bar.update)
         save_extraction(extraction, args.out)
         print(_summary_line(extraction.summary))
-        print(f"wrote {args.out / 'behavior.parquet'} and {args.out / 'summary.json'}")
+        print(f"wrote {args.out / BEHAVIOR_FILE} and {args.out / SUMMARY_FILE}")
         return 0
+    names = [recording.name for recording in recordings]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        raise ValueError(f"several recordings are named {', '.join(twice)}; each fish's output folder is its "
+                         "recording's name: extract them into different --out folders")
     targets = {recording: args.out / recording.name for recording in recordings}
     todo = {recording: out for recording, out in targets.items() if args.force or not is_extracted(out)}
     print(f"{len(recordings)} recordings: {len(recordings) - len(todo)} already extracted under {args.out}, "
@@ -127,7 +133,7 @@ def _extract(args: argparse.Namespace) -> int:
         for future in as_completed(futures):
             try:
                 tqdm.write(future.result())
-            except (ValueError, OSError) as exc:
+            except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
                 failures.append(f"{futures[future]}: {exc}")
             bar.update()
     for failure in failures:
@@ -217,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "Fit each extracted fish's Biological Locomotion Manifold: writes blm.npz and blm.json beside its behaviour.")
     blm.add_argument("folders", type=Path, nargs="+", metavar="OUT_DIR",
                      help="an extraction folder (summary.json), or a folder of them (fish of one species pool their basis)")
-    blm.add_argument("--modes", type=int, default=4, metavar="K", help="modes of the manifold (default: 4)")
+    blm.add_argument("--modes", type=positive_int, default=4, metavar="K", help="modes of the manifold, 1-20 (default: 4)")
     return parser
 
 

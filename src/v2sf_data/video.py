@@ -179,10 +179,16 @@ class FrameReader:
                         raise VideoError(f"{self.path}: cannot decode the first frame ({exc})") from None
                     self.error = f"decoding stopped after frame {self.frames_read}: {exc}"
                     break
-                start = frame.pts if start is None else start
+                if frame.pts is None or stream.time_base is None:  # raw streams: times from the frame rate
+                    rate = float(stream.average_rate or stream.guessed_rate or 0) or None
+                    if rate is None:
+                        raise VideoError(f"{self.path}: frames carry no timestamps and the stream no frame rate")
+                    t = self.frames_read / rate
+                else:
+                    start = frame.pts if start is None else start
+                    t = float((frame.pts - start) * stream.time_base)
                 self.frames_read += 1
-                image = _luma(frame) if self.luma else frame.to_ndarray(format="rgb24")
-                yield float((frame.pts - start) * stream.time_base), image
+                yield t, _luma(frame) if self.luma else frame.to_ndarray(format="rgb24")
 
 
 def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:

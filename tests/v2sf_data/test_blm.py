@@ -140,6 +140,7 @@ def write_extracted(folder, fish_id: str, kappa: np.ndarray, n_clean: int):
     n = len(kappa)
     quality = np.full(n, Quality.NO_BLOB, np.int8)
     quality[:n_clean] = Quality.OK
+    kappa = np.where(quality[:, None] == Quality.OK, kappa, np.nan)  # as extraction leaves frames without a fish
     folder.mkdir(parents=True)
     Behavior(np.arange(n) / 30, np.zeros((n, 2)), np.zeros(n), np.zeros(n), kappa, quality).save(folder / "behavior.parquet")
     Summary(fish_id, "bluegill", 0.05, "front_view", n, n_clean, 2.0, 1.0).save(folder / "summary.json")
@@ -149,7 +150,7 @@ def write_extracted(folder, fish_id: str, kappa: np.ndarray, n_clean: int):
 def test_extracted_fish_with_few_clean_frames_take_their_species_basis(tmp_path):
     from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE, fit_extracted, load_coefficients
 
-    rich = write_extracted(tmp_path / "bluegill_001", "bluegill_001", synthetic_curvature("bluegill", 20.0, seed=1), 600)
+    rich = write_extracted(tmp_path / "bluegill_001", "bluegill_001", synthetic_curvature("bluegill", 20.0, seed=1), 550)
     poor = write_extracted(tmp_path / "bluegill_002", "bluegill_002", synthetic_curvature("bluegill", 20.0, seed=2), 60)
     fitted = fit_extracted([rich, poor])
     assert fitted[rich].basis_source == "own" and fitted[poor].basis_source == POOLED_BASIS

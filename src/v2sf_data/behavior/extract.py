@@ -62,6 +62,14 @@ class ExtractionPreset:
 DEFAULT_EXTRACTION = ExtractionPreset()
 
 
+GRID_TOLERANCE = 0.02
+"""Fraction of a 30 Hz step within which a video frame's time counts as the 30 Hz instant."""
+MAX_FRAME_GAP = 1.5
+"""Video frames further apart than this many median frame intervals have frames missing between
+them: nothing is interpolated across (NaN, ``NO_BLOB``)."""
+MIN_FRAMES_FOR_FREQUENCY = 8
+
+
 class ExtractionError(ValueError):
     """The recording gives no usable behaviour (no fish, implausible size); the message says why."""
 
@@ -103,11 +111,15 @@ def extract_top_video(path: str | os.PathLike, px_per_m: float, species: str, fi
 
 def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset: ExtractionPreset,
              front: tuple[ViewTrack, Camera, float] | None, source: str) -> Extraction:
+    if len(top.t_s) < 2:
+        raise ExtractionError(f"{source}: the top view has {len(top.t_s)} frame(s); extraction needs at least 2")
     if not top.measured.any():
         raise ExtractionError(f"{source}: no fish found in any of the {len(top.t_s)} top-view frames "
                               f"({int(top.found.sum())} had a dark region, none a usable outline); "
                               "is there a fish, and is the background lighter than the fish?")
     warnings = [f"top view: {top.decode_error}"] if top.decode_error else []
+    if len(top.t_s) < top.n_frames_expected and not top.decode_error:
+        warnings.append(f"top view: {len(top.t_s)} of {top.n_frames_expected} announced frames decoded")
     midline_m = camera.unproject(top.midline_px.reshape(-1, 2))[:, :2].reshape(top.midline_px.shape)
     length_m = np.where(top.measured, np.linalg.norm(np.diff(midline_m, axis=1), axis=2).sum(axis=1), np.nan)
     noise_m = preset.midline_noise_px / camera.px_per_m
@@ -124,6 +136,11 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
             warnings.append(f"front view: {front_track.decode_error}")
         front_length = _front_body_length(front_track, front_camera, offset, top, midline_m, length_m, sizes)
     body_length, size_source = _choose_body_length(front_length, top_length, species)
+    if front is not None and front_length is None:
+        warnings.append(f"front view: fewer than {sizes.min_frames} usable side-on frames; body length from the "
+                        f"{size_source.replace('_', ' ')}")
+    elif size_source == "species_median":
+        warnings.append(f"top view: fewer than {sizes.min_frames} clean frames; body length is the species median")
     low, high = sizes.plausible_m
     # a fallback must not hide a wrong scale: the top view's own lengths are checked whatever decides
     for length, how in ((body_length, size_source), (float(np.nanmedian(length_m)), "top-view midlines")):
@@ -142,14 +159,14 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
     with np.errstate(invalid="ignore"):
         max_kappa = np.max(np.abs(kappa_bl), axis=1)
     quality = classify(top.found, top.degenerate, length_m, max_kappa, preset.quality)
-    centroid_m = camera.unproject(top.centroid_px)[:, :2]
+    centroid_m = np.where(top.measured[:, None], camera.unproject(top.centroid_px)[:, :2], np.nan)
     heading = _heading(midline_m)
     behavior = to_control_rate(top.t_s, centroid_m, heading, kappa_bl, quality, preset.path_window_s)
 
     clean = behavior.clean
     if clean.sum() >= 2:
         kappa_clean = np.where(clean[:, None], behavior.kappa_bl, np.nan)
-        frequency = dominant_frequency(kappa_clean, CONTROL_DT_S) if clean.sum() >= 8 else float("nan")
+        frequency = dominant_frequency(kappa_clean, CONTROL_DT_S) if clean.sum() >= MIN_FRAMES_FOR_FREQUENCY else float("nan")
         path = np.where(clean[:, None], behavior.xy_m, np.nan)
         speed = swim_speed(path, CONTROL_DT_S, body_length) if _has_consecutive(clean) else float("nan")
     else:
@@ -198,12 +215,14 @@ def _front_body_length(front: ViewTrack, camera: Camera, sync_offset_s: float, t
     span_x = np.abs(top_midline_m[:, 0, 0] - top_midline_m[:, -1, 0])
     with np.errstate(invalid="ignore", divide="ignore"):
         lateral = span_x / top_length_m
-    index = np.clip(np.searchsorted(front.t_s, top.t_s + sync_offset_s), 0, len(front.t_s) - 1)
+    instant = top.t_s + sync_offset_s
+    index = np.clip(np.searchsorted(front.t_s, instant), 0, len(front.t_s) - 1)
     previous = np.clip(index - 1, 0, len(front.t_s) - 1)
-    nearer = np.abs(front.t_s[previous] - (top.t_s + sync_offset_s)) < np.abs(front.t_s[index] - (top.t_s + sync_offset_s))
-    index = np.where(nearer, previous, index)
+    index = np.where(np.abs(front.t_s[previous] - instant) < np.abs(front.t_s[index] - instant), previous, index)
+    period = float(np.median(np.diff(front.t_s))) if len(front.t_s) > 1 else np.inf
+    synchronous = np.abs(front.t_s[index] - instant) <= 0.5 * period  # no pairing past either video's end
     front_length_m = front.midline_length_px[index] / camera.px_per_m
-    valid = front.measured[index] & top.measured & (lateral >= preset.min_lateral_ratio)
+    valid = synchronous & front.measured[index] & top.measured & (lateral >= preset.min_lateral_ratio)
     with np.errstate(invalid="ignore", divide="ignore"):
         return _robust_length(front_length_m / lateral, valid, preset)
 
@@ -236,25 +255,33 @@ def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.nda
     measured frames, which also gives the speed.
     """
     t_s = np.asarray(t_s, float)
-    n = int(np.floor((t_s[-1] - t_s[0]) * CONTROL_RATE_HZ + 1e-9)) + 1
+    if len(t_s) < 2 or np.any(np.diff(t_s) <= 0):
+        raise ValueError(f"need at least 2 video frames with increasing times, got {len(t_s)}")
+    # a 30 Hz instant within GRID_TOLERANCE of a frame's time is that frame (timestamps are rounded)
+    n = int(np.floor((t_s[-1] - t_s[0]) * CONTROL_RATE_HZ + GRID_TOLERANCE)) + 1
     grid = t_s[0] + np.arange(n) / CONTROL_RATE_HZ
-    right = np.clip(np.searchsorted(t_s, grid, side="right"), 1, max(len(t_s) - 1, 1))
+    right = np.clip(np.searchsorted(t_s, grid, side="right"), 1, len(t_s) - 1)
     left = right - 1
-    span = t_s[right] - t_s[left] if len(t_s) > 1 else np.ones(n)
-    weight = np.clip((grid - t_s[left]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-    on_left, on_right = weight < 1e-9, weight > 1 - 1e-9
+    span = t_s[right] - t_s[left]
+    weight = np.clip((grid - t_s[left]) / span, 0.0, 1.0)
+    on_left, on_right = weight * span * CONTROL_RATE_HZ < GRID_TOLERANCE, (1 - weight) * span * CONTROL_RATE_HZ < GRID_TOLERANCE
+    dropped = (span > MAX_FRAME_GAP * np.median(np.diff(t_s))) & ~on_left & ~on_right  # frames missing from the video
 
     def interpolate(values: np.ndarray) -> np.ndarray:
         values = np.asarray(values, float)
         shape = (-1,) + (1,) * (values.ndim - 1)
         w = weight.reshape(shape)
         mixed = (1 - w) * values[left] + w * values[right]
-        return np.where(on_left.reshape(shape), values[left], np.where(on_right.reshape(shape), values[right], mixed))
+        gap = np.isnan(mixed)  # on a frame, a missing neighbour does not matter
+        mixed = np.where(gap & on_left.reshape(shape), values[left], mixed)
+        mixed = np.where(gap & on_right.reshape(shape), values[right], mixed)
+        return np.where(dropped.reshape(shape), np.nan, mixed)
 
     unwrapped = _unwrap_with_gaps(heading_rad)
     heading = np.angle(np.exp(1j * interpolate(unwrapped)))
     q_left, q_right = quality[left], quality[right]
     quality_30 = np.where(on_right, q_right, np.where(on_left | (q_left != Quality.OK), q_left, q_right)).astype(np.int8)
+    quality_30[dropped] = Quality.NO_BLOB
     xy, velocity = _smooth_path(interpolate(centroid_m), max(3, int(round(path_window_s * CONTROL_RATE_HZ)) | 1))
     return Behavior(grid - t_s[0], xy, heading, np.linalg.norm(velocity, axis=1), interpolate(kappa_bl), quality_30)
 
@@ -281,10 +308,16 @@ def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     return smooth, velocity
 
 
+STALE_ON_REWRITE = (SUMMARY_FILE, "blm.npz", "blm.json")
+"""Files derived from an extraction, removed before it is written again."""
+
+
 def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
     """Write ``behavior.parquet`` then ``summary.json`` (the completion mark) into ``out_dir``, each atomically."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in STALE_ON_REWRITE:  # an interrupted rewrite must not leave an old summary beside a new table
+        (out_dir / stale).unlink(missing_ok=True)
     extraction.behavior.save(out_dir / BEHAVIOR_FILE)
     extraction.summary.save(out_dir / SUMMARY_FILE)
     return out_dir

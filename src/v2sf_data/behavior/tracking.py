@@ -21,6 +21,7 @@ from v2sf_data.video import FrameReader, VideoError, sample_luma, video_info
 
 HEAD_MEMORY_FRAMES = 3
 """After a gap longer than this, the head is chosen afresh (wider half) instead of by proximity."""
+MIN_VIDEO_FRAMES = 3
 LENGTH_MEMORY_FRAMES = 31
 """The running body-length estimate that sizes the search window is the median of this many frames."""
 MIN_BLOB_FRACTION = 0.25
@@ -62,8 +63,9 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
                on_frame: Callable[[], None] | None = None) -> ViewTrack:
     """Find the fish and its midline in every frame of the video at ``path`` seen by ``camera``."""
     info = video_info(path)
-    if info.n_frames == 0:
-        raise VideoError(f"{path}: the video has no frames")
+    if info.n_frames < MIN_VIDEO_FRAMES:
+        raise VideoError(f"{path}: the video has {info.n_frames} frame(s); extraction needs at least {MIN_VIDEO_FRAMES} "
+                         "(a median background and a 30 Hz series)")
     if (info.width, info.height) != (camera.width, camera.height):
         raise ValueError(f"{path}: video is {info.width}x{info.height} px but its camera '{camera.name}' is "
                          f"calibrated for {camera.width}x{camera.height}; the calibration does not belong to this video")

@@ -45,7 +45,6 @@ def test_a_frame_is_clean_only_if_both_neighbours_are():
 
 def test_a_frame_on_a_video_instant_takes_that_frame_alone():
     t, quality = video_frames(33, 32.0)  # t = 1 s is video frame 32 and control frame 30
-    quality[-1] = Quality.OK
     quality[31] = Quality.DEGENERATE
     behavior = to_control_rate(t, np.zeros((33, 2)), np.zeros(33), np.zeros((33, N_STATIONS)), quality)
     assert behavior.t_s[-1] == pytest.approx(1.0) and behavior.quality[-1] == Quality.OK
@@ -56,3 +55,24 @@ def test_heading_is_interpolated_across_the_wrap():
     heading = np.array([np.pi - 0.1, -np.pi + 0.1, -np.pi + 0.3])
     behavior = to_control_rate(t, np.zeros((3, 2)), heading, np.zeros((3, N_STATIONS)), quality)
     assert abs(abs(behavior.heading_rad[1]) - np.pi) < 1e-9
+
+
+def test_nothing_is_invented_across_missing_video_frames():
+    t = np.r_[np.arange(10), np.arange(40, 50)] / 30.0  # frames 10-39 were dropped by the camera
+    quality = np.zeros(len(t), np.int8)
+    behavior = to_control_rate(t, np.zeros((len(t), 2)), np.zeros(len(t)), np.zeros((len(t), N_STATIONS)), quality)
+    inside = (behavior.t_s > t[9] + 1e-9) & (behavior.t_s < t[10] - 1e-9)
+    assert inside.sum() == 30  # the 30 Hz instants 10..39
+    assert (behavior.quality[inside] == Quality.NO_BLOB).all() and np.isnan(behavior.kappa_bl[inside]).all()
+    assert behavior.clean[~inside].all()
+
+
+def test_rounded_timestamps_keep_the_last_frame():
+    t = np.round(np.arange(31) / 30.0, 3)  # millisecond timestamps: 1.0 s is the 31st frame
+    behavior = to_control_rate(t, np.zeros((31, 2)), np.zeros(31), np.zeros((31, N_STATIONS)), np.zeros(31, np.int8))
+    assert behavior.n_frames == 31
+
+
+def test_fewer_than_two_frames_is_an_error():
+    with pytest.raises(ValueError, match="at least 2 video frames"):
+        to_control_rate(np.zeros(1), np.zeros((1, 2)), np.zeros(1), np.zeros((1, N_STATIONS)), np.zeros(1, np.int8))

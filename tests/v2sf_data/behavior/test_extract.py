@@ -158,9 +158,3 @@ def test_a_truncated_recording_keeps_what_it_has(tmp_path, recording):
     top.write_bytes(top.read_bytes()[: top.stat().st_size // 2])
     with pytest.raises(ValueError, match="cut short"):
         extract_recording(copy)
-
-
-def test_fish_out_of_view_is_coded_not_guessed(extraction):
-    behavior = extraction.behavior
-    missing = ~np.isfinite(behavior.xy_m).all(axis=1)
-    assert (behavior.quality[missing] != Quality.OK).all()
