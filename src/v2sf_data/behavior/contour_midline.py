@@ -18,6 +18,11 @@ N_MIDLINE_POINTS = 41
 CONTOUR_SMOOTHING = 0.01
 """Gaussian smoothing of the contour, as a fraction of its perimeter."""
 MAX_OUTLINE_POINTS = 300
+TIP_ANCHOR = 2
+"""Midline points from each end to this index are re-placed on a line from the end face (2 of 40
+steps: 5% of the length)."""
+TIP_FACE = 0.01
+"""Outline points within this fraction of the length of the furthest one form an end's face."""
 """Cross-sections are found on at most this many outline points (every k-th of a long contour)."""
 
 
@@ -68,8 +73,8 @@ def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: in
 
 def _recentre(centre: np.ndarray, outline: np.ndarray, passes: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Move each inner midline point to the middle of the body's cross-section through it
-    (perpendicular to the midline), then put the two tips where the midline's end
-    directions leave the outline. Returns the points and the half-width at each."""
+    (perpendicular to the midline), then re-place the two tips (:func:`_place_tip`).
+    Returns the points and the half-width at each."""
     centre = centre.copy()
     half_width = np.zeros(len(centre))
     for _ in range(passes):
@@ -86,15 +91,35 @@ def _recentre(centre: np.ndarray, outline: np.ndarray, passes: int = 2) -> tuple
         middle = (outline[left] + outline[right]) / 2
         half_width = (across[rows, left] - across[rows, right]) / 2
         centre[inner] = middle[inner]
-        for tip, before in ((0, 1), (len(centre) - 1, len(centre) - 2)):
-            direction = centre[before] - centre[before + (1 if before > tip else -1)]
-            direction /= np.linalg.norm(direction) + 1e-12
-            ahead = (outline - centre[before]) @ direction
-            sideways = np.abs((outline - centre[before]) @ np.array([-direction[1], direction[0]]))
-            nearest = np.argmin(np.where(ahead > 0, sideways, np.inf))
-            centre[tip] = centre[before] + max(ahead[nearest], 0.0) * direction
+        centre = _place_tip(centre, outline)
+        centre = _place_tip(centre[::-1], outline)[::-1]
     half_width[[0, -1]] = 0.0
     return _resample(centre, len(centre)), half_width
+
+
+def _place_tip(centre: np.ndarray, outline: np.ndarray) -> np.ndarray:
+    """Put the first point at the middle of the body's end face and the points between it and
+    ``TIP_ANCHOR`` on the straight line to there.
+
+    Near a blunt end the cross-sections run into the end face instead of the sides, so the
+    points there are not trusted: the end direction comes from the anchor and a point further
+    in, and the tip is the centre of the outline points that lie furthest ahead along it
+    (within ``TIP_FACE`` of the body length), which for a pointed end is the apex and for a
+    blunt one the middle of its face.
+    """
+    anchor, inner = centre[TIP_ANCHOR], centre[2 * TIP_ANCHOR + 1]
+    direction = anchor - inner
+    direction /= np.linalg.norm(direction) + 1e-12
+    side = np.array([-direction[1], direction[0]])
+    ahead = (outline - anchor) @ direction
+    across = (outline - anchor) @ side
+    length = float(np.linalg.norm(np.diff(centre, axis=0), axis=1).sum())
+    face = ahead >= ahead.max() - TIP_FACE * length
+    tip = anchor + max(float(ahead.max()), 0.0) * direction + float(np.median(across[face])) * side
+    fraction = np.linspace(0.0, 1.0, TIP_ANCHOR + 1)[:, None]
+    placed = centre.copy()
+    placed[: TIP_ANCHOR + 1] = tip + fraction * (anchor - tip)
+    return placed
 
 
 def orient(line: Midline, previous_head: np.ndarray | None) -> Midline:

@@ -120,13 +120,14 @@ def curvature(plan: BodyPlan, fish: Individual, swim: Swim, xi: np.ndarray) -> n
 
     The body wave lengthens a little when the tail beats faster than cruising, and the
     turning bend is strongest towards the tail, as in real fish; both keep the curvature
-    from being an exactly low-rank signal.
+    from being an exactly low-rank signal. The skull does not bend (``Gait.rigidity``).
     """
     xi = np.asarray(xi, dtype=float)
     gait = plan.gait
     wavelength = fish.wavelength_bl * (1 + gait.wavelength_gain * (swim.tail_beat_hz / fish.cruise_hz - 1))
     wave = np.sin(swim.phase[:, None] - 2 * np.pi * xi[None, :] / wavelength[:, None])
-    return swim.amplitude[:, None] * gait.envelope(xi)[None, :] * wave + swim.bias[:, None] * gait.turn_bend(xi)[None, :]
+    bending = swim.amplitude[:, None] * gait.envelope(xi)[None, :] * wave + swim.bias[:, None] * gait.turn_bend(xi)[None, :]
+    return gait.rigidity(xi)[None, :] * bending
 
 
 def midline(plan: BodyPlan, fish: Individual, swim: Swim) -> np.ndarray:

@@ -92,10 +92,18 @@ class Gait:
     """Relative lengthening of the body wave per unit of relative tail-beat frequency above cruising."""
     turn_bend_head: float = 0.7
     """Turning bend at the snout relative to the body's mean bend; it rises linearly to ``2 - turn_bend_head`` at the tail."""
+    rigid_head_bl: float = 0.2
+    """Fraction of BL behind the snout over which bending fades in (the skull itself is rigid)."""
 
     def envelope(self, xi: np.ndarray) -> np.ndarray:
         """Relative wave amplitude at stations ``xi``: ``envelope_head`` at the snout, 1 at the tail."""
         return self.envelope_head + (1.0 - self.envelope_head) * np.asarray(xi, dtype=float) ** self.envelope_power
+
+    def rigidity(self, xi: np.ndarray) -> np.ndarray:
+        """How much of the body's bending reaches stations ``xi``: 0 within the skull, rising smoothly
+        (smoothstep) to 1 at ``rigid_head_bl``; the head turns with the body but does not bend."""
+        s = np.clip(np.asarray(xi, dtype=float) / self.rigid_head_bl, 0.0, 1.0)
+        return s * s * (3 - 2 * s)
 
     def turn_bend(self, xi: np.ndarray) -> np.ndarray:
         """Shape of the turning bend along the body (mean 1 over xi in [0, 1]); bends concentrate posteriorly."""
