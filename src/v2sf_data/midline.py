@@ -1,6 +1,6 @@
 """Curvature of a midline polyline at the contract stations: the one estimator every stage shares.
 
-The video extractor (a skeleton midline in the tank frame) and the simulator (a bone chain
+The video extractor (a contour midline in the tank frame) and the simulator (a bone chain
 projected to the top view) both hand an ordered head-to-tail polyline to
 :func:`curvature_at_stations`, so a kappa*BL from a video and one from a roll-out are the
 same measurement.
