@@ -1,6 +1,6 @@
 """Extraction speed against decode-only speed of the same top-view video, in one run, on one core.
 
-    python benchmarks/bench_extract.py [--repeats 3] [--seconds 12]
+    python benchmarks/bench_extract.py [--repeats 5] [--seconds 20]
 
 Makes (or reuses, under ``--work``) one synthetic recording at scale 1/3 and one at full
 resolution (2736 x 1824), then times per video, median of ``--repeats`` runs:
@@ -11,7 +11,8 @@ resolution (2736 x 1824), then times per video, median of ``--repeats`` runs:
 - extraction: ``track_fish`` on the top view (background, segmentation, midlines), the
   per-frame work of ``v2sf-data extract``.
 
-Prints frames/s and the ratio extraction / decode-only. Target: >= 0.5 at full resolution.
+The three are run interleaved ``--repeats`` times; prints median frames/s and the median
+of the per-round ratios extraction / decode-only. Target: >= 0.5 at full resolution.
 """
 
 from __future__ import annotations
@@ -33,19 +34,16 @@ from v2sf_data.video import FrameReader  # noqa: E402
 cv2.setNumThreads(1)
 
 
-def frames_per_second(run, n_frames: int, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return n_frames / statistics.median(times)
+def timed(run) -> float:
+    start = time.perf_counter()
+    run()
+    return time.perf_counter() - start
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--seconds", type=float, default=12.0)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--work", type=Path, default=Path("/tmp/v2sf-bench-extract"))
     args = parser.parse_args()
     print(f"{'scale':>6} {'size':>10} {'frames':>6} {'decode Y fps':>12} {'decode RGB fps':>14} "
@@ -55,11 +53,17 @@ def main() -> None:
         info = RecordingInfo.load(folder)
         video, camera = folder / "top.mp4", info.cameras["top"]
         n = info.n_frames
-        luma = frames_per_second(lambda: sum(1 for _ in FrameReader(video, luma=True)), n, args.repeats)
-        rgb = frames_per_second(lambda: sum(1 for _ in FrameReader(video)), n, args.repeats)
-        extract = frames_per_second(lambda: track_fish(video, camera, info.tank), n, args.repeats)
+        runs = {"luma": lambda: sum(1 for _ in FrameReader(video, luma=True)),
+                "rgb": lambda: sum(1 for _ in FrameReader(video)),
+                "extract": lambda: track_fish(video, camera, info.tank)}
+        seconds = {name: [] for name in runs}
+        for _ in range(args.repeats):  # interleaved, so a slow spell of the machine hits all three
+            for name, run in runs.items():
+                seconds[name].append(timed(run))
+        luma, rgb, extract = (n / statistics.median(seconds[name]) for name in runs)
+        ratio = statistics.median(a / b for a, b in zip(seconds["luma"], seconds["extract"]))
         print(f"{scale:6.3f} {camera.width:>5}x{camera.height:<4} {n:6d} {luma:12.1f} {rgb:14.1f} {extract:11.1f} "
-              f"{extract / luma:14.2f}")
+              f"{ratio:14.2f}")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from scipy.ndimage import gaussian_filter1d
 N_MIDLINE_POINTS = 41
 CONTOUR_SMOOTHING = 0.01
 """Gaussian smoothing of the contour, as a fraction of its perimeter."""
-MAX_OUTLINE_POINTS = 300
+MAX_OUTLINE_POINTS = 200
 TIP_ANCHOR = 2
 """Midline points from each end to this index are re-placed on a line from the end face (2 of 40
 steps: 5% of the length)."""

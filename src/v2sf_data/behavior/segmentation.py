@@ -34,11 +34,13 @@ class SegmentationPreset:
     coarse_px_per_bl: int = 100
     """Candidate regions are searched on a grid of about this many pixels per body length (every
     k-th pixel of a large fish); only the chosen region is segmented at full resolution."""
-    background_samples: int = 15
+    background_samples: int = 9
     """Frames (spread over the video) whose per-pixel median is the empty tank."""
 
 
 DEFAULT_SEGMENTATION = SegmentationPreset()
+NOISE_SAMPLE_STEP = 7
+"""The background noise is measured on every 7th row and column (plenty of pixels, little time)."""
 
 
 def view_mask(camera: Camera, tank: Tank) -> np.ndarray:
@@ -76,19 +78,26 @@ class Background:
         """Per-pixel median (upper median for an even count) of grey frames ``[(H, W) uint8, ...]``; the threshold from their robust noise."""
         if len(frames) < 3:
             raise ValueError(f"a median background needs at least 3 frames, got {len(frames)}")
-        stack = np.stack(frames)
-        if stack.shape[1:] != mask.shape:
-            raise ValueError(f"frames of {stack.shape[1:]} do not match the view's {mask.shape} pixels; "
+        if any(frame.shape != mask.shape for frame in frames):
+            raise ValueError(f"frames of {frames[0].shape} do not match the view's {mask.shape} pixels; "
                              "is the calibration in recording.json for this video?")
-        middle = len(stack) // 2
-        median = np.empty(stack.shape[1:], np.uint8)
-        for row in range(0, stack.shape[1], 64):  # in bands of rows: the partition stays in cache
-            median[row : row + 64] = np.partition(stack[:, row : row + 64], middle, axis=0)[middle]
-        sample = mask & (np.arange(mask.size).reshape(mask.shape) % 7 == 0)  # a 1/7 pixel sample sets the noise
-        residual = stack[:, sample].astype(np.int16) - median[sample]
+        median = _median(frames)
+        grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2  # every k-th row and column sets the noise
+        inside = mask[grid]
+        residual = np.stack([frame[grid][inside] for frame in frames]).astype(np.int16) - median[grid][inside]
         sigma = 1.4826 * float(np.median(np.abs(residual))) + 0.5  # MAD; +0.5: quantised grey levels
-        image = np.where(mask, median, 0).astype(np.uint8)
+        image = cv2.bitwise_and(median, median, mask=mask.astype(np.uint8))
         return cls(image, mask, preset.noise_threshold * sigma)
+
+
+def _median(frames: list[np.ndarray]) -> np.ndarray:
+    """Per-pixel (upper) median of uint8 frames by an odd-even transposition sorting network of
+    element-wise min/max: a few times faster than a partition along a stacked axis."""
+    ordered = list(frames)
+    for round_ in range(len(ordered)):
+        for i in range(round_ % 2, len(ordered) - 1, 2):
+            ordered[i], ordered[i + 1] = cv2.min(ordered[i], ordered[i + 1]), cv2.max(ordered[i], ordered[i + 1])
+    return ordered[len(ordered) // 2]
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from v2sf_data.behavior.extract import ExtractionError, extract_recording, extract_top_video, save_extraction
-from v2sf_data.behavior.quality import Quality
 from v2sf_data.behavior.table import BEHAVIOR_SCHEMA, Behavior, Summary
 from v2sf_data.blm import BLM, load_coefficients
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, STATIONS
