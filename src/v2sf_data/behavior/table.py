@@ -9,7 +9,7 @@ column         type                      meaning
 ``t``          float64                   time since the first video frame (s)
 ``x``, ``y``   float64                   top-view body-area centroid, tank frame (m)
 ``heading``    float64                   mean tangent angle of the midline, tail to head,
-                                         wrapped to (-pi, pi] (rad)
+                                         wrapped to [-pi, pi] (rad)
 ``speed``      float64                   planar centroid speed (m/s)
 ``curvature``  fixed_size_list<float32>  kappa*BL at the 20 contract stations
 ``quality``    int8                      :class:`~v2sf_data.behavior.quality.Quality` code
