@@ -9,6 +9,7 @@ import os
 import sys
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -69,20 +70,26 @@ def _synth(args: argparse.Namespace) -> None:
                     bar.update()
 
 
-def _recordings(paths: list[Path]) -> list[Path]:
-    """Recording folders named directly, or found under recordings roots (``<species>/<fish_id>/``)."""
+def _folders_with(paths: list[Path], marker: str, hint: str) -> list[Path]:
+    """The folders among ``paths`` that hold ``marker``, or else those below them that do
+    (half-written ``.partial`` folders skipped); ``hint`` says what to pass instead."""
     found = []
     for path in paths:
-        if (path / "recording.json").is_file():
+        if (path / marker).is_file():
             found.append(path)
         elif path.is_dir():
-            below = sorted(marker.parent for marker in path.glob("**/recording.json") if ".partial" not in str(marker))
+            below = sorted(file.parent for file in path.glob(f"**/{marker}") if ".partial" not in str(file))
             if not below:
-                raise ValueError(f"{path}: no recording.json in it or below it; pass a recording folder or a recordings root")
+                raise ValueError(f"{path}: no {marker} in it or below it; {hint}")
             found += below
         else:
             raise ValueError(f"{path}: no such folder")
     return list(dict.fromkeys(found))
+
+
+def _recordings(paths: list[Path]) -> list[Path]:
+    """Recording folders named directly, or found under recordings roots (``<species>/<fish_id>/``)."""
+    return _folders_with(paths, "recording.json", "pass a recording folder or a recordings root")
 
 
 def _extract_one(recording: Path, out: Path) -> str:
@@ -157,21 +164,12 @@ def _extract_video(args: argparse.Namespace) -> int:
 
 def _blm(args: argparse.Namespace) -> int:
     from v2sf_data.behavior.table import SUMMARY_FILE
-    from v2sf_data.blm import PAPER_BLM, BLMPreset, fit_extracted
+    from v2sf_data.blm import PAPER_BLM, fit_extracted
 
-    folders = []
-    for path in args.folders:
-        if (path / SUMMARY_FILE).is_file():
-            folders.append(path)
-        else:
-            below = sorted(marker.parent for marker in path.glob(f"*/{SUMMARY_FILE}"))
-            if not below:
-                raise ValueError(f"{path}: no {SUMMARY_FILE} in it or in its subfolders; run 'v2sf-data extract' first")
-            folders += below
-    preset = BLMPreset(args.modes, PAPER_BLM.bound_percentile, PAPER_BLM.min_clean_frames)
-    if not 1 <= args.modes <= contracts.N_STATIONS:
+    if args.modes > contracts.N_STATIONS:
         raise ValueError(f"--modes must be in 1..{contracts.N_STATIONS}, got {args.modes}")
-    for folder, blm in fit_extracted(folders, preset).items():
+    folders = _folders_with(args.folders, SUMMARY_FILE, "run 'v2sf-data extract' first")
+    for folder, blm in fit_extracted(folders, replace(PAPER_BLM, n_modes=args.modes)).items():
         print(f"{folder}: {blm.n_modes} modes explain {blm.explained_variance_ratio.sum():.2%} "
               f"({blm.basis_source} basis, {blm.n_clean} clean frames)")
     return 0
