@@ -23,6 +23,7 @@ from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, 
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary, quality_counts
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
+from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
 from v2sf_data.locomotion import dominant_frequency, swim_speed
 from v2sf_data.midline import curvature_at_stations
@@ -308,7 +309,7 @@ def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     return smooth, velocity
 
 
-STALE_ON_REWRITE = (SUMMARY_FILE, "blm.npz", "blm.json")
+STALE_ON_REWRITE = (SUMMARY_FILE, BLM_FILE, BLM_SUMMARY_FILE)
 """Files derived from an extraction, removed before it is written again."""
 
 
