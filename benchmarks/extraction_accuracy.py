@@ -8,9 +8,10 @@ with its truth resampled to the same 30 Hz grid:
 
 - curvature RMSE and W1 at the interior stations (0.1 <= xi <= 0.9) over clean frames;
 - tail-beat frequency error: ``dominant_frequency`` of the extracted clean curvature against
-  the same estimator on the true curvature, over the whole recording and (median) over the
-  benchmark's 5 s windows with >= 60% clean frames; and the summary's frequency against the
-  median of the true instantaneous tail-beat frequency;
+  the same estimator on the true curvature, over the whole recording and over the
+  benchmark's 5 s windows starting every second with >= 60% clean frames (median error, and
+  the fraction of windows within 0.05 Hz); and the summary's frequency against the median of
+  the true instantaneous tail-beat frequency;
 - swim-speed error: ``swim_speed`` of the extracted path against the true centroid path;
 - body-length error (front view, or its fallback) and the top-view cross-check;
 - fraction of frames clean, overall and on nuisance-free stretches (fish wholly in view,
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from v2sf_data.behavior.extract import extract_recording
-from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, STATIONS
+from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, EPISODE_FRAMES, STATIONS
 from v2sf_data.files import write_text_atomic
 from v2sf_data.locomotion import dominant_frequency, swim_speed
 from v2sf_data.recording import RecordingInfo
@@ -39,7 +40,9 @@ from v2sf_data.synth import Truth
 from v2sf_eval.metrics import wasserstein_curvature
 
 INTERIOR = (STATIONS >= 0.1) & (STATIONS <= 0.9)
-WINDOW_S = 5.0
+WINDOW_STEP_S = 1.0
+"""Frequency windows are the benchmark's 5 s episodes, starting every second."""
+FREQUENCY_TOLERANCE_HZ = 0.05
 WALL_MARGIN_BL = 0.3
 MIN_CLEAN_IN_WINDOW = 0.6
 
@@ -68,9 +71,8 @@ def evaluate(directory: Path) -> dict[str, object]:
     kappa_clean = np.where(clean[:, None], behavior.kappa_bl, np.nan)
     frequency_error = abs(dominant_frequency(kappa_clean, CONTROL_DT_S) - dominant_frequency(kappa_true, CONTROL_DT_S))
     per_window = []
-    step = int(WINDOW_S * CONTROL_RATE_HZ)
-    for start in range(0, len(t) - step + 1, step):
-        window = slice(start, start + step)
+    for start in range(0, len(t) - EPISODE_FRAMES + 1, round(WINDOW_STEP_S * CONTROL_RATE_HZ)):
+        window = slice(start, start + EPISODE_FRAMES)
         if clean[window].mean() >= MIN_CLEAN_IN_WINDOW:
             per_window.append(abs(dominant_frequency(kappa_clean[window], CONTROL_DT_S)
                                   - dominant_frequency(kappa_true[window], CONTROL_DT_S)))
@@ -101,6 +103,7 @@ def evaluate(directory: Path) -> dict[str, object]:
         "frequency_error_hz": float(frequency_error),
         "frequency_vs_tail_beat_hz": float(abs(summary.dominant_freq_hz - np.median(truth.tail_beat_hz))),
         "frequency_error_window_median_hz": float(np.median(per_window)) if per_window else float("nan"),
+        "frequency_window_agreement": float(np.mean(np.array(per_window) <= FREQUENCY_TOLERANCE_HZ)) if per_window else float("nan"),
         "speed_error": float(speed_error),
         "body_length_error": summary.body_length_m / bl - 1, "size_source": summary.size_source,
         "top_length_error": (summary.body_length_top_m / bl - 1) if summary.body_length_top_m else float("nan"),
@@ -132,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         rows = list(pool.map(evaluate, folders))
-    keys = ["curvature_rmse", "curvature_w1", "frequency_error_hz", "frequency_error_window_median_hz",
+    keys = ["curvature_rmse", "curvature_w1", "frequency_error_hz", "frequency_error_window_median_hz", "frequency_window_agreement",
             "frequency_vs_tail_beat_hz", "speed_error",
             "body_length_error", "top_length_error", "clean_fraction", "clean_fraction_nuisance_free",
             "wrong_object_rate", "reflection_rate"]

@@ -22,6 +22,9 @@ Body length (BL)
     Quantities normalised by it carry ``_bl`` in their names.
 Fish ids
     ``<species>_<NNN>``, species in snake_case, NNN from 001, e.g. ``catfish_002``.
+Tasks
+    ``TASKS``: the benchmark's two tasks by name; every episode lasts ``EPISODE_S`` = 5 s
+    of the fish's own 30 Hz behaviour (``EPISODE_FRAMES`` = 150 frames).
 
 >>> CONTROL_DT_S
 0.03333333333333333
@@ -62,6 +65,17 @@ SPECIES: tuple[str, ...] = (
     "brown_trout",
 )
 """The six species of the benchmark, in snake_case (the paper's channel catfish is ``catfish``)."""
+
+TRAJECTORY_FOLLOWING = "trajectory_following"
+"""Task 1: follow a 5 s window of the fish's own path."""
+FREE_SWIMMING = "free_swimming"
+"""Task 2: swim freely for 5 s from a real initial state, as the video did."""
+TASKS: tuple[str, ...] = (TRAJECTORY_FOLLOWING, FREE_SWIMMING)
+
+EPISODE_S: float = 5.0
+"""Length of every benchmark episode and of the fish behaviour it is compared with (s)."""
+EPISODE_FRAMES: int = round(EPISODE_S * CONTROL_RATE_HZ)
+"""The same at the 30 Hz control rate (frames)."""
 
 _FISH_ID = re.compile(r"^(?P<species>[a-z][a-z0-9]*(?:_[a-z0-9]+)*)_(?P<number>\d{3})$")
 

@@ -5,13 +5,22 @@ projected to the top view) both hand an ordered head-to-tail polyline to
 :func:`curvature_at_stations`, so a kappa*BL from a video and one from a roll-out are the
 same measurement.
 
-Method: the points are scaled by the body length and x(p), y(p) are fitted with quintic
-smoothing splines whose smoothing is set by the expected positional noise in body
-lengths (scale-invariant; 0 = interpolate). The parameter p is first the point index,
-then the arc length of that first fit (a chord length of noisy points would be mostly
-noise). Signed curvature ``(x' y'' - y' x'') / |r'|^3`` does not depend on the
-parameter; it is evaluated where the fitted curve's own arc length reaches each station
-and multiplied by the body length. Positive = counter-clockwise (the tank frame is
+Method, chosen by the expected positional noise ``noise_bl`` (body lengths):
+
+- exact points (``noise_bl = 0``, e.g. a simulated midline): x(p), y(p) are interpolated
+  by quintic splines, first over the point index, then over the arc length of that first
+  fit; the curvature is evaluated where the fitted curve's own arc length reaches each
+  station;
+- noisy points (a video midline): at each station x(s) and y(s) are fitted by a local
+  quadratic in arc length, weighted by a tricube kernel of half-width
+  ``local_window_bl(noise_bl)`` body lengths, which grows as ``noise^(2/7)`` (the rate
+  that balances bias and variance of a second derivative). Near the snout and the tail
+  the window is one-sided; unlike a global smoothing spline (whose free ends overshoot
+  the rising tail curvature by 30-50% at 0.0016 BL noise), a local fit keeps the end
+  stations' error about that of its neighbours (docs/extraction.md).
+
+Signed curvature ``(x' y'' - y' x'') / |r'|^3`` does not depend on the parameter; it is
+multiplied by the body length. Positive = counter-clockwise (the tank frame is
 right-handed, seen from above).
 
 >>> theta = np.linspace(0, 1, 50)                   # an arc of a circle of radius 2 BL
@@ -31,6 +40,19 @@ SPLINE_DEGREE = 5
 """Quintic: curvature (a second derivative) stays smooth between knots."""
 _ARC_SAMPLES = 2001
 """Samples of a fitted curve when measuring its arc length."""
+REFERENCE_NOISE_BL = 0.0016
+"""A noise level (BL) ..."""
+REFERENCE_WINDOW_BL = 0.2
+"""... and the local-fit half-width (BL) that minimised the curvature error at it, measured on
+exact synthetic midlines with that much i.i.d. noise (0.15 at 0.0005 BL, 0.3 at 0.008 BL:
+the noise^(2/7) rule)."""
+MIN_WINDOW_POINTS = 4
+"""A one-sided window at an end holds at least this many points."""
+
+
+def local_window_bl(noise_bl: float) -> float:
+    """Half-width (BL) of the local quadratic fit for points with ``noise_bl`` positional noise."""
+    return REFERENCE_WINDOW_BL * (noise_bl / REFERENCE_NOISE_BL) ** (2 / 7)
 
 
 def _fit(parameter: np.ndarray, points: np.ndarray, smoothing: float) -> tuple[UnivariateSpline, UnivariateSpline]:
@@ -61,8 +83,7 @@ def curvature_at_stations(
         (Stations are always fractions of the fitted midline's own arc length.)
     noise_bl : float
         Expected positional noise (standard deviation per coordinate) of the points in
-        body lengths; sets the spline smoothing to the upper edge of the expected residual,
-        ``n noise_bl^2 (1 + 2 sqrt(2 / n))``. 0 interpolates.
+        body lengths; sets the width of the local fits. 0 interpolates.
     stations : (k,) float
         Fractions of the midline's arc length, 0 = snout.
 
@@ -86,17 +107,40 @@ def curvature_at_stations(
     if noise_bl < 0:
         raise ValueError(f"noise_bl must be >= 0, got {noise_bl}")
     normalised = points / scale
-    n = len(points)
-    smoothing = n * noise_bl**2 * (1 + 2 * np.sqrt(2 / n))  # upper edge of the residual's spread: no fitting of noise
+    if noise_bl == 0:
+        return _interpolated(normalised, np.asarray(stations, dtype=float))
+    return _local_quadratic(normalised, np.asarray(stations, dtype=float), local_window_bl(noise_bl))
+
+
+def _interpolated(points: np.ndarray, stations: np.ndarray) -> np.ndarray:
     index = np.linspace(0.0, 1.0, len(points))
-    first = _fit(index, normalised, smoothing)
+    first = _fit(index, points, 0.0)
     fine = np.linspace(0.0, 1.0, _ARC_SAMPLES)
     along = np.interp(index, fine, _arc_length(first, fine))
     if along[-1] <= 0:
         raise ValueError("midline has zero length")
-    x, y = _fit(along / along[-1], normalised, smoothing)
+    x, y = _fit(along / along[-1], points, 0.0)
     arc = _arc_length((x, y), fine)
-    at = np.interp(np.asarray(stations, dtype=float) * arc[-1], arc, fine)
+    at = np.interp(stations * arc[-1], arc, fine)
     xu, yu = x.derivative(1)(at), y.derivative(1)(at)
     xuu, yuu = x.derivative(2)(at), y.derivative(2)(at)
+    return (xu * yuu - yu * xuu) / np.power(xu**2 + yu**2, 1.5)
+
+
+def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) -> np.ndarray:
+    """Curvature at ``stations`` from tricube-weighted quadratic fits of x(s), y(s) (``points`` in BL)."""
+    smoothed = points.copy()
+    smoothed[1:-1] = (points[:-2] + points[1:-1] + points[2:]) / 3  # arc length of the noise-free line, nearly
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(smoothed, axis=0), axis=1))])
+    if along[-1] <= 0:
+        raise ValueError("midline has zero length")
+    spacing = along[-1] / (len(points) - 1)
+    window = max(window, MIN_WINDOW_POINTS * spacing)
+    offset = along[None, :] - stations[:, None] * along[-1]              # (k, n) BL from each station
+    weight = np.clip(1 - np.abs(offset / window) ** 3, 0.0, None) ** 3
+    basis = np.stack([np.ones_like(offset), offset, offset**2], axis=-1)   # (k, n, 3)
+    normal = np.einsum("kn,kni,knj->kij", weight, basis, basis)
+    moments = np.einsum("kn,kni,nd->kid", weight, basis, points)          # (k, 3, 2)
+    coefficients = np.linalg.solve(normal, moments)                     # rows: value, slope, half the 2nd derivative
+    (xu, yu), (xuu, yuu) = coefficients[:, 1].T, 2 * coefficients[:, 2].T
     return (xu * yuu - yu * xuu) / np.power(xu**2 + yu**2, 1.5)

@@ -26,6 +26,22 @@ fish_shapes = st.tuples(st.sampled_from(SPECIES), st.floats(0.015, 0.31), st.flo
                         st.floats(0, 2.5), st.floats(-1, 1), st.floats(-np.pi, np.pi))
 
 
+def test_end_stations_do_not_overshoot():
+    # 0.0016 BL: an 18 cm fish's contour midline at one third resolution. A global smoothing
+    # spline overshot here (end RMSE up to 1.1, frames pushed over the |kappa*BL| > 4 limit).
+    rng = np.random.default_rng(0)
+    end_errors, false_rejections = [], 0
+    for index in range(120):
+        shape = (SPECIES[index % 6], rng.uniform(0.015, 0.31), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2.5),
+                 rng.uniform(-1, 1), rng.uniform(-np.pi, np.pi))
+        midline, truth = exact_fish(*shape)
+        estimate = curvature_at_stations(midline + rng.normal(0, 0.0016 * shape[1], midline.shape), shape[1], 0.0016)
+        end_errors.append((estimate - truth)[[0, 1, -2, -1]])
+        false_rejections += np.abs(truth).max() < 3.5 and np.abs(estimate).max() > 4
+    assert np.sqrt(np.mean(np.square(end_errors), axis=0)).max() <= 0.75
+    assert false_rejections == 0
+
+
 @settings(max_examples=60, deadline=None)
 @given(fish_shapes)
 def test_exact_midline_gives_the_true_curvature(shape):

@@ -54,7 +54,7 @@ class ExtractionPreset:
     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
     quality: QualityPreset = DEFAULT_QUALITY
     body_length: BodyLengthPreset = field(default_factory=BodyLengthPreset)
-    midline_noise_px: float = 0.4
+    midline_noise_px: float = 0.2
     """Positional noise of a contour midline point (px); sets the curvature spline's smoothing."""
     path_window_s: float = 0.3
     """Savitzky-Golay window smoothing the 30 Hz path and giving its velocity."""
@@ -123,13 +123,14 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
         warnings.append(f"top view: {len(top.t_s)} of {top.n_frames_expected} announced frames decoded")
     midline_m = camera.unproject(top.midline_px.reshape(-1, 2))[:, :2].reshape(top.midline_px.shape)
     length_m = np.where(top.measured, np.linalg.norm(np.diff(midline_m, axis=1), axis=2).sum(axis=1), np.nan)
-    noise_m = preset.midline_noise_px / camera.px_per_m
-    kappa_per_m = np.full((len(top.t_s), N_STATIONS), np.nan)
-    for index in np.flatnonzero(top.measured):
-        kappa_per_m[index] = curvature_at_stations(midline_m[index], body_length=1.0, noise_bl=noise_m)
-
     sizes = preset.body_length
     top_length = _robust_length(length_m, top.measured, sizes)
+    # The estimator's window is relative to the fish: scale by its typical midline length.
+    scale_m = top_length or float(np.nanmedian(length_m))
+    noise_bl = preset.midline_noise_px / camera.px_per_m / scale_m
+    kappa_per_m = np.full((len(top.t_s), N_STATIONS), np.nan)
+    for index in np.flatnonzero(top.measured):
+        kappa_per_m[index] = curvature_at_stations(midline_m[index], body_length=scale_m, noise_bl=noise_bl) / scale_m
     front_length = None
     if front is not None:
         front_track, front_camera, offset = front
