@@ -152,3 +152,25 @@ def test_demo_on_synthetic_recordings(tmp_path):
         assert min(scores, key=lambda name: scores[name][metric]) == "faithful_twin", metric
     empty = cli("v2sf-eval", "demo", "--recordings", str(tmp_path / "none"))
     assert empty.returncode == 1 and "no recordings" in empty.stderr
+
+
+def test_build_finishes_a_cached_build_and_push_dry_run_lists_files(tiny_dataset, tiny_recordings, tmp_path):
+    import shutil
+
+    copy = tmp_path / "dataset"
+    shutil.copytree(tiny_dataset, copy)
+    (copy / "README.md").unlink()  # as if killed just before the card
+    root = tiny_recordings[0].parent.parent
+    result = cli("v2sf-data", "build", str(root), str(copy))
+    assert result.returncode == 0, result.stderr
+    assert "4 fish (0 extracted now" in result.stdout
+    assert (copy / "README.md").read_text() == (tiny_dataset / "README.md").read_text()
+    pushed = cli("v2sf-data", "push", str(copy), "lab/fish", "--dry-run")
+    assert pushed.returncode == 0, pushed.stderr
+    lines = pushed.stdout.strip().splitlines()
+    assert lines[0] == "README.md" and "videos/catfish/catfish_002/top.mp4" in lines
+    assert lines[-1].startswith("would commit 12 files") and ".build" not in pushed.stdout
+    refused = cli("v2sf-data", "push", str(tmp_path), "lab/fish")
+    assert refused.returncode == 1 and "not a finished dataset folder" in refused.stderr
+    busy = cli("v2sf-data", "build", str(root), str(tiny_recordings[0]))
+    assert busy.returncode == 1 and "not a dataset being built" in busy.stderr

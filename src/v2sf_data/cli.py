@@ -43,7 +43,7 @@ def _species(text: str) -> str:
 
 
 def _synth(args: argparse.Namespace) -> None:
-    from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize  # heavy: cv2, av
+    from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize_set  # heavy: cv2, av
 
     chosen = {"fish_per_species": args.fish_per_species, "seconds": args.seconds, "scale": args.scale, "seed": args.seed}
     chosen = {key: value for key, value in chosen.items() if value is not None}
@@ -52,22 +52,12 @@ def _synth(args: argparse.Namespace) -> None:
         raise ValueError(f"--mini makes the fixed default set; drop {', '.join(flags)}")
     settings = MINI_SET if args.mini else SynthSettings(**chosen)
     _check_writable(args.out)
-    requests = settings.requests(tuple(args.species or contracts.SPECIES))
-    todo = [request for request in requests if not is_complete(recording_dir(args.out, request))]
-    print(f"{len(requests)} recordings under {args.out}: {len(requests) - len(todo)} already there, making {len(todo)} "
+    species = tuple(args.species or contracts.SPECIES)
+    requests = settings.requests(species)
+    done = sum(is_complete(recording_dir(args.out, request)) for request in requests)
+    print(f"{len(requests)} recordings under {args.out}: {done} already there, making {len(requests) - done} "
           f"({settings.seconds:g} s each at scale {settings.scale:.3g}, seed {settings.seed})")
-    workers = min(args.workers or os.cpu_count() or 1, max(len(todo), 1))
-    with tqdm(total=len(todo), unit="fish", desc="synth") as bar:
-        if workers == 1:
-            for request in todo:
-                bar.set_postfix_str(recording_dir(args.out, request).name)
-                synthesize(args.out, request)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                for future in as_completed([pool.submit(synthesize, args.out, request) for request in todo]):
-                    bar.set_postfix_str(future.result().name)
-                    bar.update()
+    synthesize_set(args.out, settings, species, args.workers)
 
 
 def _folders_with(paths: list[Path], marker: str, hint: str) -> list[Path]:
@@ -175,6 +165,31 @@ def _blm(args: argparse.Namespace) -> int:
     return 0
 
 
+def _build(args: argparse.Namespace) -> int:
+    from v2sf_data.build import build_dataset
+
+    recordings = _recordings(args.recordings)
+    report = build_dataset(recordings, args.out, workers=args.workers, license=args.license)
+    episodes = ", ".join(f"{count} {task}" for task, count in report.episodes.items())
+    print(f"{args.out}: {report.n_fish} fish ({report.extracted} extracted now, the rest cached), episodes: {episodes}")
+    print(f"load it with datasets.load_dataset({str(args.out)!r}, 'fish') or loaders.load('fish', source={str(args.out)!r})")
+    return 0
+
+
+def _push(args: argparse.Namespace) -> int:
+    from v2sf_data.hub import push, push_operations
+
+    if args.dry_run:
+        operations = push_operations(args.dataset)
+        for operation in operations:
+            print(operation.path_in_repo)
+        size = sum(Path(operation.path_or_fileobj).stat().st_size for operation in operations)
+        print(f"would commit {len(operations)} files ({size / 1e6:.1f} MB) to the dataset repo {args.repo_id}")
+        return 0
+    print(push(args.dataset, args.repo_id, private=args.private, message=args.message))
+    return 0
+
+
 def _check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -222,6 +237,23 @@ def build_parser() -> argparse.ArgumentParser:
     blm.add_argument("folders", type=Path, nargs="+", metavar="OUT_DIR",
                      help="an extraction folder (summary.json), or a folder of them (fish of one species pool their basis)")
     blm.add_argument("--modes", type=positive_int, default=4, metavar="K", help="modes of the manifold, 1-20 (default: 4)")
+
+    build = add_command(commands, "build", _build,
+                        "Build a Hugging Face dataset folder from recordings: extraction, BLM, episodes, tables, videos "
+                        "and card (resumes a killed build).")
+    build.add_argument("recordings", type=Path, nargs="+", metavar="RECORDINGS_DIR",
+                       help="a recordings root (<species>/<fish_id>/recording.json), or recording folders")
+    build.add_argument("out", type=Path, metavar="OUT_DATASET", help="the dataset folder to write (new, or a build to finish)")
+    build.add_argument("--workers", type=positive_int, metavar="W", help="parallel extractions (default: all cores)")
+    build.add_argument("--license", metavar="ID", help="licence id for the card (default: cc-by-4.0 for synthetic "
+                       "recordings, 'unknown' otherwise)")
+
+    push = add_command(commands, "push", _push, "Upload a built dataset folder to the Hugging Face hub as one commit.")
+    push.add_argument("dataset", type=Path, metavar="OUT_DATASET")
+    push.add_argument("repo_id", metavar="REPO_ID", help="dataset repo on the hub, owner/name (created if missing)")
+    push.add_argument("--private", action="store_true", help="create the repo private")
+    push.add_argument("--message", metavar="TEXT", help="commit message")
+    push.add_argument("--dry-run", action="store_true", help="list the files that would be committed, upload nothing")
     return parser
 
 

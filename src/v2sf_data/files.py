@@ -7,6 +7,7 @@ place when complete (``os.replace`` is atomic on one file system).
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
@@ -32,6 +33,13 @@ def write_parquet_atomic(path: str | os.PathLike, table: pa.Table) -> None:
     """Write a pyarrow ``table`` as Parquet at ``path`` through its partial name and a rename."""
     partial = partial_path(path)
     pq.write_table(table, partial)
+    os.replace(partial, path)
+
+
+def copy_file_atomic(source: str | os.PathLike, path: str | os.PathLike) -> None:
+    """Copy the file ``source`` to ``path`` through its partial name and a rename."""
+    partial = partial_path(path)
+    shutil.copyfile(source, partial)
     os.replace(partial, path)
 
 

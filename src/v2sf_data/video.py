@@ -222,3 +222,87 @@ def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None 
             if not samples:
                 raise VideoError(f"{path}: cannot decode ({exc})") from None
     return samples
+
+
+class VideoFile:
+    """Random access to a video's frames by index or time, without decoding from the start each time.
+
+    Opening reads the packet headers once (no decoding) to learn every frame's timestamp and
+    the keyframes. :meth:`frame` seeks to the last keyframe at or before the frame and
+    decodes forward to it; a frame ahead of the last one read within the same keyframe
+    interval continues the decoding instead, so reading in order costs one decode per frame.
+    Frames are RGB ``(height, width, 3) uint8``, or grey levels ``(height, width)`` with
+    ``luma=True``. Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, path: str | os.PathLike, luma: bool = False) -> None:
+        self.path, self.luma = Path(path), luma
+        self._container = _open(path)
+        self._stream = self._container.streams.video[0]
+        pts, keyframes = [], []
+        for packet in self._container.demux(self._stream):
+            if packet.size and packet.pts is not None:
+                pts.append(packet.pts)
+                if packet.is_keyframe:
+                    keyframes.append(packet.pts)
+        if not pts:
+            self.close()
+            raise VideoError(f"{path}: no frames with timestamps; random access needs them (decode it in order "
+                             "with read_frames instead)")
+        self._pts = np.sort(np.asarray(pts, dtype=np.int64))
+        self._keyframes = np.searchsorted(self._pts, np.sort(np.asarray(keyframes or pts[:1], dtype=np.int64)))
+        """Frame indices of the keyframes."""
+        self.times_s = (self._pts - self._pts[0]) * float(self._stream.time_base)
+        """(n,) presentation time of every frame since the first (s)."""
+        self.fps = float(self._stream.average_rate or self._stream.guessed_rate or 0.0)
+        self.width, self.height = self._stream.width, self._stream.height
+        self._frames: Iterator[av.VideoFrame] | None = None
+        self._last: int | None = None
+        """Index of the last frame decoded, while the decoder stands right after it."""
+        self.seeks = 0
+        """Seeks made so far (the cost of random access; sequential reads make none)."""
+
+    def __len__(self) -> int:
+        return len(self._pts)
+
+    def _keyframe_before(self, index: int) -> int:
+        """Index of the last keyframe at or before frame ``index``."""
+        return int(self._keyframes[max(np.searchsorted(self._keyframes, index, side="right") - 1, 0)])
+
+    def frame(self, index: int) -> np.ndarray:
+        """Frame ``index`` (0-based; negative counts from the end)."""
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"{self.path}: frame {index} out of range, the video has {len(self)} frames")
+        index %= len(self)
+        # Decoding on from the last frame read beats a seek unless a keyframe lies beyond the next frame.
+        if not (self._last is not None and self._last < index and self._keyframe_before(index) <= self._last + 1):
+            self._container.seek(int(self._pts[self._keyframe_before(index)]), stream=self._stream, backward=True)
+            self._frames = self._container.decode(self._stream)
+            self.seeks += 1
+        target = int(self._pts[index])
+        self._last = None
+        try:
+            for decoded in self._frames:
+                if decoded.pts is not None and decoded.pts >= target:
+                    if decoded.pts != target:
+                        break
+                    self._last = index
+                    return _luma(decoded).copy() if self.luma else decoded.to_ndarray(format="rgb24")
+        except av.error.FFmpegError as exc:
+            raise VideoError(f"{self.path}: cannot decode frame {index} ({exc})") from None
+        raise VideoError(f"{self.path}: frame {index} (pts {target}) is listed but could not be decoded")
+
+    def frame_at(self, t_s: float) -> np.ndarray:
+        """The frame shown at time ``t_s`` (s since the first frame): the nearest timestamp."""
+        if not (np.isfinite(t_s) and -0.5 / max(self.fps, 1e-9) <= t_s <= self.times_s[-1] + 0.5 / max(self.fps, 1e-9)):
+            raise IndexError(f"{self.path}: time {t_s} s outside the video (0 to {self.times_s[-1]:.3f} s)")
+        return self.frame(int(np.argmin(np.abs(self.times_s - t_s))))
+
+    def close(self) -> None:
+        self._container.close()
+
+    def __enter__(self) -> VideoFile:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import os
 import shutil
-from dataclasses import dataclass
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
+from dataclasses import dataclass
+from multiprocessing import get_context
 from pathlib import Path
 
 import cv2
 import numpy as np
+from tqdm import tqdm
 
 from v2sf_data.contracts import SPECIES, STATIONS, frame_to_time, make_fish_id
 from v2sf_data.files import partial_path
@@ -125,6 +128,28 @@ def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER
     info.save(partial)
     partial.replace(final)
     return final
+
+
+def synthesize_set(out: str | os.PathLike, settings: SynthSettings, species: tuple[str, ...] = SPECIES,
+                   workers: int | None = None, progress: bool = True) -> list[Path]:
+    """Make every recording of ``settings`` under ``out`` (finished ones are kept), ``workers``
+    processes at a time (default: all cores); returns the recording folders in request order."""
+    out = Path(out)
+    requests = settings.requests(tuple(species))
+    todo = [request for request in requests if not is_complete(recording_dir(out, request))]
+    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    with tqdm(total=len(todo), unit="fish", desc="synth", disable=not progress) as bar:
+        if workers == 1:
+            for request in todo:
+                bar.set_postfix_str(recording_dir(out, request).name)
+                synthesize(out, request)
+                bar.update()
+        else:
+            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+                for future in as_completed([pool.submit(synthesize, out, request) for request in todo]):
+                    bar.set_postfix_str(future.result().name)
+                    bar.update()
+    return [recording_dir(out, request) for request in requests]
 
 
 def _write_videos(folder: Path, n_frames: int, plan: BodyPlan, fish: kinematics.Individual, swim: kinematics.Swim, tank: Tank,

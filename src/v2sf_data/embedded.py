@@ -1,0 +1,69 @@
+"""The embedded default dataset: the mini synthetic set, made and built once into the user cache.
+
+``embedded_dataset()`` returns the folder of the built default dataset under
+``V2SF_HOME`` (default: the platform's user cache folder, e.g. ``~/.cache/video2swimfish``),
+making it on first use: synthesise the recordings (``MINI_SET``), then ``build_dataset``,
+with progress bars. A file lock lets concurrent first calls from several processes share
+one build: the first builds, the others wait and reuse it. A killed build resumes (both
+stages skip what is finished); nothing half-written ever looks finished.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import platformdirs
+from filelock import FileLock, Timeout
+
+from v2sf_data.build import build_dataset, is_built
+from v2sf_data.contracts import SPECIES
+from v2sf_data.synth import MINI_SET, SynthSettings, synthesize_set
+from v2sf_data.synth.generate import GENERATOR_VERSION
+
+HOME_ENV = "V2SF_HOME"
+"""Environment variable naming the folder where video2swimfish keeps its data (caches, results)."""
+
+
+def v2sf_home() -> Path:
+    """``$V2SF_HOME``, or the platform's user cache folder for video2swimfish."""
+    return Path(os.environ.get(HOME_ENV) or platformdirs.user_cache_dir("video2swimfish", appauthor=False))
+
+
+def embedded_root(settings: SynthSettings = MINI_SET, home: str | os.PathLike | None = None,
+                  species: tuple[str, ...] = SPECIES) -> Path:
+    """The folder holding the recordings and the dataset of one synthetic set (named by what makes it)."""
+    name = f"synth-{GENERATOR_VERSION}-{settings.fish_per_species}x{settings.seconds:g}s-scale{settings.scale:.4g}-seed{settings.seed}"
+    if tuple(species) != SPECIES:
+        name += "-" + "-".join(species)
+    return Path(home or v2sf_home()) / "embedded" / name
+
+
+def embedded_dataset(settings: SynthSettings = MINI_SET, home: str | os.PathLike | None = None,
+                     species: tuple[str, ...] = SPECIES, workers: int | None = None, progress: bool = True) -> Path:
+    """The built dataset folder of ``settings`` (default: the mini set of every species), made on first use."""
+    root = embedded_root(settings, home, species)
+    dataset = root / "dataset"
+    if is_built(dataset):
+        return dataset
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"cannot create the data folder {root}: {exc.strerror or exc}; "
+                         f"set {HOME_ENV} to a writable folder") from None
+    lock = FileLock(str(root / ".lock"))
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        print(f"another process is building the default dataset in {root}; waiting for it", file=sys.stderr)
+        lock.acquire()
+    try:
+        if not is_built(dataset):
+            if progress:
+                print(f"making the default dataset (once) in {root}", file=sys.stderr)
+            recordings = synthesize_set(root / "recordings", settings, species, workers=workers, progress=progress)
+            build_dataset(recordings, dataset, workers=workers, progress=progress)
+    finally:
+        lock.release()
+    return dataset

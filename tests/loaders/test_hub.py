@@ -1,0 +1,75 @@
+"""Hub pulls without a network: what is cached is used, what is not is named (the tests run with HF_HUB_OFFLINE=1)."""
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+from huggingface_hub import constants
+
+import loaders
+from loaders.hub import DEFAULT_REPO_ID, HubError, pull, video_patterns
+
+
+def cache_snapshot(cache, repo_id, source, files):
+    """Lay out ``files`` of the folder ``source`` as the hub client's cache does (blobs + snapshot links)."""
+    repo = cache / f"datasets--{repo_id.replace('/', '--')}"
+    commit = hashlib.sha1(repo_id.encode()).hexdigest()
+    (repo / "refs").mkdir(parents=True, exist_ok=True)
+    (repo / "refs" / "main").write_text(commit)
+    for relative in files:
+        data = (source / relative).read_bytes()
+        blob = repo / "blobs" / hashlib.sha256(data).hexdigest()
+        blob.parent.mkdir(parents=True, exist_ok=True)
+        blob.write_bytes(data)
+        link = repo / "snapshots" / commit / relative
+        link.parent.mkdir(parents=True, exist_ok=True)
+        link.symlink_to(os.path.relpath(blob, link.parent))
+    return repo / "snapshots" / commit
+
+
+def tables(folder):
+    return ["README.md", *sorted(p.relative_to(folder).as_posix() for p in (folder / "data").glob("*.parquet"))]
+
+
+def test_offline_with_nothing_cached_says_so(tmp_path):
+    assert os.environ["HF_HUB_OFFLINE"] == "1"
+    with pytest.raises(HubError, match=r"offline \(HF_HUB_OFFLINE is set\)\. Cached: nothing\. Wanted: README\.md, data/\*\.parquet"):
+        pull(DEFAULT_REPO_ID, cache_dir=tmp_path)
+    with pytest.raises(HubError, match=r"videos/catfish/\*\*"):
+        pull(DEFAULT_REPO_ID, videos=["catfish"], cache_dir=tmp_path)
+
+
+def test_cached_tables_load_offline_and_missing_videos_are_named(tiny_dataset, tmp_path):
+    snapshot = cache_snapshot(tmp_path, "lab/fish", tiny_dataset, tables(tiny_dataset))
+    assert pull("lab/fish", cache_dir=tmp_path) == snapshot
+    with pytest.raises(HubError, match=r"no files match videos/catfish/\*\*.*Cached: README\.md, data/fish\.parquet"):
+        pull("lab/fish", videos=["catfish"], cache_dir=tmp_path)
+
+
+def test_a_repo_id_source_loads_from_the_hub_cache(tiny_dataset):
+    cache = constants.HF_HUB_CACHE
+    videos = [f"videos/catfish/catfish_001/{name}" for name in ("top.mp4", "front.mp4")]
+    snapshot = cache_snapshot(Path(cache), "lab/tiny-fish", tiny_dataset, tables(tiny_dataset) + videos)
+    try:
+        fish = loaders.load("fish", source="lab/tiny-fish")
+        assert len(fish) == 4
+        rows = {row["fish_id"]: row for row in fish}
+        with loaders.open_video(rows["catfish_001"]["top_video"]) as video:
+            assert len(video) == 192
+        with pytest.raises(FileNotFoundError, match="pull its videos"):
+            loaders.open_video(rows["bluegill_001"]["top_video"])
+        assert str(snapshot) in rows["bluegill_001"]["top_video"]["path"]
+    finally:
+        shutil.rmtree(snapshot.parent.parent)
+
+
+def test_video_patterns():
+    assert video_patterns() == ["videos/**"]
+    assert video_patterns(["catfish", "bluegill"]) == ["videos/catfish/**", "videos/bluegill/**"]
+
+
+def test_not_a_repo_id():
+    with pytest.raises(ValueError, match="no such dataset folder, and not a hub repo id"):
+        loaders.load("fish", source="no-slash-here")
