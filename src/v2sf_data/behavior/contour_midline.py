@@ -18,12 +18,12 @@ N_MIDLINE_POINTS = 41
 CONTOUR_SMOOTHING = 0.01
 """Gaussian smoothing of the contour, as a fraction of its perimeter."""
 MAX_OUTLINE_POINTS = 200
+"""Cross-sections are found on at most this many outline points (every k-th of a long contour)."""
 TIP_ANCHOR = 2
 """Midline points from each end to this index are re-placed on a line from the end face (2 of 40
 steps: 5% of the length)."""
 TIP_FACE = 0.01
 """Outline points within this fraction of the length of the furthest one form an end's face."""
-"""Cross-sections are found on at most this many outline points (every k-th of a long contour)."""
 
 
 @dataclass(frozen=True)
