@@ -23,8 +23,8 @@ import numpy as np
 
 from v2sf_data.behavior.table import BEHAVIOR_FILE, Behavior
 from v2sf_data.blm import BLM, BLM_FILE, BLM_SUMMARY_FILE
-from v2sf_data.build import WORK_DIR
 from v2sf_data.recording import RecordingInfo
+from v2sf_data.schema import BUILD_DIR
 from v2sf_data.synth import Truth
 
 
@@ -44,7 +44,7 @@ def main() -> None:
     truths = {info.fish_id: folder / info.truth for folder in sorted(p.parent for p in args.recordings.glob("*/*/recording.json"))
               if (info := RecordingInfo.load(folder)).truth}
     rows = defaultdict(list)
-    for folder in sorted((args.dataset / WORK_DIR).iterdir()):
+    for folder in sorted((args.dataset / BUILD_DIR).iterdir()):
         if folder.name not in truths:
             continue
         report = json.loads((folder / BLM_SUMMARY_FILE).read_text())

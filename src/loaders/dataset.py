@@ -22,11 +22,11 @@ from pathlib import Path
 import datasets
 import pyarrow.parquet as pq
 
-from loaders.hub import DEFAULT_REPO_ID, pull
+from loaders.hub import DEFAULT_REPO_ID, HubError, pull
 from loaders.records import FishRecord
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import TASKS
-from v2sf_data.schema import CARD_FILE, CONFIG_NAMES, DATA_DIR, FISH, SCHEMA_VERSION
+from v2sf_data.schema import BUILD_DIR, CARD_FILE, CONFIG_NAMES, DATA_DIR, FISH, SCHEMA_VERSION
 
 HUB = "hub"
 """``source="hub"``: the public release :data:`loaders.hub.DEFAULT_REPO_ID`."""
@@ -45,7 +45,10 @@ def dataset_root(source: str | os.PathLike | None = None) -> Path:
     if path.exists():
         return _check_folder(path)
     if _REPO_ID.match(str(source)) and not str(source).startswith((".", "/", "~")):
-        return pull(str(source))
+        try:
+            return pull(str(source))
+        except HubError as exc:
+            raise HubError(f"no dataset folder {source} here; as a hub repo id: {exc}") from None
     raise ValueError(f"{source}: no such dataset folder, and not a hub repo id of the form owner/name")
 
 
@@ -53,7 +56,7 @@ def _check_folder(path: Path) -> Path:
     if not path.is_dir():
         raise ValueError(f"{path}: not a folder; pass a dataset folder made by 'v2sf-data build'")
     if not (path / CARD_FILE).is_file():
-        if (path / ".build").is_dir():
+        if (path / BUILD_DIR).is_dir():
             raise ValueError(f"{path}: the build of this dataset did not finish (no {CARD_FILE}); "
                              "run 'v2sf-data build' again to complete it")
         raise ValueError(f"{path}: no {CARD_FILE}; not a dataset folder (make one with 'v2sf-data build')")

@@ -15,15 +15,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from v2sf_data.behavior.extract import extract_recording, is_extracted, save_extraction
+from v2sf_data.behavior.extract import extract_recordings, is_extracted
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.blm import BLM, BLM_FILE, PAPER_BLM, BLMPreset, fit_extracted, load_coefficients
 from v2sf_data.card import write_card
@@ -31,11 +29,7 @@ from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
-from v2sf_data.schema import CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG, dataset_configs
-
-WORK_DIR = ".build"
-"""Per-fish extraction and BLM outputs inside the dataset folder; not part of the dataset (never pushed)."""
-
+from v2sf_data.schema import BUILD_DIR, CARD_FILE, FISH, FRAMES, WINDOWS_CONFIG, dataset_configs, video_path
 
 class BuildError(ValueError):
     """A build that cannot go on; the message names the recordings or files at fault."""
@@ -71,21 +65,10 @@ class _Fish:
     windows: list[Window]
 
 
-def _extract_into(recording: Path, folder: Path) -> str:
-    extraction = extract_recording(recording)
-    save_extraction(extraction, folder)
-    return extraction.summary.fish_id
-
-
-def video_path(species: str, fish_id: str, name: str) -> str:
-    """Where a fish's video lives, relative to the dataset root (POSIX separators)."""
-    return f"{VIDEO_DIR}/{species}/{fish_id}/{name}"
-
-
 def _check_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise BuildError(f"{out} exists and is not a folder; choose another OUT_DATASET")
-    if out.is_dir() and any(out.iterdir()) and not ((out / CARD_FILE).is_file() or (out / WORK_DIR).is_dir()):
+    if out.is_dir() and any(out.iterdir()) and not ((out / CARD_FILE).is_file() or (out / BUILD_DIR).is_dir()):
         raise BuildError(f"{out} is a non-empty folder that is not a dataset being built; "
                          "choose a new or empty OUT_DATASET")
 
@@ -108,13 +91,16 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     twice = sorted({fish_id for fish_id in ids if ids.count(fish_id) > 1})
     if twice:
         raise BuildError(f"fish ids occur in more than one recording: {', '.join(twice)}; a dataset holds each fish once")
-    work = out / WORK_DIR
+    work = out / BUILD_DIR
     work.mkdir(parents=True, exist_ok=True)
     (out / CARD_FILE).unlink(missing_ok=True)  # unfinished from here until the card is rewritten
 
     folders = {recording: work / info.fish_id for recording, info in infos.items()}
     todo = {recording: folder for recording, folder in folders.items() if not is_extracted(folder)}
-    _extract_all(todo, workers, progress)
+    failures = extract_recordings(todo, workers, progress)
+    if failures:
+        raise BuildError(f"{len(failures)} of {len(todo)} recordings could not be extracted (the others are kept; "
+                         "fix or remove these and run the build again):\n  " + "\n  ".join(failures))
 
     blms = fit_extracted(list(folders.values()), preset.blm)
     fish = []
@@ -140,33 +126,6 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                license or ("cc-by-4.0" if synthetic else "unknown"), n_frames=len(tables[FRAMES]["frame"]))
     return BuildReport(out, len(fish), len(todo),
                        {task: sum(w.task == task for f in fish for w in f.windows) for task in TASKS})
-
-
-def _extract_all(todo: dict[Path, Path], workers: int | None, progress: bool) -> None:
-    if not todo:
-        return
-    failures = []
-    workers = min(workers or os.cpu_count() or 1, len(todo))
-    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar:
-        if workers == 1:
-            for recording, folder in todo.items():
-                try:
-                    _extract_into(recording, folder)
-                except ValueError as exc:
-                    failures.append(f"{recording}: {exc}")
-                bar.update()
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                futures = {pool.submit(_extract_into, recording, folder): recording for recording, folder in todo.items()}
-                for future in as_completed(futures):
-                    try:
-                        future.result()
-                    except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
-                        failures.append(f"{futures[future]}: {exc}")
-                    bar.update()
-    if failures:
-        raise BuildError(f"{len(failures)} of {len(todo)} recordings could not be extracted (the others are kept; "
-                         "fix or remove these and run the build again):\n  " + "\n  ".join(sorted(failures)))
 
 
 def _copy_videos(recording: Path, info: RecordingInfo, out: Path) -> None:

@@ -5,13 +5,10 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
-import os
 import sys
 import tempfile
 from collections.abc import Sequence
 from dataclasses import replace
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 from tqdm import tqdm
@@ -82,14 +79,6 @@ def _recordings(paths: list[Path]) -> list[Path]:
     return _folders_with(paths, "recording.json", "pass a recording folder or a recordings root")
 
 
-def _extract_one(recording: Path, out: Path) -> str:
-    from v2sf_data.behavior.extract import extract_recording, save_extraction
-
-    extraction = extract_recording(recording)
-    save_extraction(extraction, out)
-    return _summary_line(extraction.summary)
-
-
 def _summary_line(summary) -> str:
     frequency = "n/a" if summary.dominant_freq_hz is None else f"{summary.dominant_freq_hz:.2f} Hz"
     speed = "n/a" if summary.swim_speed_bl_s is None else f"{summary.swim_speed_bl_s:.2f} BL/s"
@@ -99,7 +88,7 @@ def _summary_line(summary) -> str:
 
 
 def _extract(args: argparse.Namespace) -> int:
-    from v2sf_data.behavior.extract import extract_recording, is_extracted, save_extraction
+    from v2sf_data.behavior.extract import extract_recording, extract_recordings, is_extracted, save_extraction
     from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE
     from v2sf_data.recording import RecordingInfo
 
@@ -122,17 +111,7 @@ def _extract(args: argparse.Namespace) -> int:
     todo = {recording: out for recording, out in targets.items() if args.force or not is_extracted(out)}
     print(f"{len(recordings)} recordings: {len(recordings) - len(todo)} already extracted under {args.out}, "
           f"extracting {len(todo)}")
-    failures = []
-    workers = min(args.workers or os.cpu_count() or 1, max(len(todo), 1))
-    with tqdm(total=len(todo), unit="fish", desc="extract") as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_extract_one, recording, out): recording for recording, out in todo.items()}
-        for future in as_completed(futures):
-            try:
-                tqdm.write(future.result())
-            except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
-                failures.append(f"{futures[future]}: {exc}")
-            bar.update()
+    failures = extract_recordings(todo, args.workers, on_done=lambda summary: tqdm.write(_summary_line(summary)))
     for failure in failures:
         print(f"v2sf-data extract: error: {failure}", file=sys.stderr)
     return 1 if failures else 0

@@ -21,7 +21,7 @@ def push_operations(folder: str | os.PathLike) -> list[CommitOperationAdd]:
     folder = Path(folder)
     if not is_built(folder):
         raise ValueError(f"{folder}: not a finished dataset folder (no README.md card); run 'v2sf-data build' first")
-    files = sorted(path for path in folder.rglob("*") if path.is_file()
+    files = sorted(path for path in folder.rglob("*") if path.is_file()  # hidden: .build/, partial and lock files
                    and not any(part.startswith(".") for part in path.relative_to(folder).parts))
     return [CommitOperationAdd(path_in_repo=path.relative_to(folder).as_posix(), path_or_fileobj=str(path))
             for path in files]

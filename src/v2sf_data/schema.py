@@ -40,6 +40,8 @@ from v2sf_data.contracts import N_STATIONS, TASKS
 DATA_DIR = "data"
 VIDEO_DIR = "videos"
 CARD_FILE = "README.md"
+BUILD_DIR = ".build"
+"""The build's per-fish cache (extraction, BLM) inside a dataset folder; not part of the dataset, never pushed."""
 SCHEMA_VERSION = "1.0"
 """Version of the dataset layout and columns; bumped on any change a reader would notice."""
 
@@ -100,6 +102,11 @@ def _arrow_column(feature: object, values: object, kind: pa.DataType) -> pa.Arra
     if isinstance(feature, ClassLabel):
         return pa.array(np.asarray(values, dtype=np.int64), type=kind)
     return pa.array(values, type=kind, from_pandas=False)
+
+
+def video_path(species: str, fish_id: str, name: str) -> str:
+    """Where a fish's video lives, relative to the dataset root (POSIX separators)."""
+    return f"{VIDEO_DIR}/{species}/{fish_id}/{name}"
 
 
 def _fixed_lists(feature: List, values: np.ndarray) -> pa.Array:

@@ -70,6 +70,8 @@ def test_video_patterns():
     assert video_patterns(["catfish", "bluegill"]) == ["videos/catfish/**", "videos/bluegill/**"]
 
 
-def test_not_a_repo_id():
+def test_not_a_repo_id_nor_a_folder():
     with pytest.raises(ValueError, match="no such dataset folder, and not a hub repo id"):
         loaders.load("fish", source="no-slash-here")
+    with pytest.raises(HubError, match=r"no dataset folder data/mistyped here; as a hub repo id: data/mistyped: offline"):
+        loaders.load("fish", source="data/mistyped")

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import loaders
 from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
-from v2sf_data.schema import CARD_FILE
+from v2sf_data.schema import BUILD_DIR, CARD_FILE
 from v2sf_data.video import read_frames
 
 
@@ -88,14 +88,14 @@ def test_unknown_config_and_missing_folder(tiny_dataset, tmp_path):
         loaders.load("fish", source=tmp_path / "nowhere")
     with pytest.raises(ValueError, match="not a dataset folder"):
         loaders.load("fish", source=tmp_path)
-    (tmp_path / ".build").mkdir()
+    (tmp_path / BUILD_DIR).mkdir()
     with pytest.raises(ValueError, match="did not finish"):
         loaders.load("fish", source=tmp_path)
 
 
 def test_damaged_files_are_named(tiny_dataset, tmp_path):
     copy = tmp_path / "copy"
-    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(".build"))
+    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(BUILD_DIR))
     table = copy / "data" / "windows.parquet"
     table.write_bytes(table.read_bytes()[: len(table.read_bytes()) // 2])
     with pytest.raises(ValueError, match=r"windows\.parquet: not a readable Parquet file"):
@@ -111,7 +111,7 @@ def test_damaged_files_are_named(tiny_dataset, tmp_path):
 
 def test_a_card_from_elsewhere_is_read_with_a_warning(tiny_dataset, tmp_path):
     copy = tmp_path / "plain"
-    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(".build"))
+    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(BUILD_DIR))
     (copy / CARD_FILE).write_text("# a dataset card without YAML\n")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -121,7 +121,7 @@ def test_a_card_from_elsewhere_is_read_with_a_warning(tiny_dataset, tmp_path):
 
 def test_a_newer_layout_is_refused(tiny_dataset, tmp_path):
     copy = tmp_path / "newer"
-    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(".build"))
+    shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(BUILD_DIR))
     card = copy / CARD_FILE
     card.write_text(card.read_text().replace("schema_version: '1.0'", "schema_version: '2.0'"))
     with pytest.raises(ValueError, match="layout version '2.0'"):

@@ -13,12 +13,12 @@ import pytest
 
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.blm import BLM, BLM_FILE, load_coefficients
-from v2sf_data.build import WORK_DIR, BuildError, build_dataset
+from v2sf_data.build import BuildError, build_dataset
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, N_STATIONS, TASKS
 from v2sf_data.hub import push_operations
 from v2sf_data.recording import RecordingInfo
-from v2sf_data.schema import CARD_FILE, QUALITY_NAMES, SCHEMA_VERSION, dataset_configs
+from v2sf_data.schema import BUILD_DIR, CARD_FILE, QUALITY_NAMES, SCHEMA_VERSION, dataset_configs
 
 CONFIGS = ("fish", "frames", "windows")
 
@@ -46,7 +46,7 @@ def test_round_trip_equals_the_extractors_outputs(tiny_dataset, tiny_recordings)
               for name in frames.columns}
     assert sorted(fish["fish_id"]) == sorted(RecordingInfo.load(r).fish_id for r in tiny_recordings)
     for row in fish:
-        work = tiny_dataset / WORK_DIR / str(row["fish_id"])
+        work = tiny_dataset / BUILD_DIR / str(row["fish_id"])
         behavior, summary, blm = Behavior.load(work / BEHAVIOR_FILE), Summary.load(work / SUMMARY_FILE), BLM.load(work / BLM_FILE)
         mine = frames["fish_id"] == row["fish_id"]
         np.testing.assert_array_equal(frames["frame"][mine], np.arange(behavior.n_frames))
@@ -137,11 +137,11 @@ def test_a_killed_build_resumes_without_half_written_files(tiny_recordings, tmp_
               f"build_dataset({[str(r) for r in tiny_recordings]!r}, {str(out)!r}, workers=1, progress=False)")
     process = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
     deadline = time.monotonic() + 120
-    while not list((out / WORK_DIR).glob("*/summary.json")) and time.monotonic() < deadline:
+    while not list((out / BUILD_DIR).glob("*/summary.json")) and time.monotonic() < deadline:
         time.sleep(0.05)
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
-    finished = len(list((out / WORK_DIR).glob("*/summary.json")))
+    finished = len(list((out / BUILD_DIR).glob("*/summary.json")))
     assert 1 <= finished < len(tiny_recordings), "the build should have been killed part-way"
     assert not (out / CARD_FILE).exists() and not list(out.glob("data/*.parquet"))
     report = build_dataset(tiny_recordings, out, progress=False)
@@ -176,7 +176,7 @@ def test_a_broken_recording_is_named_and_the_others_kept(tiny_recordings, tmp_pa
     out = tmp_path / "out"
     with pytest.raises(BuildError, match=r"(?s)1 of 3 recordings could not be extracted.*catfish_009.*not a readable video"):
         build_dataset([*tiny_recordings[:2], broken], out, progress=False)
-    assert len(list((out / WORK_DIR).glob("*/summary.json"))) == 2 and not (out / CARD_FILE).exists()
+    assert len(list((out / BUILD_DIR).glob("*/summary.json"))) == 2 and not (out / CARD_FILE).exists()
 
 
 def test_push_commits_exactly_the_dataset_files(tiny_dataset):
@@ -186,10 +186,10 @@ def test_push_commits_exactly_the_dataset_files(tiny_dataset):
     assert paths == expected
     assert {CARD_FILE, "data/fish.parquet", "data/frames.parquet", "data/windows.parquet"} <= set(paths)
     assert sum(path.startswith("videos/") for path in paths) == 8
-    assert not any(WORK_DIR in path or path.endswith(".partial") for path in paths)
+    assert not any(BUILD_DIR in path or path.endswith(".partial") for path in paths)
 
 
 def test_push_refuses_an_unfinished_folder(tmp_path):
-    (tmp_path / WORK_DIR).mkdir()
+    (tmp_path / BUILD_DIR).mkdir()
     with pytest.raises(ValueError, match="not a finished dataset folder"):
         push_operations(tmp_path)

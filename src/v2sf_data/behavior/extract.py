@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
+from tqdm import tqdm
 
 from v2sf_data.argparsing import package_version
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
@@ -328,3 +331,31 @@ def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
 def is_extracted(out_dir: str | os.PathLike) -> bool:
     """Both outputs are there (``summary.json`` is written last)."""
     return (Path(out_dir) / SUMMARY_FILE).is_file() and (Path(out_dir) / BEHAVIOR_FILE).is_file()
+
+
+def _extract_into(recording: Path, out_dir: Path) -> Summary:
+    extraction = extract_recording(recording)
+    save_extraction(extraction, out_dir)
+    return extraction.summary
+
+
+def extract_recordings(todo: dict[Path, Path], workers: int | None = None, progress: bool = True,
+                       on_done: Callable[[Summary], None] | None = None) -> list[str]:
+    """Extract each recording ``todo[recording] -> out_dir``, ``workers`` processes at a time
+    (default: all cores). One broken recording does not stop the others: returns one
+    ``"<recording>: <reason>"`` per failure. ``on_done`` sees each finished fish's summary."""
+    failures = []
+    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar, \
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        futures = {pool.submit(_extract_into, recording, out_dir): recording for recording, out_dir in todo.items()}
+        for future in as_completed(futures):
+            try:
+                summary = future.result()
+            except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
+                failures.append(f"{futures[future]}: {exc}")
+            else:
+                if on_done is not None:
+                    on_done(summary)
+            bar.update()
+    return sorted(failures)
