@@ -199,9 +199,9 @@ def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
 def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None = None) -> list[np.ndarray]:
     """About ``n_samples`` grey frames spread evenly over the video, for a background estimate.
 
-    Keyframes are decoded alone when there are at least ``n_samples // 2`` of them (a
-    pass that costs about one keyframe interval's share of a full decode); otherwise the
-    whole video is decoded once and every k-th frame kept. Memory: ``n_samples`` frames.
+    When there are at least ``n_samples // 2`` keyframes, only the chosen keyframes are
+    decoded (each decodes on its own; the other packets are only read); otherwise the whole
+    video is decoded once and every k-th frame kept. Memory: ``n_samples`` frames.
     """
     info = info or video_info(path)
     if info.n_frames == 0:
@@ -212,12 +212,17 @@ def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None 
     samples = []
     with _open(path) as container:
         stream = container.streams.video[0]
-        if keyframes_only:
-            stream.codec_context.skip_frame = "NONKEY"
         try:
-            for index, frame in enumerate(container.decode(stream)):
-                if index in wanted:
-                    samples.append(_luma(frame).copy())
+            if keyframes_only:  # keyframes decode on their own: feed the decoder just the wanted ones
+                keyframes = (packet for packet in container.demux(stream) if packet.size and packet.is_keyframe)
+                for index, packet in enumerate(keyframes):
+                    if index in wanted:
+                        samples += [_luma(frame).copy() for frame in stream.codec_context.decode(packet)]
+                samples += [_luma(frame).copy() for frame in stream.codec_context.decode(None)]
+            else:
+                for index, frame in enumerate(container.decode(stream)):
+                    if index in wanted:
+                        samples.append(_luma(frame).copy())
         except av.error.FFmpegError as exc:
             if not samples:
                 raise VideoError(f"{path}: cannot decode ({exc})") from None

@@ -61,7 +61,8 @@ def test_luma_frames_match_the_picture_and_keyframes_come_every_second(tmp_path)
     luma = rgb[5] @ np.array([0.299, 0.587, 0.114])  # BT.601 (limited range: 16-235)
     assert np.corrcoef(grey[5].ravel(), luma.ravel())[0, 1] > 0.99
     samples = sample_luma(path, 4)  # 3 keyframes >= 4 // 2: the keyframes alone are decoded
-    assert len(samples) == 3
+    assert [sample.tobytes() for sample in samples] == [grey[index].tobytes() for index in (0, 32, 64)]
+    assert [s.tobytes() for s in sample_luma(path, 2)] == [grey[index].tobytes() for index in (0, 64)]
     assert len(sample_luma(path, 20)) == 20  # too few keyframes: a full pass, every k-th frame
 
 

@@ -42,7 +42,7 @@ class Midline:
 
 
 def _resample(chain: np.ndarray, n: int) -> np.ndarray:
-    step = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    step = np.hypot(*np.diff(chain, axis=0).T)
     along = np.concatenate([[0.0], np.cumsum(step)])
     target = np.linspace(0.0, along[-1], n)
     return np.column_stack([np.interp(target, along, chain[:, k]) for k in (0, 1)])
@@ -53,11 +53,11 @@ def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: in
     contour = np.asarray(contour, dtype=float)
     if len(contour) < 8:
         raise ValueError(f"contour has {len(contour)} points; a fish outline needs at least 8")
-    perimeter = float(np.linalg.norm(np.diff(np.vstack([contour, contour[:1]]), axis=0), axis=1).sum())
+    perimeter = float(np.hypot(*np.diff(np.vstack([contour, contour[:1]]), axis=0).T).sum())
     sigma = max(1.0, CONTOUR_SMOOTHING * len(contour))
     smooth = gaussian_filter1d(contour, sigma, axis=0, mode="wrap")
-    first = int(np.argmax(np.linalg.norm(smooth - centroid, axis=1)))
-    second = int(np.argmax(np.linalg.norm(smooth - smooth[first], axis=1)))
+    first = int(np.argmax(np.hypot(*(smooth - centroid).T)))
+    second = int(np.argmax(np.hypot(*(smooth - smooth[first]).T)))
     start, end = sorted((first, second))
     side_a = smooth[start : end + 1]
     side_b = np.vstack([smooth[end:], smooth[: start + 1]])[::-1]
@@ -79,11 +79,11 @@ def _recentre(centre: np.ndarray, outline: np.ndarray, passes: int = 2) -> tuple
     half_width = np.zeros(len(centre))
     for _ in range(passes):
         tangent = np.gradient(centre, axis=0)
-        tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
+        tangent /= np.hypot(tangent[:, 0], tangent[:, 1])[:, None] + 1e-12
         normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
-        offset = outline[None, :, :] - centre[:, None, :]
-        along = np.abs(np.einsum("nkd,nd->nk", offset, tangent))
-        across = np.einsum("nkd,nd->nk", offset, normal)
+        # (outline_k - centre_n) . t_n for every pair, as two small matrix products
+        along = np.abs(tangent @ outline.T - np.sum(tangent * centre, axis=1, keepdims=True))
+        across = normal @ outline.T - np.sum(normal * centre, axis=1, keepdims=True)
         left = np.argmin(np.where(across > 0, along, np.inf), axis=1)
         right = np.argmin(np.where(across < 0, along, np.inf), axis=1)
         rows = np.arange(len(centre))
@@ -91,21 +91,22 @@ def _recentre(centre: np.ndarray, outline: np.ndarray, passes: int = 2) -> tuple
         middle = (outline[left] + outline[right]) / 2
         half_width = (across[rows, left] - across[rows, right]) / 2
         centre[inner] = middle[inner]
-        centre = _place_tip(centre, outline)
-        centre = _place_tip(centre[::-1], outline)[::-1]
+        length = float(np.hypot(*np.diff(centre, axis=0).T).sum())
+        centre = _place_tip(centre, outline, length)
+        centre = _place_tip(centre[::-1], outline, length)[::-1]
     half_width[[0, -1]] = 0.0
     return _resample(centre, len(centre)), half_width
 
 
-def _place_tip(centre: np.ndarray, outline: np.ndarray) -> np.ndarray:
+def _place_tip(centre: np.ndarray, outline: np.ndarray, length: float) -> np.ndarray:
     """Put the first point at the middle of the body's end face and the points between it and
     ``TIP_ANCHOR`` on the straight line to there.
 
     Near a blunt end the cross-sections run into the end face instead of the sides, so the
     points there are not trusted: the end direction comes from the anchor and a point further
     in, and the tip is the centre of the outline points that lie furthest ahead along it
-    (within ``TIP_FACE`` of the body length), which for a pointed end is the apex and for a
-    blunt one the middle of its face.
+    (within ``TIP_FACE`` of the midline's ``length``), which for a pointed end is the apex and
+    for a blunt one the middle of its face.
     """
     anchor, inner = centre[TIP_ANCHOR], centre[2 * TIP_ANCHOR + 1]
     direction = anchor - inner
@@ -113,9 +114,10 @@ def _place_tip(centre: np.ndarray, outline: np.ndarray) -> np.ndarray:
     side = np.array([-direction[1], direction[0]])
     ahead = (outline - anchor) @ direction
     across = (outline - anchor) @ side
-    length = float(np.linalg.norm(np.diff(centre, axis=0), axis=1).sum())
     face = ahead >= ahead.max() - TIP_FACE * length
-    tip = anchor + max(float(ahead.max()), 0.0) * direction + float(np.median(across[face])) * side
+    middle = np.sort(across[face])  # the median of a few points (np.median costs 10x here)
+    centre_of_face = (middle[(len(middle) - 1) // 2] + middle[len(middle) // 2]) / 2
+    tip = anchor + max(float(ahead.max()), 0.0) * direction + float(centre_of_face) * side
     fraction = np.linspace(0.0, 1.0, TIP_ANCHOR + 1)[:, None]
     placed = centre.copy()
     placed[: TIP_ANCHOR + 1] = tip + fraction * (anchor - tip)
