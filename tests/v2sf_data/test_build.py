@@ -16,7 +16,7 @@ from v2sf_data.blm import BLM, BLM_FILE, load_coefficients
 from v2sf_data.build import BuildError, build_dataset
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, N_STATIONS, TASKS
-from v2sf_data.hub import push_operations
+from v2sf_data.hub import push, push_operations
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.schema import BUILD_DIR, CARD_FILE, QUALITY_NAMES, SCHEMA_VERSION, dataset_configs
 
@@ -193,3 +193,27 @@ def test_push_refuses_an_unfinished_folder(tmp_path):
     (tmp_path / BUILD_DIR).mkdir()
     with pytest.raises(ValueError, match="not a finished dataset folder"):
         push_operations(tmp_path)
+
+
+class RecordingHubClient:
+    """Stands in for ``HfApi`` at the network boundary: records what a push asks the hub to do."""
+
+    def __init__(self):
+        self.calls = []
+
+    def create_repo(self, repo_id, **kwargs):
+        self.calls.append(("create_repo", repo_id, kwargs))
+
+    def create_commit(self, repo_id, operations, **kwargs):
+        self.calls.append(("create_commit", repo_id, [op.path_in_repo for op in operations], kwargs))
+        return type("CommitInfo", (), {"commit_url": f"https://huggingface.co/datasets/{repo_id}/commit/0"})()
+
+
+def test_push_creates_the_repo_then_commits_every_file_once(tiny_dataset):
+    client = RecordingHubClient()
+    url = push(tiny_dataset, "lab/fish", private=True, api=client)
+    (create, repo, options), (commit, commit_repo, paths, commit_options) = client.calls
+    assert (create, repo, options) == ("create_repo", "lab/fish", {"repo_type": "dataset", "private": True, "exist_ok": True})
+    assert (commit, commit_repo) == ("create_commit", "lab/fish") and commit_options["repo_type"] == "dataset"
+    assert paths == [operation.path_in_repo for operation in push_operations(tiny_dataset)]
+    assert url.endswith("/commit/0") and "Upload 12 files" in commit_options["commit_message"]
