@@ -11,9 +11,9 @@ embedded synthetic default, built once into ``V2SF_HOME``). See ``docs/dataset.m
 """
 
 from loaders.dataset import HUB, dataset_root, fish_record, list_fish, load
-from loaders.hub import DEFAULT_REPO_ID, HubError, pull
+from loaders.hub import DEFAULT_REPO_ID, HubError, pull, raw_video_patterns
 from loaders.records import FishRecord
 from loaders.video import open_video
 
 __all__ = ["DEFAULT_REPO_ID", "HUB", "FishRecord", "HubError", "dataset_root", "fish_record", "list_fish", "load",
-           "open_video", "pull"]
+           "open_video", "pull", "raw_video_patterns"]

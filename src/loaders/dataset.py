@@ -22,7 +22,7 @@ from pathlib import Path
 import datasets
 import pyarrow.parquet as pq
 
-from loaders.hub import DEFAULT_REPO_ID, HubError, pull
+from loaders.hub import DEFAULT_REPO_ID, RAW_RELEASE_VIDEOS, HubError, pull
 from loaders.records import FishRecord
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import TASKS
@@ -101,7 +101,10 @@ def load(config: str, source: str | os.PathLike | None = None, split: str = "tra
     root = dataset_root(source)
     files, from_card = _config_files(root)
     if config not in files:
-        raise ValueError(f"{root}: no config {config!r}; this dataset has {', '.join(sorted(files)) or 'none'}")
+        hint = "" if files else (
+            " (no YAML configs and no data/<config>.parquet: a folder of raw files, such as the public release's "
+            f"{RAW_RELEASE_VIDEOS}/<species>/; make tables from recordings with 'v2sf-data build')")
+        raise ValueError(f"{root}: no config {config!r}; this dataset has {', '.join(sorted(files)) or 'none'}{hint}")
     for relative in files[config]:
         path = root / relative
         if not path.is_file():

@@ -22,6 +22,9 @@ DEFAULT_REPO_ID = "video2swimfish/video2swimfish-dataset"
 """The public release of the 120 real fish (``source="hub"``)."""
 TABLE_PATTERNS: tuple[str, ...] = (CARD_FILE, f"{DATA_DIR}/*.parquet")
 """What a pull always fetches: the card and every config's table."""
+RAW_RELEASE_VIDEOS = "data/raw_videos"
+"""Where the public release keeps its raw videos, one folder per species (the file names
+inside are not known here): ``pull(patterns=raw_video_patterns(["brown_trout"]))``."""
 
 
 class HubError(ValueError):
@@ -31,6 +34,11 @@ class HubError(ValueError):
 def video_patterns(species: Sequence[str] | None = None) -> list[str]:
     """Allow patterns for the videos of ``species`` (all species when None)."""
     return [f"{VIDEO_DIR}/{name}/**" for name in species] if species else [f"{VIDEO_DIR}/**"]
+
+
+def raw_video_patterns(species: Sequence[str] | None = None) -> list[str]:
+    """Allow patterns for the public release's raw videos of ``species`` (all when None)."""
+    return [f"{RAW_RELEASE_VIDEOS}/{name}/**" for name in species] if species else [f"{RAW_RELEASE_VIDEOS}/**"]
 
 
 def _cached_files(repo_id: str, cache_dir: str | os.PathLike | None) -> list[str]:
@@ -53,15 +61,17 @@ def _not_available(repo_id: str, patterns: list[str], cache_dir: str | os.PathLi
 
 
 def pull(repo_id: str = DEFAULT_REPO_ID, revision: str | None = None, videos: bool | Sequence[str] = False,
-         cache_dir: str | os.PathLike | None = None) -> Path:
+         patterns: Sequence[str] = (), cache_dir: str | os.PathLike | None = None) -> Path:
     """Download (or find in the cache) the dataset ``repo_id``; returns its local snapshot folder.
 
-    Always the card and the tables; ``videos=True`` adds every video, a list of species
-    names only theirs.
+    Always the card and the tables; ``videos=True`` adds every video of a built dataset, a
+    list of species names only theirs; ``patterns`` adds any other files (allow patterns,
+    e.g. :func:`raw_video_patterns` for the public release's raw videos).
     """
-    patterns = list(TABLE_PATTERNS)
+    wanted = list(TABLE_PATTERNS)
     if videos:
-        patterns += video_patterns(None if videos is True else list(videos))
+        wanted += video_patterns(None if videos is True else list(videos))
+    patterns = wanted + list(patterns)
     try:
         folder = Path(snapshot_download(repo_id, repo_type="dataset", revision=revision, allow_patterns=patterns,
                                         cache_dir=cache_dir))

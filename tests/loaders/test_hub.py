@@ -65,7 +65,21 @@ def test_a_repo_id_source_loads_from_the_hub_cache(tiny_dataset):
         shutil.rmtree(snapshot.parent.parent)
 
 
+def test_a_raw_release_is_named_as_such(tmp_path):
+    raw = tmp_path / "raw"
+    (raw / "data" / "raw_videos" / "catfish").mkdir(parents=True)
+    (raw / "README.md").write_text("---\nlicense: cc-by-nc-4.0\n---\n# raw videos\n")
+    cache_snapshot(tmp_path / "cache", "lab/raw", raw, ["README.md"])
+    folder = pull("lab/raw", cache_dir=tmp_path / "cache")
+    with pytest.warns(UserWarning, match="not made by 'v2sf-data build'"), \
+            pytest.raises(ValueError, match=r"no config 'fish'; this dataset has none \(no YAML configs.*data/raw_videos"):
+        loaders.load("fish", source=folder)
+    with pytest.raises(HubError, match=r"data/raw_videos/catfish/\*\*"):
+        pull("lab/raw", patterns=loaders.raw_video_patterns(["catfish"]), cache_dir=tmp_path / "cache")
+
+
 def test_video_patterns():
+    assert loaders.raw_video_patterns() == ["data/raw_videos/**"]
     assert video_patterns() == ["videos/**"]
     assert video_patterns(["catfish", "bluegill"]) == ["videos/catfish/**", "videos/bluegill/**"]
 
