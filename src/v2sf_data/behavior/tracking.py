@@ -42,6 +42,9 @@ class ViewTrack:
     """(T, 2) area centroid (u, v)."""
     midline_px: np.ndarray
     """(T, N_MIDLINE_POINTS, 2) midline (u, v), head first."""
+    half_width_px: np.ndarray
+    """(T, N_MIDLINE_POINTS) half the silhouette's cross-section at each midline point (0 at the
+    tips): the half-width seen from above, the half-height seen from the side."""
     area_px: np.ndarray
     """(T,) region area."""
     n_frames_expected: int
@@ -70,7 +73,7 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
         raise ValueError(f"{path}: video is {info.width}x{info.height} px but its camera '{camera.name}' is "
                          f"calibrated for {camera.width}x{camera.height}; the calibration does not belong to this video")
     background = Background.from_frames(sample_luma(path, preset.background_samples, info), view_mask(camera, tank), preset)
-    times, found, degenerate, centroids, midlines, areas = [], [], [], [], [], []
+    times, found, degenerate, centroids, midlines, half_widths, areas = [], [], [], [], [], [], []
     previous_centroid = previous_head = None
     since_seen, length_px = 0, None
     recent_lengths: list[float] = []
@@ -96,11 +99,12 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
         degenerate.append(blob is not None and line is None)
         centroids.append(blob.centroid if blob is not None else (np.nan, np.nan))
         midlines.append(line.points if line is not None else np.full((N_MIDLINE_POINTS, 2), np.nan))
+        half_widths.append(line.half_width if line is not None else np.full(N_MIDLINE_POINTS, np.nan))
         areas.append(blob.area if blob is not None else np.nan)
         if on_frame is not None:
             on_frame()
     track = ViewTrack(np.asarray(times), np.asarray(found), np.asarray(degenerate), np.asarray(centroids, float),
-                      np.asarray(midlines, float), np.asarray(areas, float),
+                      np.asarray(midlines, float), np.asarray(half_widths, float), np.asarray(areas, float),
                       max(info.n_frames, info.n_frames_declared), reader.error)
     return _consistent_heads(_drop_fragments(track))
 
@@ -116,7 +120,7 @@ def _drop_fragments(track: ViewTrack) -> ViewTrack:
 def _consistent_heads(track: ViewTrack) -> ViewTrack:
     """Within each run of consecutive measured frames the head was kept by proximity; turn a whole
     run around when its 'head' trails the motion more often than it leads (fish swim head first)."""
-    midline = track.midline_px.copy()
+    midline, half_width = track.midline_px.copy(), track.half_width_px.copy()
     measured = track.measured
     edges = np.flatnonzero(np.diff(np.r_[0, measured.astype(np.int8), 0]))
     for start, stop in zip(edges[::2], edges[1::2]):
@@ -128,4 +132,5 @@ def _consistent_heads(track: ViewTrack) -> ViewTrack:
         moving = np.abs(forward) > 1e-9
         if moving.sum() >= 3 and np.mean(forward[moving] < 0) > 0.5:
             midline[start:stop] = midline[start:stop, ::-1]
-    return replace(track, midline_px=midline)
+            half_width[start:stop] = half_width[start:stop, ::-1]
+    return replace(track, midline_px=midline, half_width_px=half_width)

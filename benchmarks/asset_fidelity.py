@@ -1,0 +1,69 @@
+"""Body shape from the two views against the synthetic truth: profiles, mesh size and volume.
+
+    python benchmarks/asset_fidelity.py RECORDINGS_DIR [--workers 2]
+
+For every synthetic recording: both views tracked as extraction does, the half-width and
+half-height profiles measured (``v2sf_sim.assets.profiles``), the body mesh lofted
+(``v2sf_sim.assets.mesh``), and compared with the body plan the generator drew the fish
+from (elliptical cross-sections of its half-width and half-height profiles, at the true
+body length): RMSE of each profile (BL), error of the maximum width and height, and the
+mesh volume error (relative). Medians per species.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from v2sf_data.behavior.tracking import track_fish
+from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
+from v2sf_data.synth import BODY_PLANS, Truth
+from v2sf_sim.assets.mesh import body_mesh
+from v2sf_sim.assets.profiles import measure_profiles
+
+
+def evaluate(recording: Path) -> dict[str, object]:
+    info = RecordingInfo.load(recording)
+    truth = Truth.load(recording / info.truth)
+    top = track_fish(recording / TOP_VIDEO, info.cameras["top"], info.tank)
+    front = track_fish(recording / FRONT_VIDEO, info.cameras["front"], info.tank)
+    profiles = measure_profiles(top, front, truth.body_length_m, info.sync_offset_s)
+    plan = BODY_PLANS[info.species]
+    width, height = plan.width(profiles.stations), plan.height(profiles.stations)
+    true_volume = np.trapezoid(np.pi * width * height, profiles.stations) * truth.body_length_m**3
+    mesh = body_mesh(profiles)
+    return {
+        "fish_id": info.fish_id, "species": info.species,
+        "width_rmse_bl": float(np.sqrt(np.mean((profiles.half_width_bl - width) ** 2))),
+        "height_rmse_bl": float(np.sqrt(np.mean((profiles.half_height_bl - height) ** 2))),
+        "max_width_error": float(profiles.half_width_bl.max() / width.max() - 1),
+        "max_height_error": float(profiles.half_height_bl.max() / height.max() - 1),
+        "volume_error": float(mesh.volume / true_volume - 1),
+        "watertight": bool(mesh.is_watertight),
+        "body_length_px": truth.body_length_m * info.cameras["top"].px_per_m,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("recordings", type=Path)
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    folders = sorted(path.parent for path in args.recordings.glob("*/*/recording.json"))
+    with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
+        rows = list(pool.map(evaluate, folders))
+    keys = ["width_rmse_bl", "height_rmse_bl", "max_width_error", "max_height_error", "volume_error", "body_length_px"]
+    print("| species | fish | " + " | ".join(keys) + " | watertight |")
+    print("|---|---|" + "---|" * (len(keys) + 1))
+    for species in dict.fromkeys(row["species"] for row in rows):
+        group = [row for row in rows if row["species"] == species]
+        cells = [f"{np.median([row[key] for row in group]):.3f}" for key in keys[:-1]] + [f"{np.median([row['body_length_px'] for row in group]):.0f}"]
+        print(f"| {species} | {len(group)} | " + " | ".join(cells) + f" | {all(row['watertight'] for row in group)} |")
+
+
+if __name__ == "__main__":
+    main()

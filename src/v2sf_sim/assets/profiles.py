@@ -1,0 +1,105 @@
+"""The fish's body shape from its two views: half-width along the body (top view) and
+half-height along the body (front view), in body lengths.
+
+Both come from the tracked silhouettes (:class:`v2sf_data.behavior.tracking.ViewTrack`):
+at each midline point the half cross-section of the silhouette, resampled to
+``N_PROFILE_STATIONS`` stations by the midline's own arc length and divided by its length,
+so the profile is scale-free. The top view gives the half-width; the front view, where
+the midline is the body's lateral centreline, the half-height. A profile is the median
+over the nearly straight measured frames (end-to-end distance over length >= ``min_chord``);
+for the front view only frames where the fish is seen side-on (the synchronised
+top-view midline lies along the tank) count, since an oblique fish looks short and thick.
+
+>>> stations = np.linspace(0, 1, 5)
+>>> BodyProfiles(stations, np.full(5, 0.1), np.full(5, 0.2), 0.1).volume_m3 > 0
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from v2sf_data.behavior.tracking import ViewTrack
+
+N_PROFILE_STATIONS = 101
+"""Stations of a profile along the body, snout (0) to caudal-fin base (1)."""
+
+
+@dataclass(frozen=True)
+class ProfilePreset:
+    min_chord: float = 0.9
+    """A frame counts only when its midline is this straight (end-to-end distance / length)."""
+    min_lateral: float = 0.9
+    """Front view: only frames whose top-view midline lies this much along the tank (side-on within
+    about 25 degrees, as for the body length)."""
+    min_frames: int = 15
+    """Fewer qualifying frames than this and the profile is not measured."""
+
+
+DEFAULT_PROFILES = ProfilePreset()
+
+
+@dataclass(frozen=True)
+class BodyProfiles:
+    """Half-extents of the body (BL) at ``stations``, and the body length that scales them."""
+
+    stations: np.ndarray
+    """(n,) fractions of the body length, 0 = snout."""
+    half_width_bl: np.ndarray
+    """(n,) half the body's width seen from above (BL)."""
+    half_height_bl: np.ndarray
+    """(n,) half the body's height seen from the side (BL)."""
+    body_length_m: float
+
+    @property
+    def volume_m3(self) -> float:
+        """Volume of the body with elliptical cross-sections of these half-axes (m^3)."""
+        area = np.pi * self.half_width_bl * self.half_height_bl
+        return float(np.trapezoid(area, self.stations) * self.body_length_m**3)
+
+
+def _straight(track: ViewTrack, preset: ProfilePreset) -> np.ndarray:
+    points = track.midline_px
+    with np.errstate(invalid="ignore"):
+        chord = np.linalg.norm(points[:, -1] - points[:, 0], axis=1) / track.midline_length_px
+    return track.measured & (chord >= preset.min_chord)
+
+
+def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarray) -> np.ndarray:
+    """Median over ``frames`` (bool, per video frame) of the silhouette's half cross-section at
+    ``stations`` (fractions of each frame's midline length), divided by that length."""
+    profiles = []
+    for index in np.flatnonzero(frames):
+        points = track.midline_px[index]
+        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+        profiles.append(np.interp(stations * along[-1], along, track.half_width_px[index]) / along[-1])
+    if not profiles:
+        raise ValueError("no frames to measure a profile from")
+    return np.median(profiles, axis=0)
+
+
+def side_on(top: ViewTrack, top_length_px: np.ndarray, front: ViewTrack, sync_offset_s: float,
+            preset: ProfilePreset = DEFAULT_PROFILES) -> np.ndarray:
+    """(front frames,) bool: the synchronised top-view midline lies along the tank (x)."""
+    span = np.abs(top.midline_px[:, -1, 0] - top.midline_px[:, 0, 0])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lateral = span / top_length_px
+    lateral = np.where(top.measured, lateral, 0.0)
+    nearest = np.clip(np.searchsorted(top.t_s, front.t_s - sync_offset_s), 0, len(top.t_s) - 1)
+    return lateral[nearest] >= preset.min_lateral
+
+
+def measure_profiles(top: ViewTrack, front: ViewTrack, body_length_m: float, sync_offset_s: float = 0.0,
+                     preset: ProfilePreset = DEFAULT_PROFILES) -> BodyProfiles:
+    """The fish's width and height profiles from its tracked top and front views."""
+    stations = np.linspace(0.0, 1.0, N_PROFILE_STATIONS)
+    top_frames = _straight(top, preset)
+    front_frames = _straight(front, preset) & side_on(top, top.midline_length_px, front, sync_offset_s, preset)
+    for view, frames in (("top", top_frames), ("front", front_frames)):
+        if frames.sum() < preset.min_frames:
+            raise ValueError(f"{view} view: {int(frames.sum())} straight{' side-on' if view == 'front' else ''} frames, "
+                             f"a profile needs at least {preset.min_frames}")
+    return BodyProfiles(stations, half_extent_profile(top, top_frames, stations),
+                        half_extent_profile(front, front_frames, stations), float(body_length_m))
