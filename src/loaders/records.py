@@ -11,6 +11,11 @@ import numpy as np
 from v2sf_data.blm import BLM
 
 
+def _optional(value: object) -> float | None:
+    """A nullable float column (null, or NaN in the numpy format) as a float or None."""
+    return None if value is None or not np.isfinite(float(value)) else float(value)
+
+
 @dataclass(frozen=True)
 class FishRecord:
     """One fish of the dataset. Paths are absolute (resolved against the dataset root)."""
@@ -48,8 +53,7 @@ class FishRecord:
                     explained_variance_ratio=vector("blm_explained_variance"), a_max=vector("blm_a_max"),
                     delta_a_max=vector("blm_delta_a_max"), basis_source=str(row["basis_source"]),
                     n_clean=int(row["n_clean"])),
-            dominant_freq_hz=None if row["dominant_freq_hz"] is None else float(row["dominant_freq_hz"]),
-            swim_speed_bl_s=None if row["swim_speed_bl_s"] is None else float(row["swim_speed_bl_s"]),
+            dominant_freq_hz=_optional(row["dominant_freq_hz"]), swim_speed_bl_s=_optional(row["swim_speed_bl_s"]),
             in_trajectory_following=bool(row["in_trajectory_following"]),
             in_free_swimming=bool(row["in_free_swimming"]),
         )

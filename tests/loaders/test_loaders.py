@@ -126,3 +126,10 @@ def test_a_newer_layout_is_refused(tiny_dataset, tmp_path):
     card.write_text(card.read_text().replace("schema_version: '1.0'", "schema_version: '2.0'"))
     with pytest.raises(ValueError, match="layout version '2.0'"):
         loaders.load("fish", source=copy)
+
+
+def test_a_fish_without_a_measured_frequency_has_none(tiny_dataset):
+    row = dict(loaders.load("fish", source=tiny_dataset).with_format("numpy")[0])
+    row["dominant_freq_hz"], row["swim_speed_bl_s"] = np.float64("nan"), None  # numpy format, arrow format
+    record = loaders.FishRecord.from_row(row)
+    assert record.dominant_freq_hz is None and record.swim_speed_bl_s is None
