@@ -57,7 +57,6 @@ class BuildReport:
 @dataclass(frozen=True)
 class _Fish:
     info: RecordingInfo
-    recording: Path
     summary: Summary
     behavior: Behavior
     blm: BLM
@@ -107,7 +106,7 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     for recording, folder in tqdm(folders.items(), desc="tables", unit="fish", disable=not progress):
         summary, behavior = Summary.load(folder / SUMMARY_FILE), Behavior.load(folder / BEHAVIOR_FILE)
         windows = episode_windows(summary.fish_id, behavior.xy_m, behavior.clean, preset.episodes)
-        fish.append(_Fish(infos[recording], recording, summary, behavior, blms[folder],
+        fish.append(_Fish(infos[recording], summary, behavior, blms[folder],
                           load_coefficients(folder / BLM_FILE), windows))
         _copy_videos(recording, infos[recording], out)
     fish.sort(key=lambda f: f.info.fish_id)
