@@ -14,6 +14,7 @@ BuildReport(out=PosixPath('dataset'), n_fish=1, extracted=1, ...)
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +30,7 @@ from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
-from v2sf_data.schema import BUILD_DIR, CARD_FILE, FISH, FRAMES, WINDOWS_CONFIG, dataset_configs, video_path
+from v2sf_data.schema import BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG, dataset_configs, video_path
 
 class BuildError(ValueError):
     """A build that cannot go on; the message names the recordings or files at fault."""
@@ -110,6 +111,7 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                           load_coefficients(folder / BLM_FILE), windows))
         _copy_videos(recording, infos[recording], out)
     fish.sort(key=lambda f: f.info.fish_id)
+    _remove_stale_videos(out, {f.info.fish_id for f in fish})
     chosen = select_benchmark_fish(
         [FishEpisodes(f.info.fish_id, f.info.species, f.summary.n_clean,
                       {task: sum(w.task == task for w in f.windows) for task in TASKS}) for f in fish],
@@ -136,6 +138,13 @@ def _copy_videos(recording: Path, info: RecordingInfo, out: Path) -> None:
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
         copy_file_atomic(source, target)
+
+
+def _remove_stale_videos(out: Path, fish_ids: set[str]) -> None:
+    """Videos of fish an earlier build of ``out`` had and this one does not (they would be pushed)."""
+    for folder in (out / VIDEO_DIR).glob("*/*"):
+        if folder.is_dir() and folder.name not in fish_ids:
+            shutil.rmtree(folder)
 
 
 def _optional(value: float | None) -> float | None:

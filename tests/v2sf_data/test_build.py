@@ -151,6 +151,16 @@ def test_a_killed_build_resumes_without_half_written_files(tiny_recordings, tmp_
     assert len(load(out, "fish")) == len(tiny_recordings)
 
 
+def test_a_rebuild_with_fewer_fish_drops_their_videos(tiny_dataset, tiny_recordings, tmp_path):
+    import shutil
+
+    copy = tmp_path / "fewer"
+    shutil.copytree(tiny_dataset, copy)
+    build_dataset(tiny_recordings[:3], copy, progress=False)
+    assert sorted(path.name for path in (copy / "videos").glob("*/*")) == ["bluegill_001", "bluegill_002", "catfish_001"]
+    assert len(load(copy, "fish")) == 3
+
+
 def test_bad_inputs_are_named(tiny_recordings, tmp_path):
     copy = tmp_path / "copy" / tiny_recordings[0].name
     copy.mkdir(parents=True)
