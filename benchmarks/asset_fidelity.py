@@ -1,4 +1,4 @@
-"""Body shape from the two views against the synthetic truth: profiles, mesh size and volume.
+"""Assets from the two views against the synthetic truth: profiles, mesh volume, skeleton, MJCF.
 
     python benchmarks/asset_fidelity.py RECORDINGS_DIR [--workers 2]
 
@@ -7,23 +7,38 @@ half-height profiles measured (``v2sf_sim.assets.profiles``), the body mesh loft
 (``v2sf_sim.assets.mesh``), and compared with the body plan the generator drew the fish
 from (elliptical cross-sections of its half-width and half-height profiles, at the true
 body length): RMSE of each profile (BL), error of the maximum width and height, and the
-mesh volume error (relative). Medians per species.
+mesh volume error (relative). Then the skeleton (template, first chain, structural
+completion) on the measured profiles: bones, coverage, stage-1 pass; and the exported
+MJCF: it loads in MuJoCo and holds still for 10 s with zero action. Medians per species.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from v2sf_data.behavior.tracking import track_fish
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.synth import BODY_PLANS, Truth
+from v2sf_sim.assets.export import write_asset
 from v2sf_sim.assets.mesh import body_mesh
 from v2sf_sim.assets.profiles import measure_profiles
+from v2sf_sim.assets.skeleton import choose_template, complete, first_chain, verify
+
+
+def holds_still(mjcf_path: Path) -> bool:
+    model = mujoco.MjModel.from_xml_path(str(mjcf_path))
+    data = mujoco.MjData(model)
+    start = data.qpos.copy()
+    for _ in range(1200):
+        mujoco.mj_step(model, data)
+    return bool(np.abs(data.qpos - start).max() < 1e-9)
 
 
 def evaluate(recording: Path) -> dict[str, object]:
@@ -36,6 +51,11 @@ def evaluate(recording: Path) -> dict[str, object]:
     width, height = plan.width(profiles.stations), plan.height(profiles.stations)
     true_volume = np.trapezoid(np.pi * width * height, profiles.stations) * truth.body_length_m**3
     mesh = body_mesh(profiles)
+    template = choose_template(1 / (2 * profiles.half_height_bl.max()))
+    bones = complete(first_chain(profiles, template), profiles)
+    report = verify(bones, profiles)
+    with tempfile.TemporaryDirectory() as folder:
+        still = holds_still(write_asset(folder, info.fish_id, profiles, bones, template, report))
     return {
         "fish_id": info.fish_id, "species": info.species,
         "width_rmse_bl": float(np.sqrt(np.mean((profiles.half_width_bl - width) ** 2))),
@@ -44,6 +64,7 @@ def evaluate(recording: Path) -> dict[str, object]:
         "max_height_error": float(profiles.half_height_bl.max() / height.max() - 1),
         "volume_error": float(mesh.volume / true_volume - 1),
         "watertight": bool(mesh.is_watertight),
+        "n_bones": report.n_bones, "coverage": report.coverage, "stage1": report.passed, "holds_still": still,
         "body_length_px": truth.body_length_m * info.cameras["top"].px_per_m,
     }
 
@@ -57,12 +78,14 @@ def main() -> None:
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         rows = list(pool.map(evaluate, folders))
     keys = ["width_rmse_bl", "height_rmse_bl", "max_width_error", "max_height_error", "volume_error", "body_length_px"]
-    print("| species | fish | " + " | ".join(keys) + " | watertight |")
-    print("|---|---|" + "---|" * (len(keys) + 1))
+    print("| species | fish | " + " | ".join(keys) + " | watertight | bones | coverage | stage 1 | MJCF holds still |")
+    print("|---|---|" + "---|" * (len(keys) + 5))
     for species in dict.fromkeys(row["species"] for row in rows):
         group = [row for row in rows if row["species"] == species]
         cells = [f"{np.median([row[key] for row in group]):.3f}" for key in keys[:-1]] + [f"{np.median([row['body_length_px'] for row in group]):.0f}"]
-        print(f"| {species} | {len(group)} | " + " | ".join(cells) + f" | {all(row['watertight'] for row in group)} |")
+        print(f"| {species} | {len(group)} | " + " | ".join(cells) + f" | {all(row['watertight'] for row in group)} | "
+              f"{'/'.join(str(row['n_bones']) for row in group)} | {np.median([row['coverage'] for row in group]):.2f} | "
+              f"{sum(row['stage1'] for row in group)}/{len(group)} | {sum(row['holds_still'] for row in group)}/{len(group)} |")
 
 
 if __name__ == "__main__":
