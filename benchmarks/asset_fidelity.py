@@ -7,9 +7,10 @@ half-height profiles measured (``v2sf_sim.assets.profiles``), the body mesh loft
 (``v2sf_sim.assets.mesh``), and compared with the body plan the generator drew the fish
 from (elliptical cross-sections of its half-width and half-height profiles, at the true
 body length): RMSE of each profile (BL), error of the maximum width and height, and the
-mesh volume error (relative). Then the skeleton (template, first chain, structural
-completion) on the measured profiles: bones, coverage, stage-1 pass; and the exported
-MJCF: it loads in MuJoCo and holds still for 10 s with zero action. Medians per species.
+mesh volume error (relative). Then the skeleton on the measured profiles (template, first
+chain, actor/critic loop, structural completion: ``make_skeleton``): bones, coverage,
+stage-1 pass; and the exported MJCF: it loads in MuJoCo and holds still for 10 s with zero
+action. Medians per species.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from v2sf_data.synth import BODY_PLANS, Truth
 from v2sf_sim.assets.export import write_asset
 from v2sf_sim.assets.mesh import body_mesh
 from v2sf_sim.assets.profiles import measure_profiles
-from v2sf_sim.assets.skeleton import choose_template, complete, first_chain, verify
+from v2sf_sim.assets.skeleton_loop import make_skeleton
 
 
 def holds_still(mjcf_path: Path) -> bool:
@@ -51,11 +52,10 @@ def evaluate(recording: Path) -> dict[str, object]:
     width, height = plan.width(profiles.stations), plan.height(profiles.stations)
     true_volume = np.trapezoid(np.pi * width * height, profiles.stations) * truth.body_length_m**3
     mesh = body_mesh(profiles)
-    template = choose_template(1 / (2 * profiles.half_height_bl.max()))
-    bones = complete(first_chain(profiles, template), profiles)
-    report = verify(bones, profiles)
+    skeleton = make_skeleton(profiles)
+    report = skeleton.verification
     with tempfile.TemporaryDirectory() as folder:
-        still = holds_still(write_asset(folder, info.fish_id, profiles, bones, template, report))
+        still = holds_still(write_asset(folder, info.fish_id, profiles, skeleton.bones, skeleton.template, report))
     return {
         "fish_id": info.fish_id, "species": info.species,
         "width_rmse_bl": float(np.sqrt(np.mean((profiles.half_width_bl - width) ** 2))),

@@ -10,7 +10,8 @@ from v2sf_data.synth import BODY_PLANS
 from v2sf_sim.assets.export import MESH_GLB, MESH_STL, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.mjcf import body_mass_kg, fish_mjcf
 from v2sf_sim.assets.profiles import BodyProfiles
-from v2sf_sim.assets.skeleton import choose_template, complete, first_chain, verify
+from v2sf_sim.assets.skeleton import choose_template, complete, first_chain
+from v2sf_sim.assets.skeleton_loop import make_skeleton
 
 STATIONS = np.linspace(0, 1, 101)
 
@@ -18,10 +19,9 @@ STATIONS = np.linspace(0, 1, 101)
 def asset(tmp_path, species="brown_trout", length=0.15):
     plan = BODY_PLANS[species]
     profiles = BodyProfiles(STATIONS, plan.width(STATIONS), plan.height(STATIONS), length)
-    template = choose_template(1 / (2 * plan.height.peak))
-    bones = complete(first_chain(profiles, template), profiles)
-    path = write_asset(tmp_path, f"{species}_001", profiles, bones, template, verify(bones, profiles))
-    return path, profiles, bones
+    skeleton = make_skeleton(profiles)
+    path = write_asset(tmp_path, f"{species}_001", profiles, skeleton.bones, skeleton.template, skeleton.verification)
+    return path, profiles, skeleton.bones
 
 
 def test_files_and_report(tmp_path):
