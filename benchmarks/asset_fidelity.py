@@ -3,7 +3,7 @@
     python benchmarks/asset_fidelity.py RECORDINGS_DIR [--workers 2]
 
 For every synthetic recording: both views tracked as extraction does, the half-width and
-half-height profiles measured (``v2sf_sim.assets.profiles``), the body mesh lofted
+half-height profiles measured (``v2sf_data.behavior.profiles``), the body mesh lofted
 (``v2sf_sim.assets.mesh``), and compared with the body plan the generator drew the fish
 from (elliptical cross-sections of its half-width and half-height profiles, at the true
 body length): RMSE of each profile (BL), error of the maximum width and height, and the
@@ -29,7 +29,7 @@ from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.synth import BODY_PLANS, Truth
 from v2sf_sim.assets.export import write_asset
 from v2sf_sim.assets.mesh import body_mesh
-from v2sf_sim.assets.profiles import measure_profiles
+from v2sf_data.behavior.profiles import measure_profiles
 from v2sf_sim.assets.skeleton_loop import make_skeleton
 
 

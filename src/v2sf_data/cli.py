@@ -9,6 +9,7 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from dataclasses import replace
+from importlib.metadata import entry_points
 from pathlib import Path
 
 from tqdm import tqdm
@@ -178,6 +179,10 @@ def _check_writable(out: Path) -> None:
         raise ValueError(f"cannot write to {out}: {exc.strerror or exc}") from None
 
 
+PLUGIN_GROUP = "video2swimfish.data_commands"
+"""Entry points ``register(subcommands)`` that add commands to v2sf-data."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser, commands = make_parser("v2sf-data", "Recordings, behaviour extraction and the video2swimfish dataset.")
     add_command(commands, "contracts", _contracts, "Print the data contracts (time base, stations, frames) as JSON.")
@@ -233,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     push.add_argument("--private", action="store_true", help="create the repo private")
     push.add_argument("--message", metavar="TEXT", help="commit message")
     push.add_argument("--dry-run", action="store_true", help="list the files that would be committed, upload nothing")
+    for plugin in entry_points(group=PLUGIN_GROUP):  # commands of packages that build on v2sf_data (assets)
+        plugin.load()(commands)
     return parser
 
 

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2sf_sim.assets.mesh import body_mesh, save_glb
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 
 
 def profiles_of(length_m, peak_width, peak_height, peak_at, n=61):

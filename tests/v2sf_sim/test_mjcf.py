@@ -9,7 +9,7 @@ import pytest
 from v2sf_data.synth import BODY_PLANS
 from v2sf_sim.assets.export import MESH_GLB, MESH_STL, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.mjcf import body_mass_kg, fish_mjcf
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import choose_template, complete, first_chain
 from v2sf_sim.assets.skeleton_loop import make_skeleton
 

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from v2sf_data.contracts import SPECIES
 from v2sf_data.synth import BODY_PLANS
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import (PAPER_SKELETON, Bone, choose_template, complete, first_chain, fit_inside, offset,
                                       penetration, templates, verify)
 

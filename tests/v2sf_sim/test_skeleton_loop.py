@@ -3,7 +3,7 @@
 import numpy as np
 
 from v2sf_data.synth import BODY_PLANS
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import choose_template, first_chain, offset
 from v2sf_sim.assets.skeleton_loop import Critique, GeometricCritic, RuleActor, make_skeleton, run_loop
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from scipy.signal import savgol_filter
 from tqdm import tqdm
 
 from v2sf_data.argparsing import package_version
+from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles, ProfilePreset, measure_profiles
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary, quality_counts
@@ -57,6 +58,7 @@ class ExtractionPreset:
     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
     quality: QualityPreset = DEFAULT_QUALITY
     body_length: BodyLengthPreset = field(default_factory=BodyLengthPreset)
+    profiles: ProfilePreset = field(default_factory=ProfilePreset)
     midline_noise_px: float = 0.2
     """Positional noise of a contour midline point (px); sets the curvature spline's smoothing."""
     path_window_s: float = 0.3
@@ -82,6 +84,8 @@ class ExtractionError(ValueError):
 class Extraction:
     behavior: Behavior
     summary: Summary
+    profiles: BodyProfiles | None = None
+    """Width and height profiles (recordings with a front view, when enough side-on frames)."""
 
 
 def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = DEFAULT_EXTRACTION,
@@ -93,8 +97,14 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
     top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation, on_frame=on_frame)
     front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
                        on_frame=on_frame)
-    return _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
-                    front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
+    extraction = _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
+                          front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
+    try:
+        profiles = measure_profiles(top, front, extraction.summary.body_length_m, info.sync_offset_s, preset.profiles)
+    except ValueError as exc:
+        summary = extraction.summary
+        return replace(extraction, summary=replace(summary, warnings=[*summary.warnings, f"no body profiles: {exc}"]))
+    return replace(extraction, profiles=profiles)
 
 
 def extract_top_video(path: str | os.PathLike, px_per_m: float, species: str, fish_id: str | None = None,
@@ -313,17 +323,20 @@ def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     return smooth, velocity
 
 
-STALE_ON_REWRITE = (SUMMARY_FILE, BLM_FILE, BLM_SUMMARY_FILE)
+STALE_ON_REWRITE = (SUMMARY_FILE, PROFILES_FILE, BLM_FILE, BLM_SUMMARY_FILE)
 """Files derived from an extraction, removed before it is written again."""
 
 
 def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
-    """Write ``behavior.parquet`` then ``summary.json`` (the completion mark) into ``out_dir``, each atomically."""
+    """Write ``behavior.parquet``, ``profiles.npz`` (when measured), then ``summary.json`` (the
+    completion mark) into ``out_dir``, each atomically."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for stale in STALE_ON_REWRITE:  # an interrupted rewrite must not leave an old summary beside a new table
         (out_dir / stale).unlink(missing_ok=True)
     extraction.behavior.save(out_dir / BEHAVIOR_FILE)
+    if extraction.profiles is not None:
+        extraction.profiles.save(out_dir / PROFILES_FILE)
     extraction.summary.save(out_dir / SUMMARY_FILE)
     return out_dir
 

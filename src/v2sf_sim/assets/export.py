@@ -17,7 +17,7 @@ from pathlib import Path
 from v2sf_data.files import partial_path, write_text_atomic
 from v2sf_sim.assets.mesh import body_mesh, save_glb
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset, body_mass_kg, bone_masses, fish_mjcf
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import Bone, Template, Verification
 
 SKELETON_FILE, MESH_GLB, MESH_STL, MJCF_FILE = "skeleton.json", "mesh.glb", "mesh.stl", "fish.xml"

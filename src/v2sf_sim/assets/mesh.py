@@ -5,7 +5,7 @@ half-height up); the snout and the caudal-fin base close in single apex vertices
 mesh is canonical: the body axis along x with the head at +x, its bounding-box centre at
 the origin, metres. Fins are not part of it yet.
 
->>> from v2sf_sim.assets.profiles import BodyProfiles
+>>> from v2sf_data.behavior.profiles import BodyProfiles
 >>> xi = np.linspace(0, 1, 41)
 >>> half = 0.1 * np.sqrt(np.clip(1 - (2 * xi - 1) ** 2, 0, None))   # an ellipsoid, 1 x 0.2 x 0.2 BL
 >>> mesh = body_mesh(BodyProfiles(xi, half, half, 0.2))
@@ -21,7 +21,7 @@ import numpy as np
 import trimesh
 
 from v2sf_data.files import partial_path
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 
 RING_POINTS = 48
 """Vertices per cross-section."""

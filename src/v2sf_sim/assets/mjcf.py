@@ -17,7 +17,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import Bone
 
 WATER_DENSITY = 1000.0

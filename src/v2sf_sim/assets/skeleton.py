@@ -22,7 +22,7 @@ from importlib.resources import files
 
 import numpy as np
 
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 
 
 @dataclass(frozen=True)

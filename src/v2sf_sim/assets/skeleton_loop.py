@@ -16,7 +16,7 @@ from typing import Protocol
 
 import numpy as np
 
-from v2sf_sim.assets.profiles import BodyProfiles
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_sim.assets.skeleton import (PAPER_SKELETON, Bone, SkeletonPreset, Template, Verification, choose_template,
                                       complete, first_chain, fit_inside, skin_half_axes, verify)
 

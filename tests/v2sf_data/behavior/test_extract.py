@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from v2sf_data.behavior.extract import ExtractionError, extract_recording, extract_top_video, save_extraction
+from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_data.behavior.table import BEHAVIOR_SCHEMA, Behavior, Summary
 from v2sf_data.blm import BLM, load_coefficients
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, STATIONS
@@ -87,7 +88,10 @@ def test_outputs_round_trip_with_their_schema(tmp_path, extraction):
     np.testing.assert_allclose(loaded.kappa_bl, extraction.behavior.kappa_bl, rtol=1e-6, atol=1e-6)  # float32
     np.testing.assert_array_equal(loaded.xy_m, extraction.behavior.xy_m)
     assert Summary.load(tmp_path / "summary.json") == extraction.summary
-    assert sorted(path.name for path in tmp_path.iterdir()) == ["behavior.parquet", "summary.json"]
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["behavior.parquet", "profiles.npz", "summary.json"]
+    profiles = BodyProfiles.load(tmp_path / "profiles.npz")
+    np.testing.assert_array_equal(profiles.half_height_bl, extraction.profiles.half_height_bl)
+    assert profiles.body_length_m == extraction.summary.body_length_m
 
 
 def test_extract_and_blm_commands(tmp_path, recording):

@@ -7,7 +7,7 @@ from v2sf_data.behavior.tracking import track_fish
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.synth import BODY_PLANS, SynthRequest, Truth, synthesize
 from v2sf_sim.assets.mesh import body_mesh
-from v2sf_sim.assets.profiles import ProfilePreset, measure_profiles
+from v2sf_data.behavior.profiles import ProfilePreset, measure_profiles
 
 
 @pytest.fixture(scope="module")

@@ -17,11 +17,16 @@ True
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from v2sf_data.behavior.tracking import ViewTrack
+from v2sf_data.files import load_npz, save_npz_atomic
+
+PROFILES_FILE = "profiles.npz"
+"""Where extraction keeps a fish's profiles, beside ``behavior.parquet``."""
 
 N_PROFILE_STATIONS = 101
 """Stations of a profile along the body, snout (0) to caudal-fin base (1)."""
@@ -52,6 +57,14 @@ class BodyProfiles:
     half_height_bl: np.ndarray
     """(n,) half the body's height seen from the side (BL)."""
     body_length_m: float
+
+    def save(self, path: str | os.PathLike) -> None:
+        save_npz_atomic(path, {field.name: getattr(self, field.name) for field in fields(self)})
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> BodyProfiles:
+        values = load_npz(path, [field.name for field in fields(cls)], "body profiles")
+        return cls(**{**values, "body_length_m": float(values["body_length_m"])})
 
     @property
     def volume_m3(self) -> float:

@@ -1,0 +1,72 @@
+"""From an extraction folder to the fish's asset folder, cached by input hash.
+
+The input is what extraction wrote (``summary.json`` for the fish id, ``profiles.npz``
+for its shape); the stages are the skeleton (template, actor/critic loop, completion,
+stage-1 checks) and the export. A finished asset records the hash of its inputs and of
+the presets; asking again with the same inputs returns it without work, and changed
+inputs make it again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
+from v2sf_data.behavior.table import SUMMARY_FILE, Summary
+from v2sf_data.files import write_text_atomic
+from v2sf_sim.assets.export import MJCF_FILE, SKELETON_FILE, write_asset
+from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
+from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
+from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
+
+INPUT_HASH_FILE = "input_hash.txt"
+
+
+@dataclass(frozen=True)
+class AssetReport:
+    fish_id: str
+    folder: Path
+    n_bones: int
+    passed: bool
+    failures: list[str]
+    cached: bool
+
+
+def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset) -> str:
+    digest = hashlib.sha256()
+    for name in (PROFILES_FILE, SUMMARY_FILE):
+        digest.update((extraction_dir / name).read_bytes())
+    digest.update(repr((skeleton, export)).encode())
+    return digest.hexdigest()
+
+
+def _report(folder: Path, cached: bool) -> AssetReport:
+    skeleton = json.loads((folder / SKELETON_FILE).read_text())
+    verification = skeleton["verification"]
+    return AssetReport(skeleton["fish_id"], folder, len(skeleton["bones"]), verification["passed"],
+                       verification["failures"], cached)
+
+
+def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, actor: Actor | None = None,
+               critic: Critic | None = None, skeleton: SkeletonPreset = PAPER_SKELETON,
+               export: ExportPreset = PAPER_EXPORT) -> AssetReport:
+    """The asset of the fish extracted into ``extraction_dir``, written into ``out_dir`` (or found there)."""
+    extraction_dir, out_dir = Path(extraction_dir), Path(out_dir)
+    if not (extraction_dir / PROFILES_FILE).is_file():
+        raise ValueError(f"{extraction_dir}: no {PROFILES_FILE}; the extraction measured no body profiles "
+                         "(see the warnings in its summary.json) or is older than the asset stage: extract again")
+    wanted = _input_hash(extraction_dir, skeleton, export)
+    if (out_dir / MJCF_FILE).is_file() and (out_dir / INPUT_HASH_FILE).is_file() \
+            and (out_dir / INPUT_HASH_FILE).read_text().strip() == wanted:
+        return _report(out_dir, cached=True)
+    summary = Summary.load(extraction_dir / SUMMARY_FILE)
+    profiles = BodyProfiles.load(extraction_dir / PROFILES_FILE)
+    made = make_skeleton(profiles, actor, critic, preset=skeleton)
+    (out_dir / INPUT_HASH_FILE).unlink(missing_ok=True)
+    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, export)
+    write_text_atomic(out_dir / INPUT_HASH_FILE, wanted + "\n")
+    return _report(out_dir, cached=False)
