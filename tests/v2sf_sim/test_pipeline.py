@@ -1,0 +1,53 @@
+"""Recording -> extraction -> asset, cached by input hash; the v2sf-data assets command."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import pytest
+
+from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
+from v2sf_data.schema import BUILD_DIR
+from v2sf_sim.assets.export import MJCF_FILE
+from v2sf_sim.assets.pipeline import make_asset
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.fixture()
+def extraction(tiny_dataset, tmp_path):
+    folder = tmp_path / "extraction"
+    shutil.copytree(tiny_dataset / BUILD_DIR / "bluegill_001", folder)
+    return folder
+
+
+def test_an_asset_is_made_once_and_remade_when_its_inputs_change(extraction, tmp_path):
+    first = make_asset(extraction, tmp_path / "asset")
+    assert not first.cached and first.passed and first.fish_id == "bluegill_001" and first.n_bones >= 5
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "asset" / MJCF_FILE))
+    assert model.nu == 3 * (first.n_bones - 1)
+    assert make_asset(extraction, tmp_path / "asset").cached
+    profiles = BodyProfiles.load(extraction / PROFILES_FILE)
+    BodyProfiles(profiles.stations, profiles.half_width_bl * 1.1, profiles.half_height_bl, profiles.body_length_m).save(
+        extraction / PROFILES_FILE)
+    assert not make_asset(extraction, tmp_path / "asset").cached
+
+
+def test_an_extraction_without_profiles_is_named(extraction, tmp_path):
+    (extraction / PROFILES_FILE).unlink()
+    with pytest.raises(ValueError, match="no profiles.npz; the extraction measured no body profiles"):
+        make_asset(extraction, tmp_path / "asset")
+
+
+def test_the_command(tiny_recordings, tmp_path):
+    recording = next(r for r in tiny_recordings if r.name == "bluegill_002")
+    result = subprocess.run([str(BIN / "v2sf-data"), "assets", str(recording), "--out", str(tmp_path / "asset")],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert "bluegill_002:" in result.stdout and "stage 1 passed" in result.stdout
+    assert (tmp_path / "asset" / MJCF_FILE).is_file()
+    bad = subprocess.run([str(BIN / "v2sf-data"), "assets", str(tmp_path), "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1 and "neither a recording folder" in bad.stderr
