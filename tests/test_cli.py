@@ -169,7 +169,8 @@ def test_build_finishes_a_cached_build_and_push_dry_run_lists_files(tiny_dataset
     assert pushed.returncode == 0, pushed.stderr
     lines = pushed.stdout.strip().splitlines()
     assert lines[0] == "README.md" and "videos/catfish/catfish_002/top.mp4" in lines
-    assert lines[-1].startswith("would commit 12 files") and ".build" not in pushed.stdout
+    assert lines[-1].startswith(f"would commit {len(lines) - 1} files") and ".build" not in pushed.stdout
+    assert "data/assets.parquet" in lines and sum(line.startswith("videos/") for line in lines) == 8
     refused = cli("v2sf-data", "push", str(tmp_path), "lab/fish")
     assert refused.returncode == 1 and "not a finished dataset folder" in refused.stderr
     busy = cli("v2sf-data", "build", str(root), str(tiny_recordings[0]))

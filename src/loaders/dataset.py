@@ -26,11 +26,13 @@ from loaders.hub import DEFAULT_REPO_ID, RAW_RELEASE_VIDEOS, HubError, pull
 from loaders.records import FishRecord
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import TASKS
-from v2sf_data.schema import BUILD_DIR, CARD_FILE, CONFIG_NAMES, DATA_DIR, FISH, SCHEMA_VERSION
+from v2sf_data.schema import ASSETS, BUILD_DIR, CARD_FILE, CONFIG_NAMES, DATA_DIR, FISH, PATH, SCHEMA_VERSION
 
 HUB = "hub"
 """``source="hub"``: the public release :data:`loaders.hub.DEFAULT_REPO_ID`."""
 _REPO_ID = re.compile(r"^[\w.-]+/[\w.-]+$")
+KNOWN_CONFIGS = {ASSETS.name: ASSETS}
+"""Configs whose string path columns are resolved (their layout does not depend on the BLM modes)."""
 
 
 def dataset_root(source: str | os.PathLike | None = None) -> Path:
@@ -84,16 +86,21 @@ def _config_files(root: Path) -> tuple[dict[str, list[str]], bool]:
             if (root / DATA_DIR / f"{name}.parquet").is_file()}, False
 
 
-def _resolve_videos(dataset: datasets.Dataset, root: Path) -> datasets.Dataset:
-    columns = [name for name, feature in dataset.features.items() if isinstance(feature, datasets.Video)]
-    if not columns:
+def _resolve_paths(dataset: datasets.Dataset, root: Path, config: str) -> datasets.Dataset:
+    """Video columns and the schema's path columns made absolute against the dataset root."""
+    videos = [name for name, feature in dataset.features.items() if isinstance(feature, datasets.Video)]
+    declared = KNOWN_CONFIGS.get(config)
+    paths = [c.name for c in declared.columns if c.unit == PATH and c.name in dataset.column_names] if declared else []
+    if not videos and not paths:
         return dataset
 
     def absolute(batch: dict[str, list]) -> dict[str, list]:
-        return {name: [{"bytes": value["bytes"], "path": str(root / value["path"])} if value and value["path"] else value
-                       for value in batch[name]] for name in columns}
+        resolved = {name: [{"bytes": value["bytes"], "path": str(root / value["path"])} if value and value["path"] else value
+                           for value in batch[name]] for name in videos}
+        resolved.update({name: [str(root / value) if value else value for value in batch[name]] for name in paths})
+        return resolved
 
-    return dataset.map(absolute, batched=True, desc="resolving video paths")
+    return dataset.map(absolute, batched=True, desc="resolving file paths")
 
 
 def load(config: str, source: str | os.PathLike | None = None, split: str = "train") -> datasets.Dataset:
@@ -117,7 +124,7 @@ def load(config: str, source: str | os.PathLike | None = None, split: str = "tra
         dataset = datasets.load_dataset(str(root), config, split=split)
     else:
         dataset = datasets.load_dataset("parquet", data_files={split: [str(root / f) for f in files[config]]}, split=split)
-    return _resolve_videos(dataset, root)
+    return _resolve_paths(dataset, root, config)
 
 
 def list_fish(species: str | None = None, source: str | os.PathLike | None = None, task: str | None = None) -> list[FishRecord]:

@@ -17,6 +17,7 @@ import os
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,13 @@ from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
-from v2sf_data.schema import BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG, dataset_configs, video_path
+from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
+                              dataset_configs, video_path)
+
+STAGE_GROUP = "video2swimfish.build_stages"
+"""Entry points of stages other packages add to the build, each filling the config of its name:
+``stage(extraction_dir, dataset_root, species, fish_id) -> row`` (``assets``: v2sf_sim)."""
+
 
 class BuildError(ValueError):
     """A build that cannot go on; the message names the recordings or files at fault."""
@@ -58,6 +65,7 @@ class BuildReport:
 @dataclass(frozen=True)
 class _Fish:
     info: RecordingInfo
+    recording: Path
     summary: Summary
     behavior: Behavior
     blm: BLM
@@ -107,18 +115,23 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     for recording, folder in tqdm(folders.items(), desc="tables", unit="fish", disable=not progress):
         summary, behavior = Summary.load(folder / SUMMARY_FILE), Behavior.load(folder / BEHAVIOR_FILE)
         windows = episode_windows(summary.fish_id, behavior.xy_m, behavior.clean, preset.episodes)
-        fish.append(_Fish(infos[recording], summary, behavior, blms[folder],
+        fish.append(_Fish(infos[recording], recording, summary, behavior, blms[folder],
                           load_coefficients(folder / BLM_FILE), windows))
         _copy_videos(recording, infos[recording], out)
     fish.sort(key=lambda f: f.info.fish_id)
-    _remove_stale_videos(out, {f.info.fish_id for f in fish})
+    _remove_stale(out, {f.info.fish_id for f in fish})
     chosen = select_benchmark_fish(
         [FishEpisodes(f.info.fish_id, f.info.species, f.summary.n_clean,
                       {task: sum(w.task == task for w in f.windows) for task in TASKS}) for f in fish],
         preset.episodes)
 
-    configs = dataset_configs(preset.blm.n_modes)
+    stages = {entry.name: entry.load() for entry in entry_points(group=STAGE_GROUP)}
+    configs = dataset_configs(preset.blm.n_modes, with_assets=ASSETS_CONFIG in stages)
     tables = {FISH: _fish_columns(fish, chosen), FRAMES: _frame_columns(fish), WINDOWS_CONFIG: _window_columns(fish)}
+    if ASSETS_CONFIG in stages:
+        rows = [stages[ASSETS_CONFIG](folders[f.recording], out, f.info.species, f.info.fish_id)
+                for f in tqdm(fish, desc="assets", unit="fish", disable=not progress)]
+        tables[ASSETS_CONFIG] = {column.name: [row[column.name] for row in rows] for column in configs[ASSETS_CONFIG].columns}
     for name, columns in tables.items():
         (out / configs[name].path).parent.mkdir(parents=True, exist_ok=True)
         write_parquet_atomic(out / configs[name].path, configs[name].to_arrow(columns))
@@ -140,9 +153,9 @@ def _copy_videos(recording: Path, info: RecordingInfo, out: Path) -> None:
         copy_file_atomic(source, target)
 
 
-def _remove_stale_videos(out: Path, fish_ids: set[str]) -> None:
-    """Videos of fish an earlier build of ``out`` had and this one does not (they would be pushed)."""
-    for folder in (out / VIDEO_DIR).glob("*/*"):
+def _remove_stale(out: Path, fish_ids: set[str]) -> None:
+    """Videos and assets of fish an earlier build of ``out`` had and this one does not (they would be pushed)."""
+    for folder in [*(out / VIDEO_DIR).glob("*/*"), *(out / ASSET_DIR).glob("*/*")]:
         if folder.is_dir() and folder.name not in fish_ids:
             shutil.rmtree(folder)
 

@@ -39,14 +39,16 @@ from v2sf_data.contracts import N_STATIONS, TASKS
 
 DATA_DIR = "data"
 VIDEO_DIR = "videos"
+ASSET_DIR = "assets"
+"""Per-fish simulation assets: ``assets/<species>/<fish_id>/{skeleton.json, mesh.glb, mesh.stl, fish.xml}``."""
 CARD_FILE = "README.md"
 BUILD_DIR = ".build"
 """The build's per-fish cache (extraction, BLM) inside a dataset folder; not part of the dataset, never pushed."""
 SCHEMA_VERSION = "1.0"
 """Version of the dataset layout and columns; bumped on any change a reader would notice."""
 
-FISH, FRAMES, WINDOWS_CONFIG, ASSETS = "fish", "frames", "windows", "assets"
-CONFIG_NAMES: tuple[str, ...] = (FISH, FRAMES, WINDOWS_CONFIG, ASSETS)
+FISH, FRAMES, WINDOWS_CONFIG, ASSETS_CONFIG = "fish", "frames", "windows", "assets"
+CONFIG_NAMES: tuple[str, ...] = (FISH, FRAMES, WINDOWS_CONFIG, ASSETS_CONFIG)
 
 QUALITY_NAMES = [code.name.lower() for code in sorted(Quality)]
 assert [int(code) for code in sorted(Quality)] == list(range(len(Quality))), "ClassLabel needs codes 0..n-1"
@@ -97,7 +99,7 @@ class Config:
 def _arrow_column(feature: object, values: object, kind: pa.DataType) -> pa.Array:
     if isinstance(feature, Video):
         return pa.array([{"bytes": None, "path": path} for path in values], type=kind)
-    if isinstance(feature, List):
+    if isinstance(feature, List) and feature.length >= 0:
         return _fixed_lists(feature, np.asarray(values))
     if isinstance(feature, ClassLabel):
         return pa.array(np.asarray(values, dtype=np.int64), type=kind)
@@ -107,6 +109,11 @@ def _arrow_column(feature: object, values: object, kind: pa.DataType) -> pa.Arra
 def video_path(species: str, fish_id: str, name: str) -> str:
     """Where a fish's video lives, relative to the dataset root (POSIX separators)."""
     return f"{VIDEO_DIR}/{species}/{fish_id}/{name}"
+
+
+def asset_folder(species: str, fish_id: str) -> str:
+    """Where a fish's asset files live, relative to the dataset root."""
+    return f"{ASSET_DIR}/{species}/{fish_id}"
 
 
 def _fixed_lists(feature: List, values: np.ndarray) -> pa.Array:
@@ -179,6 +186,29 @@ WINDOWS = Config(WINDOWS_CONFIG, "one row per benchmark episode start", (
 ))
 
 
-def dataset_configs(n_modes: int) -> dict[str, Config]:
-    """The tabular configs the build writes (``assets`` is added by the asset stage)."""
-    return {config.name: config for config in (fish_config(n_modes), frames_config(n_modes), WINDOWS)}
+PATH = "path"
+"""Unit of a string column holding a file path relative to the dataset root (readers resolve it)."""
+
+
+def _optional_path(name: str, meaning: str) -> Column:
+    return Column(name, Value("string"), PATH, f"{meaning}, relative to the dataset root (null: no asset)")
+
+
+ASSETS = Config(ASSETS_CONFIG, "one row per fish: its simulation asset and its stage-1 verification", (
+    _fish_id(),
+    _optional_path("skeleton", "skeleton.json: bones (canonical frame, m), masses, template, stage-1 report"),
+    _optional_path("mjcf", "fish.xml: the MuJoCo model"),
+    _optional_path("mesh", "mesh.glb: the skin for viewers"),
+    Column("template", Value("string"), "", "body-plan template the skeleton started from"),
+    Column("n_bones", Value("int32"), "", "bones after structural completion"),
+    Column("mass_kg", Value("float64"), "kg", "the mass rule: 1000 kg/m^3 x pi/6 x L x H x T"),
+    Column("coverage", Value("float32"), "", "fraction of BL the bone chain spans"),
+    Column("stage1_passed", Value("bool"), "", "containment and alignment checks passed"),
+    Column("failures", List(Value("string")), "", "why stage 1 failed, or why there is no asset"),
+))
+
+
+def dataset_configs(n_modes: int, with_assets: bool = False) -> dict[str, Config]:
+    """The tabular configs the build writes (``assets`` when an asset stage is installed)."""
+    configs = (fish_config(n_modes), frames_config(n_modes), WINDOWS) + ((ASSETS,) if with_assets else ())
+    return {config.name: config for config in configs}

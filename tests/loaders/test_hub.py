@@ -44,7 +44,7 @@ def test_offline_with_nothing_cached_says_so(tmp_path):
 def test_cached_tables_load_offline_and_missing_videos_are_named(tiny_dataset, tmp_path):
     snapshot = cache_snapshot(tmp_path, "lab/fish", tiny_dataset, tables(tiny_dataset))
     assert pull("lab/fish", cache_dir=tmp_path) == snapshot
-    with pytest.raises(HubError, match=r"no files match videos/catfish/\*\*.*Cached: README\.md, data/fish\.parquet"):
+    with pytest.raises(HubError, match=r"no files match videos/catfish/\*\*.*Cached: README\.md, data/assets\.parquet, data/fish\.parquet"):
         pull("lab/fish", videos=["catfish"], cache_dir=tmp_path)
 
 

@@ -82,8 +82,8 @@ def test_no_source_is_the_embedded_default(tiny_dataset, tmp_path, monkeypatch):
 
 
 def test_unknown_config_and_missing_folder(tiny_dataset, tmp_path):
-    with pytest.raises(ValueError, match="no config 'assets'; this dataset has fish, frames, windows"):
-        loaders.load("assets", source=tiny_dataset)
+    with pytest.raises(ValueError, match="no config 'poses'; this dataset has assets, fish, frames, windows"):
+        loaders.load("poses", source=tiny_dataset)
     with pytest.raises(ValueError, match="no such dataset folder"):
         loaders.load("fish", source=tmp_path / "nowhere")
     with pytest.raises(ValueError, match="not a dataset folder"):

@@ -20,7 +20,7 @@ from v2sf_data.hub import push, push_operations
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.schema import BUILD_DIR, CARD_FILE, QUALITY_NAMES, SCHEMA_VERSION, dataset_configs
 
-CONFIGS = ("fish", "frames", "windows")
+CONFIGS = ("fish", "frames", "windows", "assets")
 
 
 def load(root: Path, config: str) -> datasets.Dataset:
@@ -28,7 +28,7 @@ def load(root: Path, config: str) -> datasets.Dataset:
 
 
 def test_features_are_the_declared_ones(tiny_dataset):
-    declared = dataset_configs(4)
+    declared = dataset_configs(4, with_assets=True)
     for config in CONFIGS:
         assert load(tiny_dataset, config).features == declared[config].features
     fish = load(tiny_dataset, "fish").features
@@ -118,6 +118,7 @@ def test_card_lists_configs_and_features(tiny_dataset):
     assert [config["config_name"] for config in metadata["configs"]] == list(CONFIGS)
     infos = {info["config_name"]: info for info in metadata["dataset_info"]}
     assert [feature["name"] for feature in infos["frames"]["features"]] == list(dataset_configs(4)["frames"].features)
+    assert "### `assets`: one row per fish" in text
     assert metadata[CARD_KEY]["schema_version"] == SCHEMA_VERSION and metadata[CARD_KEY]["synthetic"] is True
     assert metadata["license"] == "cc-by-4.0"
     assert "| bluegill | 2 |" in text and "## Citation" in text and "no real animal" in text
@@ -158,6 +159,7 @@ def test_a_rebuild_with_fewer_fish_drops_their_videos(tiny_dataset, tiny_recordi
     shutil.copytree(tiny_dataset, copy)
     build_dataset(tiny_recordings[:3], copy, progress=False)
     assert sorted(path.name for path in (copy / "videos").glob("*/*")) == ["bluegill_001", "bluegill_002", "catfish_001"]
+    assert "catfish_002" not in [path.name for path in (copy / "assets").glob("*/*")]
     assert len(load(copy, "fish")) == 3
 
 
@@ -194,7 +196,7 @@ def test_push_commits_exactly_the_dataset_files(tiny_dataset):
     expected = sorted(path.relative_to(tiny_dataset).as_posix() for path in tiny_dataset.rglob("*")
                       if path.is_file() and not path.relative_to(tiny_dataset).as_posix().startswith("."))
     assert paths == expected
-    assert {CARD_FILE, "data/fish.parquet", "data/frames.parquet", "data/windows.parquet"} <= set(paths)
+    assert {CARD_FILE, "data/fish.parquet", "data/frames.parquet", "data/windows.parquet", "data/assets.parquet"} <= set(paths)
     assert sum(path.startswith("videos/") for path in paths) == 8
     assert not any(BUILD_DIR in path or path.endswith(".partial") for path in paths)
 
@@ -226,4 +228,4 @@ def test_push_creates_the_repo_then_commits_every_file_once(tiny_dataset):
     assert (create, repo, options) == ("create_repo", "lab/fish", {"repo_type": "dataset", "private": True, "exist_ok": True})
     assert (commit, commit_repo) == ("create_commit", "lab/fish") and commit_options["repo_type"] == "dataset"
     assert paths == [operation.path_in_repo for operation in push_operations(tiny_dataset)]
-    assert url.endswith("/commit/0") and "Upload 12 files" in commit_options["commit_message"]
+    assert url.endswith("/commit/0") and f"Upload {len(paths)} files" in commit_options["commit_message"]

@@ -51,3 +51,19 @@ def test_the_command(tiny_recordings, tmp_path):
     bad = subprocess.run([str(BIN / "v2sf-data"), "assets", str(tmp_path), "--out", str(tmp_path / "x")],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 1 and "neither a recording folder" in bad.stderr
+
+
+def test_the_build_fills_the_assets_config(tiny_dataset):
+    import loaders
+
+    rows = {row["fish_id"]: row for row in loaders.load("assets", source=tiny_dataset)}
+    assert len(rows) == 4
+    made = [row for row in rows.values() if row["mjcf"]]
+    assert made, "at least one tiny fish has enough side-on frames for an asset"
+    for row in made:
+        assert row["mjcf"].startswith(str(tiny_dataset)) and row["stage1_passed"] and row["n_bones"] >= 5
+        model = mujoco.MjModel.from_xml_path(row["mjcf"])
+        assert model.nu == 3 * (row["n_bones"] - 1)
+    for row in rows.values():
+        if not row["mjcf"]:
+            assert not row["stage1_passed"] and row["failures"][0].startswith("no body profiles")

@@ -18,7 +18,8 @@ from pathlib import Path
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import SUMMARY_FILE, Summary
 from v2sf_data.files import write_text_atomic
-from v2sf_sim.assets.export import MJCF_FILE, SKELETON_FILE, write_asset
+from v2sf_data.schema import asset_folder
+from v2sf_sim.assets.export import MESH_GLB, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
 from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
 from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
@@ -70,3 +71,21 @@ def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, ac
     write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, export)
     write_text_atomic(out_dir / INPUT_HASH_FILE, wanted + "\n")
     return _report(out_dir, cached=False)
+
+
+def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id: str) -> dict[str, object]:
+    """The ``assets`` stage of ``v2sf-data build``: the fish's asset under ``assets/<species>/<fish_id>/``
+    and its row of the ``assets`` config (a fish without an asset gets a row saying why)."""
+    folder = asset_folder(species, fish_id)
+    try:
+        report = make_asset(extraction_dir, Path(dataset_root) / folder)
+    except ValueError as exc:
+        warnings = Summary.load(Path(extraction_dir) / SUMMARY_FILE).warnings
+        why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
+        return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "template": None, "n_bones": 0,
+                "mass_kg": None, "coverage": None, "stage1_passed": False, "failures": why}
+    skeleton = json.loads((report.folder / SKELETON_FILE).read_text())
+    return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
+            "mesh": f"{folder}/{MESH_GLB}", "template": skeleton["template"], "n_bones": report.n_bones,
+            "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
+            "stage1_passed": report.passed, "failures": report.failures}
