@@ -21,7 +21,7 @@ from huggingface_hub import DatasetCard, DatasetCardData
 from v2sf_data.argparsing import package_version
 from v2sf_data.files import write_text_atomic
 from v2sf_data.recording import RecordingInfo
-from v2sf_data.schema import CARD_FILE, FISH, SCHEMA_VERSION, Config
+from v2sf_data.schema import ASSETS_CONFIG, CARD_FILE, FISH, SCHEMA_VERSION, Config
 
 if TYPE_CHECKING:
     from v2sf_data.build import BuildPreset
@@ -131,7 +131,10 @@ def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Seq
         f"frames), and {preset.episodes.episodes_per_fish} seeded episodes per fish and task "
         f"(seed {preset.episodes.seed}). Benchmark fish: per species the "
         f"{preset.episodes.trajectory_fish_per_species} (Task 1) and {preset.episodes.free_swimming_fish_per_species} "
-        "(Task 2) with the most clean frames.", "",
+        "(Task 2) with the most clean frames."
+        + (" Assets: a body mesh lofted from the measured width and height profiles, a box-bone skeleton "
+           "(template, actor/critic loop, structural completion, stage-1 checks) and a MuJoCo model per fish; "
+           "failures are listed in the `assets` config." if ASSETS_CONFIG in configs else ""), "",
         "## Licence", "", f"`{license}`" + (" (not stated by whoever built this folder)." if license == "unknown" else "."), "",
         "## Citation", "",
         "```bibtex", "@software{video2swimfish,",
