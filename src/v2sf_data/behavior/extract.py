@@ -22,6 +22,7 @@ from scipy.signal import savgol_filter
 from tqdm import tqdm
 
 from v2sf_data.argparsing import package_version
+from v2sf_data.behavior.canonical import CANONICAL_FILE, CanonicalFrame, choose_canonical, crop_canonical, save_canonical
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles, ProfilePreset, measure_profiles
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
@@ -86,6 +87,8 @@ class Extraction:
     summary: Summary
     profiles: BodyProfiles | None = None
     """Width and height profiles (recordings with a front view, when enough side-on frames)."""
+    canonical: tuple[CanonicalFrame, np.ndarray, np.ndarray] | None = None
+    """The canonical front-view frame, its RGB crop and silhouette mask (recordings with a front view)."""
 
 
 def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = DEFAULT_EXTRACTION,
@@ -99,12 +102,18 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
                        on_frame=on_frame)
     extraction = _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
                           front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
+    warnings, profiles, canonical = [], None, None
     try:
         profiles = measure_profiles(top, front, extraction.summary.body_length_m, info.sync_offset_s, preset.profiles)
     except ValueError as exc:
-        summary = extraction.summary
-        return replace(extraction, summary=replace(summary, warnings=[*summary.warnings, f"no body profiles: {exc}"]))
-    return replace(extraction, profiles=profiles)
+        warnings.append(f"no body profiles: {exc}")
+    chosen = choose_canonical(top, front, info.sync_offset_s)
+    if chosen is None:
+        warnings.append("no canonical frame: the fish is never seen whole and side-on in the front view")
+    else:
+        canonical = crop_canonical(directory / FRONT_VIDEO, info.cameras["front"], info.tank, chosen, preset.segmentation)
+    summary = replace(extraction.summary, warnings=[*extraction.summary.warnings, *warnings])
+    return replace(extraction, summary=summary, profiles=profiles, canonical=canonical)
 
 
 def extract_top_video(path: str | os.PathLike, px_per_m: float, species: str, fish_id: str | None = None,
@@ -323,13 +332,13 @@ def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
     return smooth, velocity
 
 
-STALE_ON_REWRITE = (SUMMARY_FILE, PROFILES_FILE, BLM_FILE, BLM_SUMMARY_FILE)
+STALE_ON_REWRITE = (SUMMARY_FILE, PROFILES_FILE, CANONICAL_FILE, BLM_FILE, BLM_SUMMARY_FILE)
 """Files derived from an extraction, removed before it is written again."""
 
 
 def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
-    """Write ``behavior.parquet``, ``profiles.npz`` (when measured), then ``summary.json`` (the
-    completion mark) into ``out_dir``, each atomically."""
+    """Write ``behavior.parquet``, ``profiles.npz`` and the canonical frame (when there are), then
+    ``summary.json`` (the completion mark) into ``out_dir``, each atomically."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     for stale in STALE_ON_REWRITE:  # an interrupted rewrite must not leave an old summary beside a new table
@@ -337,6 +346,8 @@ def save_extraction(extraction: Extraction, out_dir: str | os.PathLike) -> Path:
     extraction.behavior.save(out_dir / BEHAVIOR_FILE)
     if extraction.profiles is not None:
         extraction.profiles.save(out_dir / PROFILES_FILE)
+    if extraction.canonical is not None:
+        save_canonical(out_dir, *extraction.canonical)
     extraction.summary.save(out_dir / SUMMARY_FILE)
     return out_dir
 

@@ -73,13 +73,6 @@ class BodyProfiles:
         return float(np.trapezoid(area, self.stations) * self.body_length_m**3)
 
 
-def _straight(track: ViewTrack, preset: ProfilePreset) -> np.ndarray:
-    points = track.midline_px
-    with np.errstate(invalid="ignore"):
-        chord = np.linalg.norm(points[:, -1] - points[:, 0], axis=1) / track.midline_length_px
-    return track.measured & (chord >= preset.min_chord)
-
-
 def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarray) -> np.ndarray:
     """Median over ``frames`` (bool, per video frame) of the silhouette's half cross-section at
     ``stations`` (fractions of each frame's midline length), divided by that length."""
@@ -93,23 +86,29 @@ def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarr
     return np.median(profiles, axis=0)
 
 
-def side_on(top: ViewTrack, top_length_px: np.ndarray, front: ViewTrack, sync_offset_s: float,
-            preset: ProfilePreset = DEFAULT_PROFILES) -> np.ndarray:
-    """(front frames,) bool: the synchronised top-view midline lies along the tank (x)."""
+def lateral_fraction(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> np.ndarray:
+    """(front frames,) how much of the fish's length lies along the tank (x) at each front-view
+    frame, from the synchronised top-view midline (1 = seen exactly side-on; 0 where unknown)."""
     span = np.abs(top.midline_px[:, -1, 0] - top.midline_px[:, 0, 0])
     with np.errstate(invalid="ignore", divide="ignore"):
-        lateral = span / top_length_px
-    lateral = np.where(top.measured, lateral, 0.0)
+        lateral = np.where(top.measured, span / top.midline_length_px, 0.0)
     nearest = np.clip(np.searchsorted(top.t_s, front.t_s - sync_offset_s), 0, len(top.t_s) - 1)
-    return lateral[nearest] >= preset.min_lateral
+    return np.nan_to_num(lateral[nearest])
+
+
+def straightness(track: ViewTrack) -> np.ndarray:
+    """(frames,) end-to-end distance of the midline over its length (1 = straight; 0 where not measured)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        chord = np.linalg.norm(track.midline_px[:, -1] - track.midline_px[:, 0], axis=1) / track.midline_length_px
+    return np.where(track.measured, np.nan_to_num(chord), 0.0)
 
 
 def measure_profiles(top: ViewTrack, front: ViewTrack, body_length_m: float, sync_offset_s: float = 0.0,
                      preset: ProfilePreset = DEFAULT_PROFILES) -> BodyProfiles:
     """The fish's width and height profiles from its tracked top and front views."""
     stations = np.linspace(0.0, 1.0, N_PROFILE_STATIONS)
-    top_frames = _straight(top, preset)
-    front_frames = _straight(front, preset) & side_on(top, top.midline_length_px, front, sync_offset_s, preset)
+    top_frames = straightness(top) >= preset.min_chord
+    front_frames = (straightness(front) >= preset.min_chord) & (lateral_fraction(top, front, sync_offset_s) >= preset.min_lateral)
     for view, frames in (("top", top_frames), ("front", front_frames)):
         if frames.sum() < preset.min_frames:
             raise ValueError(f"{view} view: {int(frames.sum())} straight{' side-on' if view == 'front' else ''} frames, "

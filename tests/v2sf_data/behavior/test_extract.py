@@ -88,7 +88,8 @@ def test_outputs_round_trip_with_their_schema(tmp_path, extraction):
     np.testing.assert_allclose(loaded.kappa_bl, extraction.behavior.kappa_bl, rtol=1e-6, atol=1e-6)  # float32
     np.testing.assert_array_equal(loaded.xy_m, extraction.behavior.xy_m)
     assert Summary.load(tmp_path / "summary.json") == extraction.summary
-    assert sorted(path.name for path in tmp_path.iterdir()) == ["behavior.parquet", "profiles.npz", "summary.json"]
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["behavior.parquet", "canonical.json", "canonical.png",
+                                                                "canonical_mask.png", "profiles.npz", "summary.json"]
     profiles = BodyProfiles.load(tmp_path / "profiles.npz")
     np.testing.assert_array_equal(profiles.half_height_bl, extraction.profiles.half_height_bl)
     assert profiles.body_length_m == extraction.summary.body_length_m
@@ -161,3 +162,20 @@ def test_a_truncated_recording_keeps_what_it_has(tmp_path, recording):
     top.write_bytes(top.read_bytes()[: top.stat().st_size // 2])
     with pytest.raises(ValueError, match="cut short"):
         extract_recording(copy)
+
+
+def test_the_canonical_frame_is_the_best_scored_side_on_frame(tmp_path, extraction, recording):
+    from v2sf_data.behavior.canonical import frame_scores
+    from v2sf_data.behavior.tracking import track_fish
+    from v2sf_data.recording import RecordingInfo
+
+    canonical, crop, mask = extraction.canonical
+    info = RecordingInfo.load(recording)
+    top = track_fish(recording / "top.mp4", info.cameras["top"], info.tank)
+    front = track_fish(recording / "front.mp4", info.cameras["front"], info.tank)
+    scores = frame_scores(top, front, info.sync_offset_s)
+    assert canonical.index == int(np.argmax(scores["score"])) and canonical.score == pytest.approx(scores["score"].max())
+    assert all(0 <= value <= 1 for value in (canonical.lateral, canonical.straight_front, canonical.straight_top, canonical.area))
+    assert canonical.lateral >= 0.9 and canonical.straight_front >= 0.95
+    assert crop.shape[:2] == mask.shape and crop.shape[1] > 2 * crop.shape[0]  # a fish seen from the side is long
+    assert 0.2 < mask.mean() < 0.9 and mask[:, 0].sum() == 0 and mask[:, -1].sum() == 0  # padded: the fish inside
