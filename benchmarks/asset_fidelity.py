@@ -7,7 +7,8 @@ half-height profiles measured (``v2sf_data.behavior.profiles``), the body mesh l
 (``v2sf_sim.assets.mesh``), and compared with the body plan the generator drew the fish
 from (elliptical cross-sections of its half-width and half-height profiles, at the true
 body length): RMSE of each profile (BL), error of the maximum width and height, and the
-mesh volume error (relative). Then the skeleton on the measured profiles (template, first
+mesh volume error (relative), and the paper's silhouette IoU of the mesh's side view
+against the segmented canonical frame (similarity, then affine alignment). Then the skeleton on the measured profiles (template, first
 chain, actor/critic loop, structural completion: ``make_skeleton``): bones, coverage,
 stage-1 pass; and the exported MJCF: it loads in MuJoCo and holds still for 10 s with zero
 action. Medians per species.
@@ -28,7 +29,9 @@ from v2sf_data.behavior.tracking import track_fish
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.synth import BODY_PLANS, Truth
 from v2sf_sim.assets.export import write_asset
+from v2sf_sim.assets.fidelity import silhouette_fit
 from v2sf_sim.assets.mesh import body_mesh
+from v2sf_data.behavior.canonical import choose_canonical, crop_canonical
 from v2sf_data.behavior.profiles import measure_profiles
 from v2sf_sim.assets.skeleton_loop import make_skeleton
 
@@ -52,6 +55,9 @@ def evaluate(recording: Path) -> dict[str, object]:
     width, height = plan.width(profiles.stations), plan.height(profiles.stations)
     true_volume = np.trapezoid(np.pi * width * height, profiles.stations) * truth.body_length_m**3
     mesh = body_mesh(profiles)
+    _, _, mask = crop_canonical(recording / FRONT_VIDEO, info.cameras["front"], info.tank,
+                                choose_canonical(top, front, info.sync_offset_s))
+    fit = silhouette_fit(mesh, mask)
     skeleton = make_skeleton(profiles)
     report = skeleton.verification
     with tempfile.TemporaryDirectory() as folder:
@@ -63,6 +69,7 @@ def evaluate(recording: Path) -> dict[str, object]:
         "max_width_error": float(profiles.half_width_bl.max() / width.max() - 1),
         "max_height_error": float(profiles.half_height_bl.max() / height.max() - 1),
         "volume_error": float(mesh.volume / true_volume - 1),
+        "iou_similarity": fit.similarity_iou, "iou_affine": fit.affine_iou,
         "watertight": bool(mesh.is_watertight),
         "n_bones": report.n_bones, "coverage": report.coverage, "stage1": report.passed, "holds_still": still,
         "body_length_px": truth.body_length_m * info.cameras["top"].px_per_m,
@@ -77,9 +84,12 @@ def main() -> None:
     folders = sorted(path.parent for path in args.recordings.glob("*/*/recording.json"))
     with ProcessPoolExecutor(args.workers, mp_context=get_context("spawn")) as pool:
         rows = list(pool.map(evaluate, folders))
-    keys = ["width_rmse_bl", "height_rmse_bl", "max_width_error", "max_height_error", "volume_error", "body_length_px"]
+    keys = ["width_rmse_bl", "height_rmse_bl", "max_width_error", "max_height_error", "volume_error", "iou_similarity",
+            "iou_affine", "body_length_px"]
     print("| species | fish | " + " | ".join(keys) + " | watertight | bones | coverage | stage 1 | MJCF holds still |")
     print("|---|---|" + "---|" * (len(keys) + 5))
+    print(f"mean affine IoU over all fish: {np.mean([row['iou_affine'] for row in rows]):.3f}; "
+          f"similarity: {np.mean([row['iou_similarity'] for row in rows]):.3f}")
     for species in dict.fromkeys(row["species"] for row in rows):
         group = [row for row in rows if row["species"] == species]
         cells = [f"{np.median([row[key] for row in group]):.3f}" for key in keys[:-1]] + [f"{np.median([row['body_length_px'] for row in group]):.0f}"]

@@ -203,6 +203,7 @@ ASSETS = Config(ASSETS_CONFIG, "one row per fish: its simulation asset and its s
     Column("n_bones", Value("int32"), "", "bones after structural completion"),
     Column("mass_kg", Value("float64"), "kg", "the mass rule: 1000 kg/m^3 x pi/6 x L x H x T"),
     Column("coverage", Value("float32"), "", "fraction of BL the bone chain spans"),
+    Column("silhouette_iou", Value("float32"), "", "affine IoU of the mesh's side view with the canonical frame (null: none)"),
     Column("stage1_passed", Value("bool"), "", "containment and alignment checks passed"),
     Column("failures", List(Value("string")), "", "why stage 1 failed, or why there is no asset"),
 ))

@@ -62,6 +62,7 @@ def test_the_build_fills_the_assets_config(tiny_dataset):
     assert made, "at least one tiny fish has enough side-on frames for an asset"
     for row in made:
         assert row["mjcf"].startswith(str(tiny_dataset)) and row["stage1_passed"] and row["n_bones"] >= 5
+        assert row["silhouette_iou"] >= 0.85  # the mesh's side view against the canonical frame
         model = mujoco.MjModel.from_xml_path(row["mjcf"])
         assert model.nu == 3 * (row["n_bones"] - 1)
     for row in rows.values():

@@ -1,7 +1,8 @@
 """Writing a fish's asset folder: ``skeleton.json``, ``mesh.glb``, ``mesh.stl`` and ``fish.xml``.
 
 ``skeleton.json`` holds the bones (centre and half-extents in the canonical frame, metres),
-their masses, the template chosen and the stage-1 verification report, failures listed.
+their masses, the template chosen, the stage-1 verification report (failures listed) and
+the mesh's silhouette IoU against the canonical frame (when there is one).
 ``mesh.glb`` is the skin for viewers (rerun), ``mesh.stl`` the same skin for MuJoCo, and
 ``fish.xml`` the MJCF that loads them. Every file goes through a temporary name; the
 MJCF is written last, so a folder with ``fish.xml`` is a finished asset.
@@ -15,6 +16,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from v2sf_data.files import partial_path, write_text_atomic
+from v2sf_sim.assets.fidelity import SilhouetteFit
 from v2sf_sim.assets.mesh import body_mesh, save_glb
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset, body_mass_kg, bone_masses, fish_mjcf
 from v2sf_data.behavior.profiles import BodyProfiles
@@ -24,7 +26,8 @@ SKELETON_FILE, MESH_GLB, MESH_STL, MJCF_FILE = "skeleton.json", "mesh.glb", "mes
 
 
 def write_asset(out_dir: str | os.PathLike, fish_id: str, profiles: BodyProfiles, bones: list[Bone],
-                template: Template, verification: Verification, preset: ExportPreset = PAPER_EXPORT) -> Path:
+                template: Template, verification: Verification, silhouette: SilhouetteFit | None = None,
+                preset: ExportPreset = PAPER_EXPORT) -> Path:
     """Write the asset files of one fish into ``out_dir``; returns the MJCF path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -40,6 +43,7 @@ def write_asset(out_dir: str | os.PathLike, fish_id: str, profiles: BodyProfiles
         "bones": [{"centre_m": list(bone.centre), "half_extents_m": list(bone.half_extents), "mass_kg": float(mass)}
                   for bone, mass in zip(bones, bone_masses(bones, profiles))],
         "verification": {**asdict(verification), "passed": verification.passed, "failures": verification.failures},
+        "silhouette": asdict(silhouette) if silhouette is not None else None,
     }
     write_text_atomic(out_dir / SKELETON_FILE, json.dumps(report, indent=2) + "\n")
     path = out_dir / MJCF_FILE

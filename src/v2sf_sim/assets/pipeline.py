@@ -1,8 +1,9 @@
 """From an extraction folder to the fish's asset folder, cached by input hash.
 
 The input is what extraction wrote (``summary.json`` for the fish id, ``profiles.npz``
-for its shape); the stages are the skeleton (template, actor/critic loop, completion,
-stage-1 checks) and the export. A finished asset records the hash of its inputs and of
+for its shape, ``canonical_mask.png`` for the silhouette check); the stages are the
+skeleton (template, actor/critic loop, completion, stage-1 checks), the silhouette IoU of
+the mesh against the canonical frame, and the export. A finished asset records the hash of its inputs and of
 the presets; asking again with the same inputs returns it without work, and changed
 inputs make it again.
 """
@@ -15,11 +16,16 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
+
+from v2sf_data.behavior.canonical import MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import SUMMARY_FILE, Summary
 from v2sf_data.files import write_text_atomic
 from v2sf_data.schema import asset_folder
 from v2sf_sim.assets.export import MESH_GLB, MJCF_FILE, SKELETON_FILE, write_asset
+from v2sf_sim.assets.fidelity import silhouette_fit
+from v2sf_sim.assets.mesh import body_mesh
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
 from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
 from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
@@ -39,8 +45,9 @@ class AssetReport:
 
 def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset) -> str:
     digest = hashlib.sha256()
-    for name in (PROFILES_FILE, SUMMARY_FILE):
-        digest.update((extraction_dir / name).read_bytes())
+    for name in (PROFILES_FILE, SUMMARY_FILE, MASK_FILE):
+        if (extraction_dir / name).is_file():
+            digest.update(name.encode() + (extraction_dir / name).read_bytes())
     digest.update(repr((skeleton, export)).encode())
     return digest.hexdigest()
 
@@ -67,8 +74,11 @@ def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, ac
     summary = Summary.load(extraction_dir / SUMMARY_FILE)
     profiles = BodyProfiles.load(extraction_dir / PROFILES_FILE)
     made = make_skeleton(profiles, actor, critic, preset=skeleton)
+    fit = None
+    if (extraction_dir / MASK_FILE).is_file():
+        fit = silhouette_fit(body_mesh(profiles), cv2.imread(str(extraction_dir / MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0)
     (out_dir / INPUT_HASH_FILE).unlink(missing_ok=True)
-    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, export)
+    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, fit, export)
     write_text_atomic(out_dir / INPUT_HASH_FILE, wanted + "\n")
     return _report(out_dir, cached=False)
 
@@ -83,9 +93,10 @@ def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id:
         warnings = Summary.load(Path(extraction_dir) / SUMMARY_FILE).warnings
         why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
         return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "template": None, "n_bones": 0,
-                "mass_kg": None, "coverage": None, "stage1_passed": False, "failures": why}
+                "mass_kg": None, "coverage": None, "silhouette_iou": None, "stage1_passed": False, "failures": why}
     skeleton = json.loads((report.folder / SKELETON_FILE).read_text())
     return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
             "mesh": f"{folder}/{MESH_GLB}", "template": skeleton["template"], "n_bones": report.n_bones,
             "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
+            "silhouette_iou": (skeleton.get("silhouette") or {}).get("affine_iou"),
             "stage1_passed": report.passed, "failures": report.failures}
