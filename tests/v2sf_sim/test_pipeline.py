@@ -68,3 +68,17 @@ def test_the_build_fills_the_assets_config(tiny_dataset):
     for row in rows.values():
         if not row["mjcf"]:
             assert not row["stage1_passed"] and row["failures"][0].startswith("no body profiles")
+
+
+def test_a_brought_mesh_becomes_the_skin(extraction, tmp_path):
+    from v2sf_sim.assets.backends import GeometricBackend, MeshFileBackend
+
+    profiles = BodyProfiles.load(extraction / PROFILES_FILE)
+    brought = GeometricBackend().mesh(profiles)
+    brought.apply_scale(10.0)  # another unit, as a service might send it
+    brought.export(tmp_path / "service.stl")
+    report = make_asset(extraction, tmp_path / "asset", backend=MeshFileBackend(tmp_path / "service.stl"))
+    assert report.passed and not report.cached
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "asset" / MJCF_FILE))
+    assert model.nu == 3 * (report.n_bones - 1)
+    assert not make_asset(extraction, tmp_path / "asset").cached  # another backend: made again

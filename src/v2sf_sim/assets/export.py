@@ -15,6 +15,8 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
+import trimesh
+
 from v2sf_data.files import partial_path, write_text_atomic
 from v2sf_sim.assets.fidelity import SilhouetteFit
 from v2sf_sim.assets.mesh import body_mesh, save_glb
@@ -27,12 +29,13 @@ SKELETON_FILE, MESH_GLB, MESH_STL, MJCF_FILE = "skeleton.json", "mesh.glb", "mes
 
 def write_asset(out_dir: str | os.PathLike, fish_id: str, profiles: BodyProfiles, bones: list[Bone],
                 template: Template, verification: Verification, silhouette: SilhouetteFit | None = None,
-                preset: ExportPreset = PAPER_EXPORT) -> Path:
-    """Write the asset files of one fish into ``out_dir``; returns the MJCF path."""
+                preset: ExportPreset = PAPER_EXPORT, mesh: trimesh.Trimesh | None = None) -> Path:
+    """Write the asset files of one fish into ``out_dir``; returns the MJCF path. ``mesh``: the
+    skin (default: lofted from ``profiles``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / MJCF_FILE).unlink(missing_ok=True)  # unfinished until the MJCF is rewritten
-    mesh = body_mesh(profiles)
+    mesh = body_mesh(profiles) if mesh is None else mesh
     save_glb(mesh, out_dir / MESH_GLB)
     partial = partial_path(out_dir / MESH_STL)
     partial.write_bytes(mesh.export(file_type="stl"))

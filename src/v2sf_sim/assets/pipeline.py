@@ -18,14 +18,14 @@ from pathlib import Path
 
 import cv2
 
-from v2sf_data.behavior.canonical import MASK_FILE
+from v2sf_data.behavior.canonical import CROP_FILE, MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import SUMMARY_FILE, Summary
 from v2sf_data.files import write_text_atomic
 from v2sf_data.schema import asset_folder
+from v2sf_sim.assets.backends import GeometricBackend, MeshBackend, profiles_from_mesh
 from v2sf_sim.assets.export import MESH_GLB, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.fidelity import silhouette_fit
-from v2sf_sim.assets.mesh import body_mesh
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
 from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
 from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
@@ -43,12 +43,12 @@ class AssetReport:
     cached: bool
 
 
-def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset) -> str:
+def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset, backend: MeshBackend) -> str:
     digest = hashlib.sha256()
     for name in (PROFILES_FILE, SUMMARY_FILE, MASK_FILE):
         if (extraction_dir / name).is_file():
             digest.update(name.encode() + (extraction_dir / name).read_bytes())
-    digest.update(repr((skeleton, export)).encode())
+    digest.update(repr((skeleton, export, type(backend).__name__, vars(backend))).encode())
     return digest.hexdigest()
 
 
@@ -61,24 +61,30 @@ def _report(folder: Path, cached: bool) -> AssetReport:
 
 def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, actor: Actor | None = None,
                critic: Critic | None = None, skeleton: SkeletonPreset = PAPER_SKELETON,
-               export: ExportPreset = PAPER_EXPORT) -> AssetReport:
-    """The asset of the fish extracted into ``extraction_dir``, written into ``out_dir`` (or found there)."""
+               export: ExportPreset = PAPER_EXPORT, backend: MeshBackend | None = None) -> AssetReport:
+    """The asset of the fish extracted into ``extraction_dir``, written into ``out_dir`` (or found there).
+    ``backend`` makes the mesh (default: the geometric reconstruction); the skeleton is built inside it."""
     extraction_dir, out_dir = Path(extraction_dir), Path(out_dir)
     if not (extraction_dir / PROFILES_FILE).is_file():
         raise ValueError(f"{extraction_dir}: no {PROFILES_FILE}; the extraction measured no body profiles "
                          "(see the warnings in its summary.json) or is older than the asset stage: extract again")
-    wanted = _input_hash(extraction_dir, skeleton, export)
+    backend = backend or GeometricBackend()
+    wanted = _input_hash(extraction_dir, skeleton, export, backend)
     if (out_dir / MJCF_FILE).is_file() and (out_dir / INPUT_HASH_FILE).is_file() \
             and (out_dir / INPUT_HASH_FILE).read_text().strip() == wanted:
         return _report(out_dir, cached=True)
     summary = Summary.load(extraction_dir / SUMMARY_FILE)
     profiles = BodyProfiles.load(extraction_dir / PROFILES_FILE)
+    crop = cv2.imread(str(extraction_dir / CROP_FILE)) if (extraction_dir / CROP_FILE).is_file() else None
+    mesh = backend.mesh(profiles, crop)
+    if not isinstance(backend, GeometricBackend):  # the skin is the brought mesh
+        profiles = profiles_from_mesh(mesh, profiles.body_length_m)
     made = make_skeleton(profiles, actor, critic, preset=skeleton)
     fit = None
     if (extraction_dir / MASK_FILE).is_file():
-        fit = silhouette_fit(body_mesh(profiles), cv2.imread(str(extraction_dir / MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0)
+        fit = silhouette_fit(mesh, cv2.imread(str(extraction_dir / MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0)
     (out_dir / INPUT_HASH_FILE).unlink(missing_ok=True)
-    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, fit, export)
+    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, fit, export, mesh)
     write_text_atomic(out_dir / INPUT_HASH_FILE, wanted + "\n")
     return _report(out_dir, cached=False)
 
