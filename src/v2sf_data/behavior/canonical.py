@@ -24,7 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from v2sf_data.behavior.profiles import lateral_fraction, straightness
+from v2sf_data.behavior.profiles import lateral_fraction, straightness, top_frame_at
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, SegmentationPreset, find_fish, view_mask
 from v2sf_data.behavior.tracking import ViewTrack
 from v2sf_data.files import partial_path, write_text_atomic
@@ -59,7 +59,7 @@ def frame_scores(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> dict
     components = {
         "lateral": lateral_fraction(top, front, sync_offset_s),
         "straight_front": straightness(front),
-        "straight_top": straightness(top)[np.clip(np.searchsorted(top.t_s, front.t_s - sync_offset_s), 0, len(top.t_s) - 1)],
+        "straight_top": straightness(top)[top_frame_at(top, front, sync_offset_s)],
         "area": area / area.max() if area.max() > 0 else area,
     }
     components["score"] = np.prod(np.stack(list(components.values())), axis=0)

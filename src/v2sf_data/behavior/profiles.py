@@ -86,14 +86,18 @@ def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarr
     return np.median(profiles, axis=0)
 
 
+def top_frame_at(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> np.ndarray:
+    """(front frames,) index of the top-view frame at (or just after) each front-view frame's instant."""
+    return np.clip(np.searchsorted(top.t_s, front.t_s - sync_offset_s), 0, len(top.t_s) - 1)
+
+
 def lateral_fraction(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> np.ndarray:
     """(front frames,) how much of the fish's length lies along the tank (x) at each front-view
     frame, from the synchronised top-view midline (1 = seen exactly side-on; 0 where unknown)."""
     span = np.abs(top.midline_px[:, -1, 0] - top.midline_px[:, 0, 0])
     with np.errstate(invalid="ignore", divide="ignore"):
         lateral = np.where(top.measured, span / top.midline_length_px, 0.0)
-    nearest = np.clip(np.searchsorted(top.t_s, front.t_s - sync_offset_s), 0, len(top.t_s) - 1)
-    return np.nan_to_num(lateral[nearest])
+    return np.nan_to_num(lateral[top_frame_at(top, front, sync_offset_s)])
 
 
 def straightness(track: ViewTrack) -> np.ndarray:
