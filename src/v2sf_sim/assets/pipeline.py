@@ -35,12 +35,26 @@ INPUT_HASH_FILE = "input_hash.txt"
 
 @dataclass(frozen=True)
 class AssetReport:
-    fish_id: str
     folder: Path
-    n_bones: int
-    passed: bool
-    failures: list[str]
+    skeleton: dict
+    """The asset's ``skeleton.json``."""
     cached: bool
+
+    @property
+    def fish_id(self) -> str:
+        return self.skeleton["fish_id"]
+
+    @property
+    def n_bones(self) -> int:
+        return len(self.skeleton["bones"])
+
+    @property
+    def passed(self) -> bool:
+        return self.skeleton["verification"]["passed"]
+
+    @property
+    def failures(self) -> list[str]:
+        return self.skeleton["verification"]["failures"]
 
 
 def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset, backend: MeshBackend) -> str:
@@ -53,10 +67,7 @@ def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPr
 
 
 def _report(folder: Path, cached: bool) -> AssetReport:
-    skeleton = json.loads((folder / SKELETON_FILE).read_text())
-    verification = skeleton["verification"]
-    return AssetReport(skeleton["fish_id"], folder, len(skeleton["bones"]), verification["passed"],
-                       verification["failures"], cached)
+    return AssetReport(folder, json.loads((folder / SKELETON_FILE).read_text()), cached)
 
 
 def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, actor: Actor | None = None,
@@ -100,7 +111,7 @@ def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id:
         why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
         return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "template": None, "n_bones": 0,
                 "mass_kg": None, "coverage": None, "silhouette_iou": None, "stage1_passed": False, "failures": why}
-    skeleton = json.loads((report.folder / SKELETON_FILE).read_text())
+    skeleton = report.skeleton
     return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
             "mesh": f"{folder}/{MESH_GLB}", "template": skeleton["template"], "n_bones": report.n_bones,
             "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
