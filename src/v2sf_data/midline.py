@@ -8,9 +8,9 @@ same measurement.
 Method, chosen by the expected positional noise ``noise_bl`` (body lengths):
 
 - exact points (``noise_bl = 0``, e.g. a simulated midline): x(p), y(p) are interpolated
-  by quintic splines, first over the point index, then over the arc length of that first
-  fit; the curvature is evaluated where the fitted curve's own arc length reaches each
-  station;
+  by quintic splines over the point index (a fixed linear map of the points, so a batch
+  of midlines costs a matrix product: :func:`curvature_of_chains`); the curvature is
+  evaluated where the fitted curve's own arc length reaches each station;
 - noisy points (a video midline): at each station x(s) and y(s) are fitted by a local
   quadratic in arc length, weighted by a tricube kernel of half-width
   ``local_window_bl(noise_bl)`` body lengths, which grows as ``noise^(2/7)`` (the rate
@@ -31,14 +31,16 @@ array([0.5, 0.5, 0.5])
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
-from scipy.interpolate import UnivariateSpline
+from scipy.interpolate import make_interp_spline
 
 from v2sf_data.contracts import STATIONS
 
 SPLINE_DEGREE = 5
 """Quintic: curvature (a second derivative) stays smooth between knots."""
-_ARC_SAMPLES = 2001
+_ARC_SAMPLES = 401
 """Samples of a fitted curve when measuring its arc length."""
 REFERENCE_NOISE_BL = 0.0016
 """A noise level (BL) ..."""
@@ -53,16 +55,6 @@ MIN_WINDOW_POINTS = 4
 def local_window_bl(noise_bl: float) -> float:
     """Half-width (BL) of the local quadratic fit for points with ``noise_bl`` positional noise."""
     return REFERENCE_WINDOW_BL * (noise_bl / REFERENCE_NOISE_BL) ** (2 / 7)
-
-
-def _fit(parameter: np.ndarray, points: np.ndarray, smoothing: float) -> tuple[UnivariateSpline, UnivariateSpline]:
-    return tuple(UnivariateSpline(parameter, points[:, axis], k=SPLINE_DEGREE, s=smoothing) for axis in (0, 1))
-
-
-def _arc_length(curve: tuple[UnivariateSpline, UnivariateSpline], parameter: np.ndarray) -> np.ndarray:
-    """Cumulative arc length of the fitted curve at increasing ``parameter`` values (trapezoid on the speed)."""
-    speed = np.hypot(curve[0].derivative()(parameter), curve[1].derivative()(parameter))
-    return np.concatenate([[0.0], np.cumsum((speed[1:] + speed[:-1]) / 2 * np.diff(parameter))])
 
 
 def curvature_at_stations(
@@ -113,18 +105,38 @@ def curvature_at_stations(
 
 
 def _interpolated(points: np.ndarray, stations: np.ndarray) -> np.ndarray:
-    index = np.linspace(0.0, 1.0, len(points))
-    first = _fit(index, points, 0.0)
+    return curvature_of_chains(points[None], 1.0, stations)[0]
+
+
+@cache
+def _interpolation_operators(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The fine parameter grid and the (samples, n) matrices giving the first and second derivatives there
+    of the quintic interpolant of n points over their index (a linear map of the points)."""
     fine = np.linspace(0.0, 1.0, _ARC_SAMPLES)
-    along = np.interp(index, fine, _arc_length(first, fine))
-    if along[-1] <= 0:
+    spline = make_interp_spline(np.linspace(0.0, 1.0, n), np.eye(n), k=SPLINE_DEGREE)
+    return fine, spline(fine, 1), spline(fine, 2)
+
+
+def curvature_of_chains(points: np.ndarray, body_length: float | np.ndarray, stations: np.ndarray = STATIONS) -> np.ndarray:
+    """kappa*BL at ``stations`` of a batch of exact midlines ``points (B, n, 2)`` (snout first, m): the
+    ``noise_bl = 0`` estimator of :func:`curvature_at_stations`, vectorised over the batch (the simulator
+    measures every environment's midline every control step). ``body_length``: scalar or (B,) metres."""
+    points = np.asarray(points, dtype=float)
+    batch, n = points.shape[:2]
+    if n <= SPLINE_DEGREE:
+        raise ValueError(f"points needs at least {SPLINE_DEGREE + 1} points per midline, got {n}")
+    scale = np.broadcast_to(np.asarray(body_length, dtype=float), (batch,))
+    fine, first_operator, second_operator = _interpolation_operators(n)
+    columns = points.transpose(1, 0, 2).reshape(n, 2 * batch)
+    first = (first_operator @ columns).reshape(_ARC_SAMPLES, batch, 2)
+    second = (second_operator @ columns).reshape(_ARC_SAMPLES, batch, 2)
+    speed = np.linalg.norm(first, axis=2)
+    arc = np.concatenate([np.zeros((1, batch)), np.cumsum((speed[1:] + speed[:-1]) / 2 * np.diff(fine)[:, None], axis=0)])
+    if (arc[-1] <= 0).any():
         raise ValueError("midline has zero length")
-    x, y = _fit(along / along[-1], points, 0.0)
-    arc = _arc_length((x, y), fine)
-    at = np.interp(stations * arc[-1], arc, fine)
-    xu, yu = x.derivative(1)(at), y.derivative(1)(at)
-    xuu, yuu = x.derivative(2)(at), y.derivative(2)(at)
-    return (xu * yuu - yu * xuu) / np.power(xu**2 + yu**2, 1.5)
+    signed = (first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]) / speed**3
+    return np.stack([np.interp(np.asarray(stations) * arc[-1, b], arc[:, b], signed[:, b]) * scale[b]
+                     for b in range(batch)])
 
 
 def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) -> np.ndarray:
