@@ -156,3 +156,13 @@ def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) ->
     coefficients = np.linalg.solve(normal, moments)                     # rows: value, slope, half the 2nd derivative
     (xu, yu), (xuu, yuu) = coefficients[:, 1].T, 2 * coefficients[:, 2].T
     return (xu * yuu - yu * xuu) / np.power(xu**2 + yu**2, 1.5)
+
+
+def midline_heading(midlines: np.ndarray) -> np.ndarray:
+    """Heading (rad) of head-first midlines ``(..., n, 2)``: the angle of the sum of their unit tangents,
+    pointing tail to head (NaN where a midline has NaN points)."""
+    steps = midlines[..., :-1, :] - midlines[..., 1:, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = steps / np.linalg.norm(steps, axis=-1, keepdims=True)
+    mean = unit.sum(axis=-2)
+    return np.arctan2(mean[..., 1], mean[..., 0])

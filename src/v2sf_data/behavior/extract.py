@@ -31,7 +31,7 @@ from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
 from v2sf_data.locomotion import dominant_frequency, swim_speed
-from v2sf_data.midline import curvature_at_stations
+from v2sf_data.midline import curvature_at_stations, midline_heading
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
 from v2sf_data.video import video_info
@@ -184,7 +184,7 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
         max_kappa = np.max(np.abs(kappa_bl), axis=1)
     quality = classify(top.found, top.degenerate, length_m, max_kappa, preset.quality)
     centroid_m = np.where(top.measured[:, None], camera.unproject(top.centroid_px)[:, :2], np.nan)
-    heading = _heading(midline_m)
+    heading = midline_heading(midline_m)
     behavior = to_control_rate(top.t_s, centroid_m, heading, kappa_bl, quality, preset.path_window_s)
 
     clean = behavior.clean
@@ -257,15 +257,6 @@ def _choose_body_length(front_m: float | None, top_m: float | None, species: str
     if top_m is not None:
         return top_m, "top_view"
     return species_median_body_length(species), "species_median"
-
-
-def _heading(midline_m: np.ndarray) -> np.ndarray:
-    """Mean tangent angle (rad) of each head-first midline ``(T, n, 2)``, pointing tail to head."""
-    steps = midline_m[:, :-1] - midline_m[:, 1:]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        unit = steps / np.linalg.norm(steps, axis=2, keepdims=True)
-    mean = unit.sum(axis=1)  # NaN for frames without a midline
-    return np.arctan2(mean[:, 1], mean[:, 0])
 
 
 def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.ndarray, kappa_bl: np.ndarray,

@@ -1,0 +1,252 @@
+"""Hydrodynamics: named, versioned fluid models that every method shares.
+
+``panel`` (default) is the paper's resistive panel model. The skin mesh is cut into
+panels (each triangle goes to the bone along whose length it lies; triangles are merged
+per bone into ``sectors`` around the body axis x ``slices_per_bone`` along it). Every
+physics step each panel ``p`` with outward normal ``n``, area ``A`` and velocity ``v``
+feels quadratic drag
+
+    f_p = -1/2 rho A (C_n |v_n| v_n n + C_t |v_t| v_t),   v_n = v . n,  v_t = v - v_n n,
+
+summed into one force and torque per bone (applied through ``xfrc_applied``). Each
+bone's force is capped at ``momentum_cap`` x its momentum per step (torque likewise with
+its angular momentum), and the body's centre-of-mass speed at ``max_speed_bl_s`` body
+lengths per second: all relative to the fish, none in absolute units. The drag is
+computed by a numba kernel that releases the GIL, between ``mj_step1`` and ``mj_step2``.
+
+``inertia_box`` is MuJoCo's native fluid model (``opt.density`` = 1000: per-axis
+quadratic drag on each body's equivalent inertia box, the normal term of the panel model
+at each body's centre): the fast option, without the caps.
+
+Neither model has the added-mass reactive force that gives real fish most of their
+thrust; stride lengths come out far below real fish (``docs/simulation.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import mujoco
+import numba
+import numpy as np
+import trimesh
+
+from v2sf_sim.physics import FishModel
+
+WATER_DENSITY = 1000.0
+"""kg/m^3."""
+
+
+@dataclass(frozen=True)
+class PanelPreset:
+    """The paper's panel model."""
+
+    normal_coefficient: float = 1.0
+    tangential_coefficient: float = 0.01
+    density: float = WATER_DENSITY
+    momentum_cap: float = 0.5
+    """A bone's drag force is at most this fraction of its momentum per physics step."""
+    max_speed_bl_s: float = 1.5
+    """The body's centre of mass moves at most this fast (BL/s)."""
+    sectors: int = 12
+    """Panels per bone around the body axis ..."""
+    slices_per_bone: int = 2
+    """... times this along it."""
+
+
+PAPER_PANELS = PanelPreset()
+
+
+class Hydrodynamics(Protocol):
+    """A fluid model bound to one fish: advances one ``MjData`` by one physics step."""
+
+    name: str
+    version: str
+
+    def physics_step(self, data: mujoco.MjData) -> None: ...
+
+
+@dataclass(frozen=True)
+class Panels:
+    """A fish's panels, in the frame of the bone each belongs to."""
+
+    bone: np.ndarray
+    """(p,) bone index (0 = head)."""
+    centre_m: np.ndarray
+    """(p, 3) panel centre relative to its bone's centre (canonical axes; bones are not rotated at rest)."""
+    normal: np.ndarray
+    """(p, 3) outward unit normal."""
+    area_m2: np.ndarray
+    """(p,)"""
+
+
+def bone_of_points(x: np.ndarray, bones: tuple[dict, ...]) -> np.ndarray:
+    """(n,) index of the bone whose x-extent is nearest to each canonical ``x`` (n,) (0 inside it)."""
+    centres = np.array([bone["centre_m"][0] for bone in bones])
+    halves = np.array([bone["half_extents_m"][0] for bone in bones])
+    distance = np.maximum(np.abs(x[:, None] - centres[None, :]) - halves[None, :], 0.0)
+    return np.argmin(distance + 1e-9 * np.abs(x[:, None] - centres[None, :]), axis=1)
+
+
+def panels_from_mesh(mesh: trimesh.Trimesh, bones: tuple[dict, ...], preset: PanelPreset = PAPER_PANELS) -> Panels:
+    """Cut the skin ``mesh`` (canonical frame, metres) into per-bone panels."""
+    centroids, normals, areas = mesh.triangles_center, mesh.face_normals, mesh.area_faces
+    owner = bone_of_points(centroids[:, 0], bones)
+    centres = np.array([bone["centre_m"] for bone in bones])
+    halves = np.array([bone["half_extents_m"][0] for bone in bones])
+    sector = np.floor((np.arctan2(normals[:, 2], normals[:, 1]) + np.pi) / (2 * np.pi) * preset.sectors).astype(int)
+    sector = np.clip(sector, 0, preset.sectors - 1)
+    along = (centroids[:, 0] - centres[owner, 0]) / (2 * halves[owner]) + 0.5
+    piece = np.clip(np.floor(along * preset.slices_per_bone).astype(int), 0, preset.slices_per_bone - 1)
+    facing = np.sign(normals[:, 0]).astype(int) + 1  # keeps snout and tail caps apart from the flanks
+    key = ((owner * preset.sectors + sector) * preset.slices_per_bone + piece) * 3 + facing
+    groups, inverse = np.unique(key, return_inverse=True)
+    area = np.bincount(inverse, weights=areas)
+    summed_normal = np.column_stack([np.bincount(inverse, weights=areas * normals[:, k]) for k in range(3)])
+    centre = np.column_stack([np.bincount(inverse, weights=areas * centroids[:, k]) for k in range(3)]) / area[:, None]
+    keep = np.linalg.norm(summed_normal, axis=1) > 1e-12 * area
+    bone = (groups // (3 * preset.slices_per_bone * preset.sectors))[keep]
+    normal = summed_normal[keep] / np.linalg.norm(summed_normal[keep], axis=1, keepdims=True)
+    return Panels(bone=bone.astype(np.int64), centre_m=centre[keep] - centres[bone], normal=normal,
+                  area_m2=area[keep])
+
+
+@numba.njit(nogil=True, cache=True)
+def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_inertia, panel_bone, panel_centre,
+                panel_normal, panel_area, coefficients, caps, out):  # pragma: no cover - compiled
+    """Drag wrench per bone into ``out`` (nbody, 6); caps the centre-of-mass speed through ``qvel``.
+
+    Scalar arithmetic only (no temporary arrays): this runs every physics step."""
+    density, c_n, c_t = coefficients[0], coefficients[1], coefficients[2]
+    momentum_cap, max_speed, timestep = caps[0], caps[1], caps[2]
+    n_bones = body_ids.shape[0]
+    linear = np.empty((n_bones, 3))  # velocity of each bone's centre of mass (world)
+    cx = cy = cz = total_mass = 0.0
+    for i in range(n_bones):
+        b = body_ids[i]
+        ax, ay, az = xipos[b, 0] - root_com[0], xipos[b, 1] - root_com[1], xipos[b, 2] - root_com[2]
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+        linear[i, 0] = cvel[b, 3] + wy * az - wz * ay
+        linear[i, 1] = cvel[b, 4] + wz * ax - wx * az
+        linear[i, 2] = cvel[b, 5] + wx * ay - wy * ax
+        cx += body_mass[i] * linear[i, 0]
+        cy += body_mass[i] * linear[i, 1]
+        cz += body_mass[i] * linear[i, 2]
+        total_mass += body_mass[i]
+    cx, cy, cz = cx / total_mass, cy / total_mass, cz / total_mass
+    speed = np.sqrt(cx * cx + cy * cy + cz * cz)
+    if speed > max_speed:  # a uniform translation of the whole body: the free joint's world-frame velocity
+        shrink = 1.0 - max_speed / speed
+        ex, ey, ez = cx * shrink, cy * shrink, cz * shrink
+        qvel[0] -= ex
+        qvel[1] -= ey
+        qvel[2] -= ez
+        for i in range(n_bones):
+            linear[i, 0] -= ex
+            linear[i, 1] -= ey
+            linear[i, 2] -= ez
+    for i in range(n_bones):
+        for k in range(6):
+            out[body_ids[i], k] = 0.0
+    for p in range(panel_bone.shape[0]):
+        i = panel_bone[p]
+        b = body_ids[i]
+        r = xmat[b]
+        lx, ly, lz = panel_centre[p, 0], panel_centre[p, 1], panel_centre[p, 2]
+        ox = r[0] * lx + r[1] * ly + r[2] * lz
+        oy = r[3] * lx + r[4] * ly + r[5] * lz
+        oz = r[6] * lx + r[7] * ly + r[8] * lz
+        lx, ly, lz = panel_normal[p, 0], panel_normal[p, 1], panel_normal[p, 2]
+        nx = r[0] * lx + r[1] * ly + r[2] * lz
+        ny = r[3] * lx + r[4] * ly + r[5] * lz
+        nz = r[6] * lx + r[7] * ly + r[8] * lz
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+        vx = linear[i, 0] + wy * oz - wz * oy
+        vy = linear[i, 1] + wz * ox - wx * oz
+        vz = linear[i, 2] + wx * oy - wy * ox
+        vn = vx * nx + vy * ny + vz * nz
+        tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+        vt = np.sqrt(tx * tx + ty * ty + tz * tz)
+        scale = -0.5 * density * panel_area[p]
+        normal_part = scale * c_n * abs(vn) * vn
+        tangential_part = scale * c_t * vt
+        fx = normal_part * nx + tangential_part * tx
+        fy = normal_part * ny + tangential_part * ty
+        fz = normal_part * nz + tangential_part * tz
+        out[b, 0] += fx
+        out[b, 1] += fy
+        out[b, 2] += fz
+        out[b, 3] += oy * fz - oz * fy
+        out[b, 4] += oz * fx - ox * fz
+        out[b, 5] += ox * fy - oy * fx
+    for i in range(n_bones):
+        b = body_ids[i]
+        r = xmat[b]
+        limit = momentum_cap * body_mass[i] * np.sqrt(linear[i, 0] ** 2 + linear[i, 1] ** 2 + linear[i, 2] ** 2) / timestep
+        magnitude = np.sqrt(out[b, 0] ** 2 + out[b, 1] ** 2 + out[b, 2] ** 2)
+        if magnitude > limit:
+            for k in range(3):
+                out[b, k] *= limit / magnitude
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]  # angular momentum |I w| in the bone's frame
+        hx = body_inertia[i, 0] * (r[0] * wx + r[3] * wy + r[6] * wz)
+        hy = body_inertia[i, 1] * (r[1] * wx + r[4] * wy + r[7] * wz)
+        hz = body_inertia[i, 2] * (r[2] * wx + r[5] * wy + r[8] * wz)
+        limit = momentum_cap * np.sqrt(hx * hx + hy * hy + hz * hz) / timestep
+        magnitude = np.sqrt(out[b, 3] ** 2 + out[b, 4] ** 2 + out[b, 5] ** 2)
+        if magnitude > limit:
+            for k in range(3, 6):
+                out[b, k] *= limit / magnitude
+
+
+class PanelHydrodynamics:
+    """The paper's resistive panel model on one fish (see the module docstring)."""
+
+    name = "panel"
+    version = "1.0"
+
+    def __init__(self, fish: FishModel, preset: PanelPreset = PAPER_PANELS, mesh: trimesh.Trimesh | None = None) -> None:
+        self.preset = preset
+        mesh = trimesh.load_mesh(fish.mesh_path) if mesh is None else mesh
+        self.panels = panels_from_mesh(mesh, fish.bones, preset)
+        model = fish.model
+        self._body_ids = fish.bone_body_ids.astype(np.int64)
+        self._mass = model.body_mass[self._body_ids].copy()
+        self._inertia = model.body_inertia[self._body_ids].copy()
+        self._coefficients = np.array([preset.density, preset.normal_coefficient, preset.tangential_coefficient])
+        self._caps = np.array([preset.momentum_cap, preset.max_speed_bl_s * fish.body_length_m, model.opt.timestep])
+        self._model = model
+        self._root = int(fish.bone_body_ids[0])
+
+    def physics_step(self, data: mujoco.MjData) -> None:
+        mujoco.mj_step1(self._model, data)
+        _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, self._body_ids,
+                    self._mass, self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal,
+                    self.panels.area_m2, self._coefficients, self._caps, data.xfrc_applied)
+        mujoco.mj_step2(self._model, data)
+
+
+class InertiaBoxHydrodynamics:
+    """MuJoCo's native inertia-box fluid model (``opt.density``) on one fish."""
+
+    name = "inertia_box"
+    version = f"mujoco-{mujoco.__version__}"
+
+    def __init__(self, fish: FishModel, density: float = WATER_DENSITY) -> None:
+        fish.model.opt.density = density
+        self._model = fish.model
+
+    def physics_step(self, data: mujoco.MjData) -> None:
+        mujoco.mj_step(self._model, data)
+
+
+HYDRODYNAMICS = {"panel": PanelHydrodynamics, "inertia_box": InertiaBoxHydrodynamics}
+"""The fluid models by name; ``panel`` is the default."""
+DEFAULT_HYDRODYNAMICS = "panel"
+
+
+def make_hydrodynamics(name: str, fish: FishModel) -> Hydrodynamics:
+    """The fluid model ``name`` (one of :data:`HYDRODYNAMICS`) bound to ``fish``."""
+    if name not in HYDRODYNAMICS:
+        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
+    return HYDRODYNAMICS[name](fish)

@@ -1,0 +1,156 @@
+"""The physics preset and the fish as a MuJoCo model ready to simulate.
+
+Every physical setting of the simulator lives in :class:`PhysicsPreset` (one documented
+place); the asset's MJCF (:mod:`v2sf_sim.assets.mjcf`) gives the geometry and masses only.
+
+The paper's position drive (kp 120 N m/rad, kv 6 N m s/rad, armature 0.01 kg m^2) is a set
+of absolute numbers: for a 12 g fry they are ~10^6 times stiffer than its bones can
+follow at dt = 1/120 s, and the armature outweighs its bones' inertia by 10^5, so that
+the joints barely feel the water. Here the drive is the same for every fish *relative to
+its own inertia*: each joint's gain is ``kp = (2 pi f_n)^2 I`` with ``I`` the effective
+inertia of that joint in the free-floating body (``1 / (M^-1)_jj`` at the rest pose), the
+damping keeps the paper's ratio ``kv / kp = 6 / 120 = 0.05 s``, and the armature is a
+fraction of ``I``. With ``f_n`` = 8 Hz the drive follows tail beats up to ~5 Hz and
+``2 pi f_n dt`` = 0.42 keeps the explicit stiffness term stable at dt = 1/120 s.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from v2sf_sim.assets.export import MESH_STL, MJCF_FILE, SKELETON_FILE
+
+
+@dataclass(frozen=True)
+class PhysicsPreset:
+    """The simulator's physics, the same for every method and every fish."""
+
+    timestep_s: float = 1 / 120
+    """Physics step (the paper's)."""
+    decimation: int = 4
+    """Physics steps per control step: control at 30 Hz, the rate of every behaviour signal."""
+    integrator: str = "implicitfast"
+    """Euler and RK4 blow up on light bones with actuator damping; implicitfast does not."""
+    joint_range_deg: float = 45.0
+    """Every hinge (yaw, pitch, roll) is limited to +- this; actions are scaled to it."""
+    drive_natural_hz: float = 8.0
+    """Natural frequency of every joint's position drive on its own effective inertia."""
+    drive_time_constant_s: float = 6.0 / 120.0
+    """kv / kp: the paper's 6 / 120."""
+    armature_fraction: float = 0.1
+    """Joint armature as a fraction of the joint's effective inertia."""
+    blowup_joint_speed_rad_s: float = 200.0
+    """A joint faster than this (or a non-finite state) ends the episode as a blow-up."""
+
+
+PAPER_PHYSICS = PhysicsPreset()
+INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+               "euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+ROOT_DOF = 6
+"""Degrees of freedom of the free head bone (linear then angular) before the hinges."""
+
+
+@dataclass(frozen=True)
+class FishModel:
+    """A fish's MuJoCo model with the preset applied, and what the simulator needs to read it."""
+
+    fish_id: str
+    model: mujoco.MjModel
+    body_length_m: float
+    mass_kg: float
+    bone_body_ids: np.ndarray
+    """(n_bones,) MuJoCo body ids, head first."""
+    lateral_actuators: np.ndarray
+    """(n_bones - 1,) actuator indices of the yaw hinges (lateral bending), head to tail."""
+    lateral_dofs: np.ndarray
+    """(n_bones - 1,) dof indices of the same hinges."""
+    yaw_joint_ids: np.ndarray
+    """(n_bones - 1,) joint ids of the same hinges (their anchors lie on the midline)."""
+    snout_offset_m: np.ndarray
+    """(3,) the snout in the head bone's frame."""
+    tail_offset_m: np.ndarray
+    """(3,) the caudal-fin base in the last bone's frame."""
+    bones: tuple[dict, ...]
+    """The bones of ``skeleton.json`` (centre and half-extents in the canonical frame)."""
+    mesh_path: Path
+    preset: PhysicsPreset
+
+    @property
+    def n_bones(self) -> int:
+        return len(self.bone_body_ids)
+
+    @property
+    def joint_range_rad(self) -> float:
+        return float(np.radians(self.preset.joint_range_deg))
+
+    def midline(self, data: mujoco.MjData) -> np.ndarray:
+        """(n_bones + 1, 2) the top-view midline of ``data`` (m): snout, the yaw-hinge anchors, caudal-fin base."""
+        head, tail = self.bone_body_ids[0], self.bone_body_ids[-1]
+        return np.vstack([(data.xpos[head] + data.xmat[head].reshape(3, 3) @ self.snout_offset_m)[:2],
+                          data.xanchor[self.yaw_joint_ids, :2],
+                          (data.xpos[tail] + data.xmat[tail].reshape(3, 3) @ self.tail_offset_m)[:2]])
+
+
+def effective_joint_inertia(model: mujoco.MjModel) -> np.ndarray:
+    """(nv,) inertia each dof feels in the free-floating body at the rest pose: 1 / (M^-1)_jj (kg m^2 for hinges)."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    return 1.0 / np.diag(np.linalg.inv(mass_matrix))
+
+
+def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS) -> None:
+    """Set the integration options and the size-relative drives, armature and limits of ``model`` in place."""
+    model.opt.timestep = preset.timestep_s
+    model.opt.integrator = INTEGRATORS[preset.integrator]
+    model.opt.gravity[:] = 0.0
+    model.opt.density, model.opt.viscosity = 0.0, 0.0
+    hinges = np.arange(ROOT_DOF, model.nv)
+    model.dof_armature[hinges] = 0.0
+    own = effective_joint_inertia(model)[hinges]
+    model.dof_armature[hinges] = preset.armature_fraction * own
+    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * own * (1 + preset.armature_fraction)
+    limit = np.radians(preset.joint_range_deg)
+    model.jnt_range[1:] = (-limit, limit)
+    dof_of_actuator = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    gains = kp[dof_of_actuator - ROOT_DOF]
+    model.actuator_gainprm[:, 0] = gains
+    model.actuator_biasprm[:, :3] = np.column_stack([np.zeros_like(gains), -gains, -preset.drive_time_constant_s * gains])
+    model.actuator_ctrlrange[:] = (-limit, limit)
+
+
+def load_fish_model(asset_dir: str | os.PathLike, preset: PhysicsPreset = PAPER_PHYSICS) -> FishModel:
+    """The fish of an asset folder (``fish.xml``, ``skeleton.json``, ``mesh.stl``) with ``preset`` applied."""
+    asset_dir = Path(asset_dir)
+    for name in (MJCF_FILE, SKELETON_FILE, MESH_STL):
+        if not (asset_dir / name).is_file():
+            raise FileNotFoundError(f"{asset_dir}: no {name}; make the fish's asset with `v2sf-data assets` "
+                                    f"or `v2sf-data build` first")
+    skeleton = json.loads((asset_dir / SKELETON_FILE).read_text())
+    model = mujoco.MjModel.from_xml_path(str(asset_dir / MJCF_FILE))
+    apply_preset(model, preset)
+    bones = tuple(skeleton["bones"])
+    names = [f"bone_{index:02d}" for index in range(len(bones))]
+    body_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in names])
+    yaw = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f"joint_{index:02d}_yaw")
+                    for index in range(1, len(bones))])
+    actuators = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"joint_{index:02d}_yaw")
+                          for index in range(1, len(bones))])
+    if (body_ids < 0).any() or (yaw < 0).any() or (actuators < 0).any():
+        raise ValueError(f"{asset_dir / MJCF_FILE}: bones or yaw hinges are not named as the asset export names "
+                         f"them (bone_NN, joint_NN_yaw); remake the asset")
+    length = float(skeleton["body_length_m"])
+    head, tail = np.asarray(bones[0]["centre_m"]), np.asarray(bones[-1]["centre_m"])
+    return FishModel(
+        fish_id=str(skeleton["fish_id"]), model=model, body_length_m=length, mass_kg=float(skeleton["mass_kg"]),
+        bone_body_ids=body_ids, lateral_actuators=actuators, lateral_dofs=model.jnt_dofadr[yaw], yaw_joint_ids=yaw,
+        snout_offset_m=np.array([length / 2 - head[0], 0.0, 0.0]),
+        tail_offset_m=np.array([-length / 2 - tail[0], 0.0, 0.0]),
+        bones=bones, mesh_path=asset_dir / MESH_STL, preset=preset)

@@ -1,0 +1,123 @@
+"""A batch of copies of one fish, stepped together at the control rate.
+
+:class:`FishSimulator` holds one ``MjData`` per environment of one fish model. A control
+step sets every environment's actuator targets and advances ``decimation`` physics steps
+under the chosen hydrodynamics. Environments are split over a thread pool: the heavy
+work of each physics step (``mj_step1``/``mj_step2``, ``mj_step`` and the numba panel
+kernel) releases the GIL, so the threads run in parallel. What the tasks read (root pose,
+the midline projected to the top view and its curvature by the extractor's own
+estimator) is returned as arrays over the batch.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import mujoco
+import numpy as np
+
+from v2sf_data.midline import curvature_of_chains, midline_heading
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, make_hydrodynamics
+from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, PhysicsPreset, load_fish_model
+
+_BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
+                       mujoco.mjtWarning.mjWARN_BADQPOS)
+"""MuJoCo resets a diverged state silently (and counts a warning): a blow-up all the same."""
+
+
+class FishSimulator:
+    """``n_envs`` copies of the fish of ``asset_dir`` under one hydrodynamics model."""
+
+    def __init__(self, asset_dir: str | os.PathLike, n_envs: int = 1, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
+                 preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+        self.fish = load_fish_model(asset_dir, preset)
+        self.hydrodynamics = make_hydrodynamics(hydrodynamics, self.fish)
+        self.model = self.fish.model
+        self.preset = preset
+        self.data = [mujoco.MjData(self.model) for _ in range(n_envs)]
+        for index in range(n_envs):
+            self.reset(index)
+        threads = min(n_envs, threads or os.cpu_count() or 1)
+        self._slices = [range(start, n_envs, threads) for start in range(threads)]
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="v2sf-sim") if threads > 1 else None
+
+    @property
+    def n_envs(self) -> int:
+        return len(self.data)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def reset(self, index: int, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None) -> None:
+        """Put environment ``index`` at ``qpos`` (default: rest pose) with ``qvel`` (default: still)."""
+        data = self.data[index]
+        mujoco.mj_resetData(self.model, data)
+        if qpos is not None:
+            data.qpos[:] = qpos
+        if qvel is not None:
+            data.qvel[:] = qvel
+        mujoco.mj_forward(self.model, data)
+
+    def _advance(self, indices: range, ctrl: np.ndarray, active: np.ndarray, blowup: np.ndarray) -> None:
+        limit = self.preset.blowup_joint_speed_rad_s
+        for index in indices:
+            if not active[index]:
+                continue
+            data = self.data[index]
+            before = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
+            data.ctrl[:] = ctrl[index]
+            for _ in range(self.preset.decimation):
+                self.hydrodynamics.physics_step(data)
+            after = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
+            blowup[index] = (after > before or not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+                             or np.abs(data.qvel[ROOT_DOF:]).max(initial=0.0) > limit)
+
+    def step(self, ctrl: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """One control step of every ``active`` environment with actuator targets ``ctrl (n_envs, nu)`` (rad).
+        Returns ``(n_envs,)`` bool: the environments that blew up in this step."""
+        ctrl = np.asarray(ctrl, dtype=float).reshape(self.n_envs, self.model.nu)
+        active = np.ones(self.n_envs, bool) if active is None else np.asarray(active, bool)
+        blowup = np.zeros(self.n_envs, bool)
+        if self._pool is None:
+            self._advance(range(self.n_envs), ctrl, active, blowup)
+        else:
+            for future in [self._pool.submit(self._advance, part, ctrl, active, blowup) for part in self._slices]:
+                future.result()
+        return blowup
+
+    def root_pose(self, midlines: np.ndarray | None = None) -> np.ndarray:
+        """(n_envs, 3): planar position of the body's centre of mass (m, tank frame) and heading (rad: the
+        midline's mean tangent, as the extractor measures it)."""
+        root = self.fish.bone_body_ids[0]
+        midlines = self.midlines() if midlines is None else midlines
+        out = np.empty((self.n_envs, 3))
+        out[:, 2] = midline_heading(midlines)
+        for index, data in enumerate(self.data):
+            out[index, :2] = data.subtree_com[root, :2]
+        return out
+
+    def planar_velocity(self) -> np.ndarray:
+        """(n_envs, 3): velocity of the head bone's origin (m/s, tank frame x, y) and its yaw rate (rad/s)."""
+        out = np.empty((self.n_envs, 3))
+        for index, data in enumerate(self.data):
+            out[index, :2] = data.qvel[:2]
+            out[index, 2] = (data.xmat[self.fish.bone_body_ids[0]].reshape(3, 3) @ data.qvel[3:6])[2]
+        return out
+
+    def midlines(self) -> np.ndarray:
+        """(n_envs, n_bones + 1, 2): every environment's top-view midline (m), snout first."""
+        return np.stack([self.fish.midline(data) for data in self.data])
+
+    def curvature(self, midlines: np.ndarray | None = None) -> np.ndarray:
+        """(n_envs, 20) kappa*BL of the top-view midlines, by the video extractor's estimator (exact points)."""
+        return curvature_of_chains(self.midlines() if midlines is None else midlines, self.fish.body_length_m)
+
+    def lateral_angles(self) -> np.ndarray:
+        """(n_envs, n_bones - 1) yaw-hinge angles (rad), head to tail."""
+        addresses = self.model.jnt_qposadr[self.fish.yaw_joint_ids]
+        return np.stack([data.qpos[addresses] for data in self.data])

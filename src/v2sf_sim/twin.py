@@ -1,0 +1,83 @@
+"""A fish's digital twin as the environments need it: its record, behaviour, episodes and asset.
+
+Everything comes from the dataset through ``loaders`` (a folder, a hub id, or None for
+the embedded default set), so the real release and the synthetic set load the same way.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pyarrow.compute as pc
+
+from loaders import dataset_root, fish_record, load
+from loaders.records import FishRecord
+from v2sf_data.contracts import TASKS
+from v2sf_data.schema import ASSETS_CONFIG, FRAMES, WINDOWS_CONFIG
+from v2sf_sim.controllers.cpg import CPG_FILE, CPGParams, fit_cpg
+
+
+@dataclass(frozen=True)
+class FishTwin:
+    """One fish: its 30 Hz behaviour (``frames`` config), its fixed episodes and its asset folder."""
+
+    record: FishRecord
+    asset_dir: Path
+    xy_m: np.ndarray
+    """(T, 2) path in the tank frame (NaN where not measured)."""
+    heading_rad: np.ndarray
+    """(T,)"""
+    curvature: np.ndarray
+    """(T, 20) kappa*BL."""
+    clean: np.ndarray
+    """(T,) bool."""
+    episode_starts: dict[str, np.ndarray]
+    """Per task, the start frame of each of the fish's fixed episodes (``windows`` config), by episode index."""
+    cpg: CPGParams
+
+    @property
+    def fish_id(self) -> str:
+        return self.record.fish_id
+
+    @property
+    def body_length_m(self) -> float:
+        return self.record.body_length_m
+
+
+def _rows(config: str, fish_id: str, source: str | os.PathLike | None) -> dict[str, np.ndarray]:
+    table = load(config, source).with_format("arrow")[:]
+    table = table.filter(pc.equal(table["fish_id"], fish_id))
+    return {name: table[name].to_numpy(zero_copy_only=False) for name in table.column_names}
+
+
+@lru_cache(maxsize=32)
+def _load_twin(fish_id: str, root: Path) -> FishTwin:
+    record = fish_record(fish_id, root)
+    assets = _rows(ASSETS_CONFIG, fish_id, root)
+    if not len(assets["fish_id"]) or not assets["mjcf"][0]:
+        why = "; ".join(assets["failures"][0]) if len(assets["fish_id"]) else "no row in the assets config"
+        raise ValueError(f"{fish_id} has no simulation asset ({why}); rebuild the dataset with `v2sf-data build`")
+    asset_dir = Path(assets["mjcf"][0]).parent
+    frames = _rows(FRAMES, fish_id, root)
+    order = np.argsort(frames["frame"])
+    curvature = np.stack(frames["curvature"][order]).astype(float)
+    clean = frames["clean"][order].astype(bool)
+    windows = _rows(WINDOWS_CONFIG, fish_id, root)
+    by_episode = np.argsort(windows["episode"], kind="stable")
+    starts = {task: windows["start_frame"][by_episode][windows["task"][by_episode] == code]
+              for code, task in enumerate(TASKS)}
+    cpg_file = asset_dir / CPG_FILE
+    cpg = CPGParams.from_json(cpg_file.read_text()) if cpg_file.is_file() else fit_cpg(curvature, clean)
+    return FishTwin(record=record, asset_dir=asset_dir,
+                    xy_m=np.column_stack([frames["x"][order], frames["y"][order]]).astype(float),
+                    heading_rad=frames["heading"][order].astype(float), curvature=curvature, clean=clean,
+                    episode_starts=starts, cpg=cpg)
+
+
+def load_twin(fish_id: str, source: str | os.PathLike | None = None) -> FishTwin:
+    """The twin of ``fish_id`` in the dataset at ``source`` (cached per process)."""
+    return _load_twin(fish_id, dataset_root(source))
