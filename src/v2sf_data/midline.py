@@ -8,7 +8,8 @@ same measurement.
 Method, chosen by the expected positional noise ``noise_bl`` (body lengths):
 
 - exact points (``noise_bl = 0``, e.g. a simulated midline): x(p), y(p) are interpolated
-  by quintic splines over the point index (a fixed linear map of the points, so a batch
+  by quintic splines over the index of the polyline resampled evenly in arc length (a
+  fixed linear map of those points, so a batch
   of midlines costs a matrix product: :func:`curvature_of_chains`); the curvature is
   evaluated where the fitted curve's own arc length reaches each station;
 - noisy points (a video midline): at each station x(s) and y(s) are fitted by a local
@@ -108,6 +109,20 @@ def _interpolated(points: np.ndarray, stations: np.ndarray) -> np.ndarray:
     return curvature_of_chains(points[None], 1.0, stations)[0]
 
 
+def _evenly_spaced(points: np.ndarray) -> np.ndarray:
+    """The same number of points along each polyline of ``points (B, n, 2)``, evenly spaced in arc length
+    (an index parameter then tracks arc length: no overshoot where the given points crowd, e.g. a short
+    last bone)."""
+    batch, n = points.shape[:2]
+    along = np.concatenate([np.zeros((batch, 1)), np.cumsum(np.linalg.norm(np.diff(points, axis=1), axis=2), axis=1)], axis=1)
+    target = along[:, -1:] * np.linspace(0.0, 1.0, n)[None, :]
+    upper = np.clip((along[:, None, :] < target[:, :, None]).sum(axis=2), 1, n - 1)
+    rows = np.arange(batch)[:, None]
+    start, end = along[rows, upper - 1], along[rows, upper]
+    weight = np.divide(target - start, end - start, out=np.zeros_like(target), where=end > start)
+    return points[rows, upper - 1] + weight[..., None] * (points[rows, upper] - points[rows, upper - 1])
+
+
 @cache
 def _interpolation_operators(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The fine parameter grid and the (samples, n) matrices giving the first and second derivatives there
@@ -126,6 +141,7 @@ def curvature_of_chains(points: np.ndarray, body_length: float | np.ndarray, sta
     if n <= SPLINE_DEGREE:
         raise ValueError(f"points needs at least {SPLINE_DEGREE + 1} points per midline, got {n}")
     scale = np.broadcast_to(np.asarray(body_length, dtype=float), (batch,))
+    points = _evenly_spaced(points)
     fine, first_operator, second_operator = _interpolation_operators(n)
     columns = points.transpose(1, 0, 2).reshape(n, 2 * batch)
     first = (first_operator @ columns).reshape(_ARC_SAMPLES, batch, 2)

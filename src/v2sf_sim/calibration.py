@@ -17,10 +17,14 @@ largest singular value.
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from v2sf_data.files import write_text_atomic
 
 from v2sf_data.contracts import STATIONS
 from v2sf_data.midline import curvature_of_chains
@@ -48,6 +52,19 @@ class Calibration:
     """Of the measured Phi (also when it was rejected)."""
     source: str
     """``measured`` or ``analytic``."""
+
+    def save(self, path: str | os.PathLike) -> None:
+        write_text_atomic(path, json.dumps({"phi": self.phi.tolist(), "condition_number": self.condition_number,
+                                            "source": self.source, "rows": "20 stations, snout first (kappa*BL)",
+                                            "columns": "yaw hinges, head to tail (rad)"}, indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Calibration:
+        values = json.loads(open(path).read())
+        return cls(np.asarray(values["phi"], dtype=float), float(values["condition_number"]), str(values["source"]))
+
+
+CALIBRATION_FILE = "calibration.json"
 
 
 def anchor_stations(fish: FishModel) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 ``panel`` (default) is the paper's resistive panel model. The skin mesh is cut into
 panels (each triangle goes to the bone along whose length it lies; triangles are merged
-per bone into ``sectors`` around the body axis x ``slices_per_bone`` along it). Every
+per bone by direction, ``sectors`` around the body axis x ``lean_bins`` of their angle to
+it, and by place, ``slices_per_bone`` along it). Every
 physics step each panel ``p`` with outward normal ``n``, area ``A`` and velocity ``v``
 feels quadratic drag
 
@@ -52,7 +53,9 @@ class PanelPreset:
     sectors: int = 12
     """Panels per bone around the body axis ..."""
     slices_per_bone: int = 2
-    """... times this along it."""
+    """... times this along it ..."""
+    lean_bins: int = 12
+    """... times this many bins of the normal's angle to the body axis (15 degrees each)."""
 
 
 PAPER_PANELS = PanelPreset()
@@ -99,14 +102,16 @@ def panels_from_mesh(mesh: trimesh.Trimesh, bones: tuple[dict, ...], preset: Pan
     sector = np.clip(sector, 0, preset.sectors - 1)
     along = (centroids[:, 0] - centres[owner, 0]) / (2 * halves[owner]) + 0.5
     piece = np.clip(np.floor(along * preset.slices_per_bone).astype(int), 0, preset.slices_per_bone - 1)
-    facing = np.sign(normals[:, 0]).astype(int) + 1  # keeps snout and tail caps apart from the flanks
-    key = ((owner * preset.sectors + sector) * preset.slices_per_bone + piece) * 3 + facing
+    # the drag is quadratic in v.n: merge only triangles that also lean alike along the body axis
+    lean = np.clip(np.floor((np.arcsin(np.clip(normals[:, 0], -1, 1)) / np.pi + 0.5) * preset.lean_bins).astype(int),
+                   0, preset.lean_bins - 1)
+    key = ((owner * preset.sectors + sector) * preset.slices_per_bone + piece) * preset.lean_bins + lean
     groups, inverse = np.unique(key, return_inverse=True)
     area = np.bincount(inverse, weights=areas)
     summed_normal = np.column_stack([np.bincount(inverse, weights=areas * normals[:, k]) for k in range(3)])
     centre = np.column_stack([np.bincount(inverse, weights=areas * centroids[:, k]) for k in range(3)]) / area[:, None]
     keep = np.linalg.norm(summed_normal, axis=1) > 1e-12 * area
-    bone = (groups // (3 * preset.slices_per_bone * preset.sectors))[keep]
+    bone = (groups // (preset.lean_bins * preset.slices_per_bone * preset.sectors))[keep]
     normal = summed_normal[keep] / np.linalg.norm(summed_normal[keep], axis=1, keepdims=True)
     return Panels(bone=bone.astype(np.int64), centre_m=centre[keep] - centres[bone], normal=normal,
                   area_m2=area[keep])

@@ -216,12 +216,13 @@ BODY_PLANS: dict[str, BodyPlan] = {
 assert tuple(BODY_PLANS) == SPECIES, "body plans must cover the contract's species, in order"
 
 
-def measured_body_lengths() -> dict[str, np.ndarray]:
-    """Body lengths (m) of the reference release, per species, rows with ``size_source == measured`` only."""
+def measured_body_lengths(size_sources: tuple[str, ...] = ("measured",)) -> dict[str, np.ndarray]:
+    """Body lengths (m) of the reference release, per species, rows whose ``size_source`` is one of
+    ``size_sources`` (default: measured only; add ``measured_suspect`` for the full size range)."""
     table = files("v2sf_data").joinpath("reference/fish_lengths.csv").read_text().splitlines()
     lengths: dict[str, list[float]] = {}
     for row in csv.DictReader(table):
-        if row["size_source"] == "measured":
+        if row["size_source"] in size_sources:
             lengths.setdefault(row["species"], []).append(float(row["body_length_m"]))
     return {species: np.array(values) for species, values in lengths.items()}
 

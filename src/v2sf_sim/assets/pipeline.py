@@ -20,7 +20,7 @@ import cv2
 
 from v2sf_data.behavior.canonical import CROP_FILE, MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
-from v2sf_data.behavior.table import SUMMARY_FILE, Summary
+from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.files import write_text_atomic
 from v2sf_data.schema import asset_folder
 from v2sf_sim.assets.backends import GeometricBackend, MeshBackend, profiles_from_mesh
@@ -29,6 +29,9 @@ from v2sf_sim.assets.fidelity import silhouette_fit
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
 from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
 from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
+from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, calibrate
+from v2sf_sim.controllers.cpg import CPG_FILE, CPGParams, fit_cpg
+from v2sf_sim.physics import load_fish_model
 
 INPUT_HASH_FILE = "input_hash.txt"
 
@@ -100,6 +103,17 @@ def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, ac
     return _report(out_dir, cached=False)
 
 
+def write_controller_files(asset_dir: Path, extraction_dir: Path) -> tuple[Calibration, CPGParams]:
+    """The simulator's per-fish files beside the asset: Phi (``calibration.json``) and the travelling
+    wave fitted to the fish's own curvature (``cpg.json``)."""
+    calibration = calibrate(load_fish_model(asset_dir))
+    calibration.save(asset_dir / CALIBRATION_FILE)
+    behavior = Behavior.load(extraction_dir / BEHAVIOR_FILE)
+    cpg = fit_cpg(behavior.kappa_bl, behavior.clean)
+    cpg.save(asset_dir / CPG_FILE)
+    return calibration, cpg
+
+
 def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id: str) -> dict[str, object]:
     """The ``assets`` stage of ``v2sf-data build``: the fish's asset under ``assets/<species>/<fish_id>/``
     and its row of the ``assets`` config (a fish without an asset gets a row saying why)."""
@@ -109,11 +123,17 @@ def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id:
     except ValueError as exc:
         warnings = Summary.load(Path(extraction_dir) / SUMMARY_FILE).warnings
         why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
-        return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "template": None, "n_bones": 0,
+        return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "calibration": None,
+                "phi_condition": None, "phi_source": None, "cpg_params": None, "cpg_frequency_hz": None,
+                "template": None, "n_bones": 0,
                 "mass_kg": None, "coverage": None, "silhouette_iou": None, "stage1_passed": False, "failures": why}
     skeleton = report.skeleton
+    calibration, cpg = write_controller_files(Path(dataset_root) / folder, Path(extraction_dir))
     return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
-            "mesh": f"{folder}/{MESH_GLB}", "template": skeleton["template"], "n_bones": report.n_bones,
+            "mesh": f"{folder}/{MESH_GLB}", "calibration": f"{folder}/{CALIBRATION_FILE}",
+            "phi_condition": calibration.condition_number, "phi_source": calibration.source,
+            "cpg_params": f"{folder}/{CPG_FILE}", "cpg_frequency_hz": cpg.frequency_hz,
+            "template": skeleton["template"], "n_bones": report.n_bones,
             "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
             "silhouette_iou": (skeleton.get("silhouette") or {}).get("affine_iou"),
             "stage1_passed": report.passed, "failures": report.failures}

@@ -155,7 +155,7 @@ class CPGController:
         """The phase phi whose wave is nearest (least squares) to the curvature ``kappa (20,)``."""
         design = np.column_stack([self._amplitude * np.cos(self._phase_lag), -self._amplitude * np.sin(self._phase_lag)])
         (sine, cosine), *_ = np.linalg.lstsq(design, np.asarray(kappa) - self._bias, rcond=None)
-        return float(np.arctan2(cosine, sine))
+        return float(np.arctan2(sine, cosine))
 
     def curvature(self, index: np.ndarray | slice = slice(None)) -> np.ndarray:
         """(n, 20) the target kappa*BL now."""

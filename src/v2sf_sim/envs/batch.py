@@ -26,7 +26,8 @@ import numpy as np
 
 from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.midline import midline_heading
-from v2sf_sim.calibration import Calibration, calibrate, joint_decoder
+from v2sf_sim.assets.export import MJCF_FILE
+from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, calibrate, joint_decoder
 from v2sf_sim.controllers import ACTION_SPACES, BLMController, CPGController, JointController
 from v2sf_sim.envs.observation import ObservationField, observation_fields, spec_of
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
@@ -62,9 +63,12 @@ def _calibration(asset_dir: Path, mtime: float) -> Calibration:
 
 
 def fish_calibration(asset_dir: str | os.PathLike) -> Calibration:
-    """The fish's Phi, identified once per asset (cached per process, renewed when the MJCF changes)."""
+    """The fish's Phi: the asset's ``calibration.json`` (written by the build), else identified now
+    (cached per process, renewed when the MJCF changes)."""
     path = Path(asset_dir)
-    return _calibration(path, (path / "fish.xml").stat().st_mtime)
+    if (path / CALIBRATION_FILE).is_file():
+        return Calibration.load(path / CALIBRATION_FILE)
+    return _calibration(path, (path / MJCF_FILE).stat().st_mtime)
 
 
 def _rotation(angle: np.ndarray) -> np.ndarray:

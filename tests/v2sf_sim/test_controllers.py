@@ -1,0 +1,126 @@
+"""Calibration Phi and its decoder, the CPG fit and generator, the BLM and joint controllers."""
+
+import mujoco
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from v2sf_data.contracts import CONTROL_DT_S, STATIONS
+from v2sf_data.midline import curvature_at_stations, curvature_of_chains
+from v2sf_sim.assets.synthetic import plan_asset
+from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, analytic_phi, calibrate, joint_decoder
+from v2sf_sim.controllers import CPGController, JointController, fit_cpg
+from v2sf_sim.physics import load_fish_model
+
+
+@pytest.fixture(scope="module")
+def bass(tmp_path_factory):
+    return load_fish_model(plan_asset("white_bass", 0.07, tmp_path_factory.mktemp("bass")))
+
+
+def test_batched_curvature_is_the_single_estimator():
+    rng = np.random.default_rng(0)
+    s = np.linspace(0, 1, 15)
+    chains = np.stack([np.column_stack([s, a * np.sin(3 * s + b)]) * 0.1 for a, b in rng.uniform(0, 0.3, (5, 2))])
+    batched = curvature_of_chains(chains, 0.1)
+    for chain, row in zip(chains, batched):
+        np.testing.assert_allclose(row, curvature_at_stations(chain, body_length=0.1), atol=1e-12)
+
+
+def test_measured_phi_predicts_the_bent_midline(bass):
+    calibration = calibrate(bass)
+    assert calibration.source == "measured" and calibration.phi.shape == (20, bass.n_bones - 1)
+    assert 1 <= calibration.condition_number < 1e4
+    # a small random bend: the linear prediction holds to a few per cent
+    rng = np.random.default_rng(2)
+    angles = rng.uniform(-0.1, 0.1, bass.n_bones - 1)
+    data = mujoco.MjData(bass.model)
+    data.qpos[bass.model.jnt_qposadr[bass.yaw_joint_ids]] = angles
+    mujoco.mj_kinematics(bass.model, data)
+    measured = curvature_of_chains(bass.midline(data)[None], bass.body_length_m)[0]
+    predicted = calibration.phi @ angles
+    assert np.linalg.norm(measured - predicted) < 0.05 * np.linalg.norm(measured)
+
+
+def test_the_decoder_reproduces_a_smooth_bend(bass):
+    calibration = calibrate(bass)
+    target = 1.5 * np.sin(np.pi * STATIONS) * STATIONS  # a C-bend growing to the tail, kappa*BL
+    angles = joint_decoder(calibration.phi) @ target
+    data = mujoco.MjData(bass.model)
+    data.qpos[bass.model.jnt_qposadr[bass.yaw_joint_ids]] = angles
+    mujoco.mj_kinematics(bass.model, data)
+    achieved = curvature_of_chains(bass.midline(data)[None], bass.body_length_m)[0]
+    # the same bend in total: the turning angle (integral of kappa over the body) agrees
+    assert np.trapezoid(achieved, STATIONS) == pytest.approx(np.trapezoid(target, STATIONS), rel=0.15)
+
+
+def test_analytic_phi_turns_by_the_joint_angle_and_round_trips(bass, tmp_path):
+    phi = analytic_phi(bass)
+    assert phi.shape == (20, bass.n_bones - 1) and (phi >= 0).all()
+    fine = np.linspace(0, 1, 20001)
+    np.testing.assert_allclose(np.trapezoid(analytic_phi(bass, fine), fine, axis=0), 1.0, rtol=2e-3)
+    calibration = calibrate(bass)
+    calibration.save(tmp_path / CALIBRATION_FILE)
+    loaded = Calibration.load(tmp_path / CALIBRATION_FILE)
+    np.testing.assert_allclose(loaded.phi, calibration.phi)
+    assert loaded.source == calibration.source
+
+
+def _wave(frequency, seconds=30.0, lag_per_station=0.25, bias=-0.3):
+    t = np.arange(round(seconds / CONTROL_DT_S)) * CONTROL_DT_S
+    amplitude = 0.2 + 1.3 * STATIONS**2
+    return amplitude, amplitude * np.sin(2 * np.pi * frequency * t[:, None] - lag_per_station * np.arange(20)) + bias
+
+
+def test_the_cpg_fit_recovers_a_travelling_wave():
+    amplitude, kappa = _wave(2.2)
+    params = fit_cpg(kappa, np.ones(len(kappa), bool))
+    assert params.frequency_hz == pytest.approx(2.2, abs=0.05)
+    np.testing.assert_allclose(params.amplitude, amplitude, rtol=0.05)
+    np.testing.assert_allclose(params.bias, -0.3, atol=0.02)
+    lag = np.angle(np.exp(1j * (np.array(params.phase_rad) - params.phase_rad[0])))
+    np.testing.assert_allclose(lag, np.angle(np.exp(1j * 0.25 * np.arange(20))), atol=0.05)
+    assert params.n_windows > 10
+    lo, hi = params.frequency_bounds_hz
+    assert lo <= 2.2 <= hi
+
+
+def test_zero_action_replays_the_fitted_wave():
+    _, kappa = _wave(1.5)
+    params = fit_cpg(kappa, np.ones(len(kappa), bool))
+    controller = CPGController(params, n_envs=1)
+    controller.reset(0, kappa[0])
+    generated = np.array([controller.step(np.zeros((1, 3)))[0] for _ in range(150)])
+    assert np.abs(generated - kappa[1:151]).max() < 0.15
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-1, 1)] * 3), min_size=1, max_size=60))
+def test_cpg_values_stay_inside_their_fitted_bounds(actions):
+    _, kappa = _wave(1.8)
+    params = fit_cpg(kappa + np.random.default_rng(0).normal(0, 0.1, kappa.shape), np.ones(len(kappa), bool))
+    controller = CPGController(params, n_envs=1)
+    for action in actions:
+        controller.step(np.array([action]))
+        assert np.all(controller.values >= params.lower() - 1e-12) and np.all(controller.values <= params.upper() + 1e-12)
+        assert np.all(np.abs(controller.state()[:, :3]) <= 1 + 1e-9)
+
+
+def test_too_few_clean_frames_is_a_clear_error():
+    _, kappa = _wave(2.0, seconds=1.0)
+    with pytest.raises(ValueError, match="too few to fit"):
+        fit_cpg(kappa, np.zeros(len(kappa), bool))
+
+
+def test_joint_actions_scale_to_the_range(bass):
+    lateral = JointController(bass, n_envs=2)
+    ctrl = lateral.step(np.array([[1.0] * lateral.action_size, [-2.0] * lateral.action_size]))
+    assert lateral.action_size == bass.n_bones - 1
+    np.testing.assert_allclose(ctrl[0, bass.lateral_actuators], np.pi / 4)
+    np.testing.assert_allclose(ctrl[1, bass.lateral_actuators], -np.pi / 4)
+    others = np.setdiff1d(np.arange(bass.model.nu), bass.lateral_actuators)
+    assert np.all(ctrl[:, others] == 0)
+    assert JointController(bass, 1, dofs="all").action_size == 3 * (bass.n_bones - 1)
+    with pytest.raises(ValueError, match="dofs must be"):
+        JointController(bass, 1, dofs="pitch")

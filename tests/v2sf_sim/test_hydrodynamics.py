@@ -1,0 +1,88 @@
+"""The panel model against a direct computation on the mesh triangles, its caps, and inertia_box."""
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from v2sf_sim.assets.synthetic import plan_asset
+from v2sf_sim.hydrodynamics import PAPER_PANELS, PanelHydrodynamics, make_hydrodynamics, panels_from_mesh
+from v2sf_sim.physics import load_fish_model
+
+
+@pytest.fixture(scope="module")
+def trout(tmp_path_factory):
+    return plan_asset("brown_trout", 0.2, tmp_path_factory.mktemp("trout"))
+
+
+def _drag_on(asset, velocity):
+    """Total drag force on the fish at rest pose translating at ``velocity`` (m/s), by the panel model."""
+    fish = load_fish_model(asset)
+    hydro = PanelHydrodynamics(fish)
+    data = mujoco.MjData(fish.model)
+    data.qvel[:3] = velocity
+    mujoco.mj_step1(fish.model, data)
+    from v2sf_sim.hydrodynamics import _panel_drag
+
+    _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[fish.bone_body_ids[0]], data.qvel, hydro._body_ids,
+                hydro._mass, hydro._inertia, hydro.panels.bone, hydro.panels.centre_m, hydro.panels.normal,
+                hydro.panels.area_m2, hydro._coefficients, np.array([1e9, 1e9, fish.model.opt.timestep]),
+                data.xfrc_applied)
+    return data.xfrc_applied[fish.bone_body_ids, :3].sum(axis=0)
+
+
+def test_panels_keep_the_skins_area_and_belong_to_bones(trout):
+    fish = load_fish_model(trout)
+    mesh = trimesh.load_mesh(fish.mesh_path)
+    panels = panels_from_mesh(mesh, fish.bones)
+    assert panels.area_m2.sum() == pytest.approx(mesh.area, rel=1e-9)
+    assert set(np.unique(panels.bone)) == set(range(fish.n_bones))
+    np.testing.assert_allclose(np.linalg.norm(panels.normal, axis=1), 1.0)
+    assert len(panels.bone) <= fish.n_bones * PAPER_PANELS.sectors * PAPER_PANELS.slices_per_bone * PAPER_PANELS.lean_bins
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.tuples(*[st.floats(-0.3, 0.3)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3))
+def test_translation_drag_matches_the_triangles_and_opposes_motion(trout, velocity):
+    velocity = np.array(velocity)
+    fish = load_fish_model(trout)
+    mesh = trimesh.load_mesh(fish.mesh_path)
+    normals, areas = mesh.face_normals, mesh.area_faces
+    v_n = normals @ velocity
+    v_t = velocity[None, :] - v_n[:, None] * normals
+    direct = -0.5 * 1000 * (areas[:, None] * (1.0 * np.abs(v_n)[:, None] * v_n[:, None] * normals
+                                              + 0.01 * np.linalg.norm(v_t, axis=1)[:, None] * v_t)).sum(axis=0)
+    force = _drag_on(trout, velocity)
+    assert force @ velocity < 0
+    # merged panels: the normal term is quadratic in v.n, so merging triangles within 30 degrees around the axis and 15 degrees along it costs a few per cent
+    np.testing.assert_allclose(force, direct, rtol=0.06, atol=0.03 * np.linalg.norm(direct))
+
+
+def test_speed_is_capped_relative_to_the_body_length(trout):
+    fish = load_fish_model(trout)
+    hydro = make_hydrodynamics("panel", fish)
+    data = mujoco.MjData(fish.model)
+    data.qvel[0] = 5.0 * fish.body_length_m
+    hydro.physics_step(data)
+    mujoco.mj_forward(fish.model, data)
+    mujoco.mj_subtreeVel(fish.model, data)
+    speed = np.linalg.norm(data.subtree_linvel[fish.bone_body_ids[0]]) / fish.body_length_m
+    assert speed <= PAPER_PANELS.max_speed_bl_s + 1e-6
+
+
+def test_both_models_slow_a_gliding_fish_and_inertia_box_is_native(trout):
+    speeds = {}
+    for name in ("panel", "inertia_box"):
+        fish = load_fish_model(trout)
+        hydro = make_hydrodynamics(name, fish)
+        data = mujoco.MjData(fish.model)
+        data.qvel[0] = 1.0 * fish.body_length_m
+        for _ in range(240):
+            hydro.physics_step(data)
+        speeds[name] = data.qvel[0] / fish.body_length_m
+        assert 0 < speeds[name] < 1.0
+    assert load_fish_model(trout).model.opt.density == 0  # only inertia_box turns MuJoCo's own fluid on
+    with pytest.raises(ValueError, match="unknown hydrodynamics"):
+        make_hydrodynamics("potential_flow", load_fish_model(trout))
