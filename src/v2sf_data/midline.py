@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from functools import cache
 
+import numba
 import numpy as np
 from scipy.interpolate import make_interp_spline
 
@@ -109,50 +110,79 @@ def _interpolated(points: np.ndarray, stations: np.ndarray) -> np.ndarray:
     return curvature_of_chains(points[None], 1.0, stations)[0]
 
 
-def _evenly_spaced(points: np.ndarray) -> np.ndarray:
-    """The same number of points along each polyline of ``points (B, n, 2)``, evenly spaced in arc length
-    (an index parameter then tracks arc length: no overshoot where the given points crowd, e.g. a short
-    last bone)."""
-    batch, n = points.shape[:2]
-    along = np.concatenate([np.zeros((batch, 1)), np.cumsum(np.linalg.norm(np.diff(points, axis=1), axis=2), axis=1)], axis=1)
-    target = along[:, -1:] * np.linspace(0.0, 1.0, n)[None, :]
-    upper = np.clip((along[:, None, :] < target[:, :, None]).sum(axis=2), 1, n - 1)
-    rows = np.arange(batch)[:, None]
-    start, end = along[rows, upper - 1], along[rows, upper]
-    weight = np.divide(target - start, end - start, out=np.zeros_like(target), where=end > start)
-    return points[rows, upper - 1] + weight[..., None] * (points[rows, upper] - points[rows, upper - 1])
+@numba.njit(cache=True, nogil=True)
+def _chain_curvature(points, first_operator, second_operator, stations, scale, out):  # pragma: no cover - compiled
+    """The kernel of :func:`curvature_of_chains`: resample each polyline evenly in arc length, apply the
+    interpolant's derivative operators, measure the fitted curve's arc length, evaluate at the stations.
+    Returns False if a midline has zero length."""
+    batch, n = points.shape[0], points.shape[1]
+    samples = first_operator.shape[0]
+    even = np.empty((n, 2))
+    along = np.empty(n)
+    arc = np.empty(samples)
+    signed = np.empty(samples)
+    for b in range(batch):
+        along[0] = 0.0
+        for i in range(1, n):
+            along[i] = along[i - 1] + np.hypot(points[b, i, 0] - points[b, i - 1, 0], points[b, i, 1] - points[b, i - 1, 1])
+        if along[n - 1] <= 0.0:
+            return False
+        segment = 1
+        for i in range(n):
+            target = along[n - 1] * i / (n - 1)
+            while segment < n - 1 and along[segment] < target:
+                segment += 1
+            width = along[segment] - along[segment - 1]
+            weight = (target - along[segment - 1]) / width if width > 0 else 0.0
+            for k in range(2):
+                even[i, k] = points[b, segment - 1, k] + weight * (points[b, segment, k] - points[b, segment - 1, k])
+        previous_speed = 0.0
+        for j in range(samples):
+            x1 = y1 = x2 = y2 = 0.0
+            for i in range(n):
+                x1 += first_operator[j, i] * even[i, 0]
+                y1 += first_operator[j, i] * even[i, 1]
+                x2 += second_operator[j, i] * even[i, 0]
+                y2 += second_operator[j, i] * even[i, 1]
+            speed = np.hypot(x1, y1)
+            arc[j] = 0.0 if j == 0 else arc[j - 1] + (speed + previous_speed) / 2 / (samples - 1)
+            previous_speed = speed
+            signed[j] = (x1 * y2 - y1 * x2) / speed**3 if speed > 0 else 0.0
+        if arc[samples - 1] <= 0.0:
+            return False
+        j = 1
+        for s in range(stations.shape[0]):
+            target = stations[s] * arc[samples - 1]
+            while j < samples - 1 and arc[j] < target:
+                j += 1
+            width = arc[j] - arc[j - 1]
+            weight = min(max((target - arc[j - 1]) / width, 0.0), 1.0) if width > 0 else 0.0
+            out[b, s] = (signed[j - 1] + weight * (signed[j] - signed[j - 1])) * scale[b]
+    return True
 
 
 @cache
-def _interpolation_operators(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The fine parameter grid and the (samples, n) matrices giving the first and second derivatives there
-    of the quintic interpolant of n points over their index (a linear map of the points)."""
-    fine = np.linspace(0.0, 1.0, _ARC_SAMPLES)
+def _interpolation_operators(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (samples, n) matrices giving the first and second derivatives, on an even parameter grid, of the
+    quintic interpolant of n points over their index (a linear map of the points)."""
     spline = make_interp_spline(np.linspace(0.0, 1.0, n), np.eye(n), k=SPLINE_DEGREE)
-    return fine, spline(fine, 1), spline(fine, 2)
+    fine = np.linspace(0.0, 1.0, _ARC_SAMPLES)
+    return np.ascontiguousarray(spline(fine, 1)), np.ascontiguousarray(spline(fine, 2))
 
 
 def curvature_of_chains(points: np.ndarray, body_length: float | np.ndarray, stations: np.ndarray = STATIONS) -> np.ndarray:
     """kappa*BL at ``stations`` of a batch of exact midlines ``points (B, n, 2)`` (snout first, m): the
-    ``noise_bl = 0`` estimator of :func:`curvature_at_stations`, vectorised over the batch (the simulator
+    ``noise_bl = 0`` estimator of :func:`curvature_at_stations`, for a batch at once (the simulator
     measures every environment's midline every control step). ``body_length``: scalar or (B,) metres."""
-    points = np.asarray(points, dtype=float)
+    points = np.ascontiguousarray(points, dtype=float)
     batch, n = points.shape[:2]
     if n <= SPLINE_DEGREE:
         raise ValueError(f"points needs at least {SPLINE_DEGREE + 1} points per midline, got {n}")
-    scale = np.broadcast_to(np.asarray(body_length, dtype=float), (batch,))
-    points = _evenly_spaced(points)
-    fine, first_operator, second_operator = _interpolation_operators(n)
-    columns = points.transpose(1, 0, 2).reshape(n, 2 * batch)
-    first = (first_operator @ columns).reshape(_ARC_SAMPLES, batch, 2)
-    second = (second_operator @ columns).reshape(_ARC_SAMPLES, batch, 2)
-    speed = np.linalg.norm(first, axis=2)
-    arc = np.concatenate([np.zeros((1, batch)), np.cumsum((speed[1:] + speed[:-1]) / 2 * np.diff(fine)[:, None], axis=0)])
-    if (arc[-1] <= 0).any():
+    scale = np.ascontiguousarray(np.broadcast_to(np.asarray(body_length, dtype=float), (batch,)))
+    out = np.empty((batch, len(stations)))
+    if not _chain_curvature(points, *_interpolation_operators(n), np.asarray(stations, dtype=float), scale, out):
         raise ValueError("midline has zero length")
-    signed = (first[..., 0] * second[..., 1] - first[..., 1] * second[..., 0]) / speed**3
-    return np.stack([np.interp(np.asarray(stations) * arc[-1, b], arc[:, b], signed[:, b]) * scale[b]
-                     for b in range(batch)])
+    return out
 
 
 def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) -> np.ndarray:

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from v2sf_data.contracts import N_STATIONS
 from v2sf_data.midline import curvature_of_chains, midline_heading
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, make_hydrodynamics
 from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, PhysicsPreset, load_fish_model
@@ -90,34 +92,42 @@ class FishSimulator:
                 future.result()
         return blowup
 
-    def root_pose(self, midlines: np.ndarray | None = None) -> np.ndarray:
-        """(n_envs, 3): planar position of the body's centre of mass (m, tank frame) and heading (rad: the
-        midline's mean tangent, as the extractor measures it)."""
-        root = self.fish.bone_body_ids[0]
-        midlines = self.midlines() if midlines is None else midlines
-        out = np.empty((self.n_envs, 3))
-        out[:, 2] = midline_heading(midlines)
+    def body_state(self) -> BodyState:
+        """What the tasks read of every environment, in one pass."""
+        fish, n = self.fish, self.n_envs
+        root = fish.bone_body_ids[0]
+        lateral_qpos = self.model.jnt_qposadr[fish.yaw_joint_ids]
+        midlines = np.empty((n, fish.n_bones + 1, 2))
+        com, velocity, yaw_rate = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+        lateral = np.empty((n, fish.n_bones - 1))
         for index, data in enumerate(self.data):
-            out[index, :2] = data.subtree_com[root, :2]
-        return out
+            midlines[index] = fish.midline(data)
+            com[index] = data.subtree_com[root, :2]
+            velocity[index] = data.qvel[:2]
+            yaw_rate[index] = data.xmat[root, 6:9] @ data.qvel[3:6]  # local angular velocity -> world z
+            lateral[index] = data.qpos[lateral_qpos]
+        finite = np.isfinite(midlines).all(axis=(1, 2))
+        curvature = np.full((n, N_STATIONS), np.nan)
+        if finite.any():
+            curvature[finite] = curvature_of_chains(midlines[finite], fish.body_length_m)
+        return BodyState(midlines, com, midline_heading(midlines), velocity, yaw_rate, lateral, curvature)
 
-    def planar_velocity(self) -> np.ndarray:
-        """(n_envs, 3): velocity of the head bone's origin (m/s, tank frame x, y) and its yaw rate (rad/s)."""
-        out = np.empty((self.n_envs, 3))
-        for index, data in enumerate(self.data):
-            out[index, :2] = data.qvel[:2]
-            out[index, 2] = (data.xmat[self.fish.bone_body_ids[0]].reshape(3, 3) @ data.qvel[3:6])[2]
-        return out
 
-    def midlines(self) -> np.ndarray:
-        """(n_envs, n_bones + 1, 2): every environment's top-view midline (m), snout first."""
-        return np.stack([self.fish.midline(data) for data in self.data])
+@dataclass(frozen=True)
+class BodyState:
+    """The planar state of a batch of fish (tank frame, metres, radians)."""
 
-    def curvature(self, midlines: np.ndarray | None = None) -> np.ndarray:
-        """(n_envs, 20) kappa*BL of the top-view midlines, by the video extractor's estimator (exact points)."""
-        return curvature_of_chains(self.midlines() if midlines is None else midlines, self.fish.body_length_m)
-
-    def lateral_angles(self) -> np.ndarray:
-        """(n_envs, n_bones - 1) yaw-hinge angles (rad), head to tail."""
-        addresses = self.model.jnt_qposadr[self.fish.yaw_joint_ids]
-        return np.stack([data.qpos[addresses] for data in self.data])
+    midline: np.ndarray
+    """(n, n_bones + 1, 2) top-view midline: snout, the yaw-hinge anchors, caudal-fin base."""
+    position: np.ndarray
+    """(n, 2) centre of mass."""
+    heading: np.ndarray
+    """(n,) the midline's mean tangent, tail to head, as the extractor measures it."""
+    velocity: np.ndarray
+    """(n, 2) velocity of the head bone (m/s)."""
+    yaw_rate: np.ndarray
+    """(n,) turning rate of the head bone (rad/s)."""
+    lateral: np.ndarray
+    """(n, n_bones - 1) yaw-hinge angles (rad), head to tail."""
+    curvature: np.ndarray
+    """(n, 20) kappa*BL of the midline by the video's estimator (exact points; NaN where the state is not finite)."""

@@ -51,7 +51,7 @@ def test_ten_thousand_random_steps_without_a_blowup(extreme_asset, hydrodynamics
     assert blowups == 0
     assert np.isfinite(sim.data[0].qpos).all()
     # it moved: random targets bend it and the water pushes it somewhere
-    assert np.abs(sim.lateral_angles()).max() > 0.05
+    assert np.abs(sim.body_state().lateral).max() > 0.05
 
 
 def test_an_unstable_drive_is_caught_as_a_blowup(tmp_path):

@@ -32,7 +32,7 @@ from v2sf_sim.controllers import ACTION_SPACES, BLMController, CPGController, Jo
 from v2sf_sim.envs.observation import ObservationField, observation_fields, spec_of
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 from v2sf_sim.physics import PAPER_PHYSICS, FishModel, load_fish_model
-from v2sf_sim.simulator import FishSimulator
+from v2sf_sim.simulator import BodyState, FishSimulator
 from v2sf_sim.twin import FishTwin, load_twin
 
 
@@ -129,9 +129,12 @@ class FishBatch:
         """(n_envs,) arc length (m) of the reference point nearest the fish."""
         self.steps = np.zeros(n_envs, int)
         self.episode = np.zeros(n_envs, int)
-        self.midlines = self.sim.midlines()
-        self.pose = self.sim.root_pose(self.midlines)
-        self.curvature = self.sim.curvature(self.midlines)
+        self.state: BodyState = self.sim.body_state()
+        self.target = np.zeros((n_envs, 2))
+        """(n_envs, 2) Task 1's look-ahead point (m, episode frame)."""
+        self.target_direction = np.zeros(n_envs)
+        """(n_envs,) the path's direction there (rad)."""
+        self._nearest = np.zeros(n_envs, int)
         self._length = length
 
     @property
@@ -196,9 +199,7 @@ class FishBatch:
             self.controller.reset(index, ctrl)
         else:
             self.controller.reset(index, kappa)
-        self.midlines[index] = self.fish.midline(data)
-        self.pose[index] = self.sim.root_pose(self.midlines)[index]
-        self.curvature[index] = self.sim.curvature(self.midlines[index:index + 1])[0]
+        self._read_state()
 
     # -- step ----------------------------------------------------------------------------
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -215,11 +216,7 @@ class FishBatch:
         else:
             ctrl = self._lateral_ctrl(self.controller.step(action))
         blowup = self.sim.step(ctrl, active) & active
-        midlines = self.sim.midlines()
-        finite = np.isfinite(midlines).all(axis=(1, 2)) & ~blowup
-        self.midlines[finite] = midlines[finite]
-        self.pose[finite] = self.sim.root_pose(midlines)[finite]
-        self.curvature[finite] = self.sim.curvature(np.where(finite[:, None, None], midlines, self.midlines))[finite]
+        self._read_state(keep=blowup)
         self.steps += active
         reward = np.zeros(self.n_envs)
         completed = np.zeros(self.n_envs, bool)
@@ -230,68 +227,64 @@ class FishBatch:
         truncated = (self.steps >= self.timeout_steps) & active & ~terminated
         return reward * active, terminated, truncated, blowup, completed
 
+    def _read_state(self, keep: np.ndarray | None = None) -> None:
+        """Read the bodies (environments in ``keep``, blown up, keep their last finite state), then the
+        phase and the look-ahead point."""
+        state = self.sim.body_state()
+        if keep is not None and keep.any():
+            state = BodyState(**{name: np.where(keep.reshape((-1,) + (1,) * (new.ndim - 1)), getattr(self.state, name), new)
+                                 for name, new in vars(state).items()})
+        self.state = state
+        distance = np.linalg.norm(self.reference - state.position[:, None, :], axis=2)
+        self._nearest = np.argmin(distance, axis=1)
+        self.phase = self.reference_arc[np.arange(self.n_envs), self._nearest]
+        self.target, self.target_direction = self.reference_point(self.phase + self.preset.lookahead_bl * self._length)
+
     def _follow(self, previous_phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        preset, length = self.preset, self._length
-        xy = self.pose[:, :2]
-        distance = np.linalg.norm(self.reference - xy[:, None, :], axis=2)
-        nearest = np.argmin(distance, axis=1)
-        rows = np.arange(self.n_envs)
-        self.phase = self.reference_arc[rows, nearest]
-        target, direction = self._target()
-        to_target = np.linalg.norm(target - xy, axis=1) / length
-        alignment = np.cos(self.pose[:, 2] - direction)
+        preset, length, state = self.preset, self._length, self.state
+        to_target = np.linalg.norm(self.target - state.position, axis=1) / length
+        alignment = np.cos(state.heading - self.target_direction)
         progress = (self.phase - previous_phase) / length
         reward = -preset.reward_distance * to_target + preset.reward_heading * alignment + preset.reward_progress * progress
-        at_end = (nearest == EPISODE_FRAMES - 1) | (self.phase >= self.reference_arc[:, -1] - 1e-9)
-        completed = at_end & (np.linalg.norm(self.reference[:, -1] - xy, axis=1) <= preset.completion_radius_bl * length)
+        completed = (self._nearest == EPISODE_FRAMES - 1) & (
+            np.linalg.norm(self.reference[:, -1] - state.position, axis=1) <= preset.completion_radius_bl * length)
         return reward, completed
 
-    def reference_point(self, arc: np.ndarray) -> np.ndarray:
-        """(n_envs, 2) the reference point at arc length ``arc (n_envs,)`` (m), clipped to the path."""
+    def reference_point(self, arc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The reference point at arc length ``arc (n_envs,)`` (m, clipped to the path) and the direction (rad)
+        of the path segment it lies on: (n_envs, 2), (n_envs,)."""
         along = self.reference_arc
         arc = np.clip(arc, 0.0, along[:, -1])
         upper = np.clip((along < arc[:, None]).sum(axis=1), 1, EPISODE_FRAMES - 1)
         rows = np.arange(self.n_envs)
         start, end = along[rows, upper - 1], along[rows, upper]
-        weight = np.where(end > start, (arc - start) / np.where(end > start, end - start, 1.0), 0.0)
-        return self.reference[rows, upper - 1] + weight[:, None] * (self.reference[rows, upper] - self.reference[rows, upper - 1])
-
-    def _target(self) -> tuple[np.ndarray, np.ndarray]:
-        """The look-ahead point (n_envs, 2) and the path's direction there (n_envs,) (rad)."""
-        length = self._length
-        target_arc = self.phase + self.preset.lookahead_bl * length
-        tangent = self.reference_point(target_arc + 1e-3 * length) - self.reference_point(target_arc - 1e-3 * length)
-        return self.reference_point(target_arc), np.arctan2(tangent[:, 1], tangent[:, 0])
+        weight = np.divide(arc - start, end - start, out=np.zeros_like(arc), where=end > start)
+        segment = self.reference[rows, upper] - self.reference[rows, upper - 1]
+        return self.reference[rows, upper - 1] + weight[:, None] * segment, np.arctan2(segment[:, 1], segment[:, 0])
 
     # -- observation ---------------------------------------------------------------------
     def observe(self) -> np.ndarray:
         """(n_envs, obs) float32, field by field as :attr:`fields` lists them."""
-        length = self.fish.body_length_m
-        velocity = self.sim.planar_velocity()
-        heading = self.pose[:, 2]
-        to_body = _rotation(-heading)
-        lateral = self.sim.lateral_angles() / self.fish.joint_range_rad
-        parts = []
+        length, state = self._length, self.state
+        lateral = state.lateral / self.fish.joint_range_rad
         if self.task == TRAJECTORY_FOLLOWING:
-            target, direction = self._target()
-            error = direction - heading
-            parts += [np.einsum("nij,nj->ni", to_body, target - self.pose[:, :2]) / length,
-                      np.column_stack([np.cos(error), np.sin(error)]),
-                      np.einsum("nij,nj->ni", to_body, velocity[:, :2]) / length, velocity[:, 2:3],
-                      (self.phase / np.maximum(self.reference_arc[:, -1], 1e-12))[:, None], lateral,
-                      self.controller.state()]
+            to_body = _rotation(-state.heading)
+            error = self.target_direction - state.heading
+            parts = [np.einsum("nij,nj->ni", to_body, self.target - state.position) / length,
+                     np.column_stack([np.cos(error), np.sin(error)]),
+                     np.einsum("nij,nj->ni", to_body, state.velocity) / length, state.yaw_rate[:, None],
+                     (self.phase / np.maximum(self.reference_arc[:, -1], 1e-12))[:, None]]
         else:
-            blm = self.blm
-            coefficients = blm.encode(self.curvature) / np.maximum(blm.a_max, 1e-12)
-            parts += [self.pose[:, :2] / length, velocity[:, :2] / length,
-                      np.column_stack([np.cos(heading), np.sin(heading)]), velocity[:, 2:3], coefficients, lateral,
-                      self.controller.state()]
-        observation = np.concatenate(parts, axis=1)
+            coefficients = self.blm.encode(np.nan_to_num(state.curvature)) / np.maximum(self.blm.a_max, 1e-12)
+            parts = [state.position / length, state.velocity / length,
+                     np.column_stack([np.cos(state.heading), np.sin(state.heading)]), state.yaw_rate[:, None],
+                     coefficients]
+        observation = np.concatenate(parts + [lateral, self.controller.state()], axis=1)
         return np.nan_to_num(observation, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
 
     def info(self, index: int) -> dict[str, object]:
         """What the evaluator scores from, for environment ``index`` (lengths in BL, episode frame)."""
-        length = self.fish.body_length_m
-        return {"curvature": self.curvature[index].copy(), "position_bl": self.pose[index, :2] / length,
-                "heading_rad": float(self.pose[index, 2]), "phase_bl": float(self.phase[index] / length),
+        state = self.state
+        return {"curvature": state.curvature[index].copy(), "position_bl": state.position[index] / self._length,
+                "heading_rad": float(state.heading[index]), "phase_bl": float(self.phase[index] / self._length),
                 "t_s": float(self.steps[index] * CONTROL_DT_S), "episode": int(self.episode[index])}

@@ -59,9 +59,9 @@ class FishVectorEnv(gym.vector.VectorEnv):
         return self.batch.observe(), reward.astype(np.float64), terminated, truncated, info
 
     def _info(self) -> dict[str, np.ndarray]:
-        length = self.batch.fish.body_length_m
-        return {"curvature": self.batch.curvature.copy(), "position_bl": self.batch.pose[:, :2] / length,
-                "heading_rad": self.batch.pose[:, 2].copy(), "phase_bl": self.batch.phase / length,
+        length, state = self.batch.fish.body_length_m, self.batch.state
+        return {"curvature": state.curvature.copy(), "position_bl": state.position / length,
+                "heading_rad": state.heading.copy(), "phase_bl": self.batch.phase / length,
                 "t_s": self.batch.steps * CONTROL_DT_S, "episode": self.batch.episode.copy()}
 
     def close_extras(self, **kwargs: Any) -> None:
