@@ -35,3 +35,74 @@ def tiny_dataset(tiny_recordings, tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("tiny") / "dataset"
     build_dataset(tiny_recordings, out, progress=False)
     return out
+
+
+def fake_episodes(rng, fish_ids, episodes_per_fish: int, tasks=("trajectory_following", "free_swimming"), *,
+                  skill: float = 0.5, blowup_p: float = 0.05, failed_p: float = 0.05) -> list[dict]:
+    """Episode records with every metric drawn from ``rng`` (``skill`` shifts the scores)."""
+    from v2sf_eval.metrics import names
+
+    records = []
+    for task in tasks:
+        for fish_id in fish_ids:
+            species = fish_id.rsplit("_", 1)[0]
+            for episode in range(episodes_per_fish):
+                draw = rng.random()
+                status = "failed" if draw < failed_p else "blowup" if draw < failed_p + blowup_p else "ok"
+                metrics: dict = {}
+                if status != "failed":
+                    stations = rng.gamma(2.0, 0.5 / (0.5 + skill), size=20)
+                    metrics = {
+                        names.FRECHET_DIST_BL: float(rng.gamma(2.0, 0.4 / (0.5 + skill))),
+                        names.WASSERSTEIN_CURVATURE: float(stations.mean()),
+                        **{name: float(value) for name, value in zip(names.WASSERSTEIN_STATIONS, stations)},
+                        names.DOMINANT_FREQ_HZ: float(rng.normal(2.0, 0.3)),
+                        names.REAL_DOMINANT_FREQ_HZ: 2.0,
+                        names.SWIM_SPEED_BL_S: float(rng.normal(1.0, 0.2)),
+                        names.REAL_SWIM_SPEED_BL_S: 1.0,
+                        names.HEADING_STABILITY: float(rng.uniform(0.3, 0.9)),
+                        names.BLOWUP: float(status == "blowup"),
+                    }
+                    metrics[names.DOMINANT_FREQ_ERROR_HZ] = abs(metrics[names.DOMINANT_FREQ_HZ] - 2.0)
+                    metrics[names.SWIM_SPEED_ERROR] = abs(metrics[names.SWIM_SPEED_BL_S] - 1.0)
+                    if task == "trajectory_following":
+                        metrics[names.COMPLETED] = float(status == "ok" and rng.random() < skill)
+                        metrics[names.PHASE_MONOTONICITY] = float(rng.uniform(0.8, 1.0))
+                records.append({
+                    "task": task, "fish_id": fish_id, "species": species, "episode": episode, "status": status,
+                    "reason": None if status == "ok" else f"{status} (drawn by the test)", "metrics": metrics,
+                })
+    return records
+
+
+def fake_result(seed: int, *, name: str = "policy", method: str = "blm_rl", skill: float = 0.5,
+                fish_ids=("bluegill_001", "bluegill_002", "catfish_001", "catfish_002"), episodes_per_fish: int = 4,
+                tasks=("trajectory_following", "free_swimming"), dataset_sha256: str = "d" * 64,
+                policy_sha256: str | None = None, finished_utc: str = "2026-01-01T00:00:00Z", n_resamples: int = 500) -> dict:
+    """A complete, valid result whose metrics come from ``numpy.random.default_rng(seed)``."""
+    import hashlib
+
+    import numpy as np
+
+    from v2sf_eval.results import assemble_result
+
+    rng = np.random.default_rng(seed)
+    return assemble_result(
+        policy={"name": name, "authors": ["A. Tester"], "method": method, "tasks": list(tasks), "action_space": "blm",
+                "licence": "CC-BY-4.0", "training_steps": 1000 * seed, "seeds": [seed],
+                "sha256": policy_sha256 or hashlib.sha256(f"{name}-{seed}".encode()).hexdigest()},
+        dataset={"source": "data/dataset", "revision": "1", "sha256": dataset_sha256},
+        simulator={"name": "mujoco", "version": "3.3.0", "hydrodynamics": {"name": "inertia_box", "version": "1"}},
+        code={"version": "0.1.0"},
+        evaluation={"tasks": list(tasks), "fish": list(fish_ids), "episodes_per_fish": episodes_per_fish, "seed": seed,
+                    "confidence": 0.95, "n_resamples": n_resamples, "bootstrap_seed": 0},
+        episodes=fake_episodes(rng, fish_ids, episodes_per_fish, tasks, skill=skill),
+        notes=[],
+        timing={"wall_time_s": 12.5, "finished_utc": finished_utc},
+    )
+
+
+@pytest.fixture
+def make_result():
+    """The :func:`fake_result` factory (tests import fixtures, not conftest functions)."""
+    return fake_result
