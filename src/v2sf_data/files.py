@@ -23,9 +23,9 @@ def partial_path(path: str | os.PathLike) -> Path:
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through its partial name and a rename."""
+    """Write ``text`` (as UTF-8) to ``path`` through its partial name and a rename."""
     partial = partial_path(path)
-    partial.write_text(text)
+    partial.write_text(text, encoding="utf-8")
     os.replace(partial, path)
 
 

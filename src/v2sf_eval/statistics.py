@@ -122,7 +122,7 @@ def nested_bootstrap_ci(
         if draws == 0:
             continue
         means = array[rng.integers(0, array.size, size=(draws, array.size))].mean(axis=1)
-        np.add.at(total, np.nonzero(slots)[0], means)
+        total += np.bincount(np.nonzero(slots)[0], weights=means, minlength=n_resamples)
     return _percentile_interval(total / n_groups, confidence)
 
 

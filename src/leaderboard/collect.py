@@ -1,0 +1,159 @@
+"""From a folder of result files to the submissions the leaderboard shows.
+
+:func:`collect` is pure (parsed files in, decisions out): a file is **rejected** with its
+reasons when it does not follow the result schema, when its stored aggregates differ
+from those recomputed from its episodes, or when its dataset hash differs from the
+majority's; of several accepted results of one policy hash only the latest (by
+``timing.finished_utc``) is shown, the others are listed as **superseded**.
+:func:`read_folder` is the I/O edge.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from v2sf_eval.results import aggregate_episodes, list_results, validate_result
+
+SUBMISSION_ID_CHARS = 12
+"""Hex digits of the policy hash that name a submission (its page, its rows)."""
+AGGREGATE_RTOL = 1e-9
+"""Relative tolerance between stored and recomputed aggregates."""
+
+
+@dataclass(frozen=True)
+class Unreadable:
+    """A file that could not be parsed as JSON, with why."""
+
+    reason: str
+
+
+@dataclass(frozen=True)
+class Submission:
+    """One accepted result: its id (policy hash prefix), file name and content."""
+
+    id: str
+    file: str
+    result: Mapping[str, Any]
+
+    @property
+    def name(self) -> str:
+        return self.result["policy"]["name"]
+
+    @property
+    def method(self) -> str:
+        return self.result["policy"]["method"]
+
+    @property
+    def aggregates(self) -> Mapping[str, Any]:
+        return self.result["aggregates"]
+
+
+@dataclass(frozen=True)
+class Rejected:
+    """A file left out, with every reason."""
+
+    file: str
+    reasons: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Superseded:
+    """An accepted result hidden by a later result of the same policy hash."""
+
+    file: str
+    by: str
+
+
+@dataclass(frozen=True)
+class Collection:
+    """What a results folder yields: shown submissions (sorted by id), rejected and superseded files."""
+
+    submissions: tuple[Submission, ...]
+    rejected: tuple[Rejected, ...]
+    superseded: tuple[Superseded, ...]
+    dataset_sha256: str | None
+
+
+def read_folder(results_dir: str | Path) -> dict[str, Any]:
+    """Every ``*.json`` in ``results_dir`` parsed, keyed by file name (:class:`Unreadable` if not JSON)."""
+    parsed: dict[str, Any] = {}
+    for path in list_results(results_dir):
+        try:
+            parsed[path.name] = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            parsed[path.name] = Unreadable(f"not JSON ({exc})")
+    return parsed
+
+
+def aggregate_mismatches(result: Mapping[str, Any]) -> list[str]:
+    """Where the stored ``aggregates`` differ from :func:`aggregate_episodes` of the episodes."""
+    settings = result["evaluation"]
+    recomputed = aggregate_episodes(
+        result["episodes"], confidence=settings["confidence"], n_resamples=settings["n_resamples"], seed=settings["bootstrap_seed"]
+    )
+    return list(_differences(result["aggregates"], recomputed, "aggregates"))[:5]
+
+
+def _differences(stored: Any, expected: Any, path: str) -> Iterator[str]:
+    if isinstance(expected, dict) and isinstance(stored, dict):
+        for key in sorted(stored.keys() | expected.keys()):
+            if key not in stored or key not in expected:
+                where = "the file" if key not in stored else "the recomputation"
+                yield f"{path}.{key}: missing from {where}"
+            else:
+                yield from _differences(stored[key], expected[key], f"{path}.{key}")
+    elif isinstance(expected, float) and isinstance(stored, (int, float)) and not isinstance(stored, bool):
+        if not math.isclose(stored, expected, rel_tol=AGGREGATE_RTOL, abs_tol=1e-12):
+            yield f"{path}: stored {stored!r} differs from {expected!r} recomputed from the episodes"
+    elif stored != expected:
+        yield f"{path}: stored {stored!r} differs from {expected!r} recomputed from the episodes"
+
+
+def collect(files: Mapping[str, Any]) -> Collection:
+    """Decide which of ``files`` (file name -> parsed JSON or :class:`Unreadable`) are shown."""
+    rejected: list[Rejected] = []
+    valid: dict[str, Mapping[str, Any]] = {}
+    for name in sorted(files):
+        content = files[name]
+        if isinstance(content, Unreadable):
+            rejected.append(Rejected(name, (content.reason,)))
+            continue
+        reasons = validate_result(content) or aggregate_mismatches(content)
+        if reasons:
+            rejected.append(Rejected(name, tuple(reasons)))
+        else:
+            valid[name] = content
+    counts = Counter(result["dataset"]["sha256"] for result in valid.values())
+    majority = min(counts, key=lambda sha: (-counts[sha], sha)) if counts else None
+    for name, result in list(valid.items()):
+        sha = result["dataset"]["sha256"]
+        if sha != majority:
+            rejected.append(Rejected(name, (
+                f"dataset.sha256 {sha[:12]}... differs from {majority[:12]}... of the majority "
+                f"({counts[majority]} of {len(valid)} valid files); re-run the evaluation on that dataset",
+            )))
+            del valid[name]
+    latest: dict[str, str] = {}
+    for name, result in valid.items():
+        sha = result["policy"]["sha256"]
+        if sha not in latest or _order(name, result) > _order(latest[sha], valid[latest[sha]]):
+            latest[sha] = name
+    superseded = tuple(
+        Superseded(name, latest[result["policy"]["sha256"]])
+        for name, result in valid.items() if latest[result["policy"]["sha256"]] != name
+    )
+    submissions = tuple(sorted(
+        (Submission(sha[:SUBMISSION_ID_CHARS], name, valid[name]) for sha, name in latest.items()), key=lambda s: s.id
+    ))
+    return Collection(submissions, tuple(sorted(rejected, key=lambda r: r.file)), superseded, majority)
+
+
+def _order(name: str, result: Mapping[str, Any]) -> tuple[datetime, str]:
+    return datetime.fromisoformat(result["timing"]["finished_utc"]), name

@@ -1,0 +1,96 @@
+"""The leaderboard as data: one JSON document and one long CSV, both from the tables and
+the submissions' aggregates, with nothing that changes between two builds of one folder."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Sequence
+from typing import Any
+
+from leaderboard.collect import Collection
+from leaderboard.tables import TaskTable
+from v2sf_eval.results import RESULT_SCHEMA_VERSION
+
+LEADERBOARD_FORMAT_VERSION = 1
+"""Version of ``leaderboard.json`` and ``leaderboard.csv``."""
+CSV_COLUMNS: tuple[str, ...] = (
+    "submission", "name", "method", "task", "level", "group", "metric", "mean", "ci_low", "ci_high", "n", "n_fish", "best",
+)
+"""Columns of ``leaderboard.csv``: one row per submission, task, level, group and metric."""
+LEVEL_OVERALL, LEVEL_SPECIES, LEVEL_FISH, LEVEL_IQM = "overall", "species", "fish", "iqm_across_fish"
+LEVELS = ((LEVEL_OVERALL, None), (LEVEL_SPECIES, "per_species"), (LEVEL_FISH, "per_fish"))
+SUBMISSION_BLOCKS = ("policy", "dataset", "simulator", "code", "evaluation", "notes", "aggregates")
+"""The blocks of each shown result copied into ``leaderboard.json`` (episodes and timing left out)."""
+
+
+def board_json(collection: Collection, tables: Sequence[TaskTable]) -> dict[str, Any]:
+    """``leaderboard.json``: the ranked tables with their marks, the reference rows, every
+    shown submission's aggregates, and the rejected and superseded files."""
+    return {
+        "leaderboard_format_version": LEADERBOARD_FORMAT_VERSION,
+        "result_schema_version": RESULT_SCHEMA_VERSION,
+        "dataset_sha256": collection.dataset_sha256,
+        "tasks": {
+            table.task: {
+                "title": table.title,
+                "columns": [{"metric": c.metric, "label": c.label, "higher_is_better": c.higher_is_better} for c in table.columns],
+                "rows": [
+                    {"submission": row.submission, "name": row.name, "method": row.method,
+                     "cells": {metric: cell.__dict__ for metric, cell in row.cells.items()},
+                     "iqm_across_fish": row.iqm, "counts": row.counts}
+                    for row in table.rows
+                ],
+                "reference": {
+                    "source": table.reference_source, "fish": table.reference_fish, "ranked": False,
+                    "rows": [{"method": r.method, "values": r.values} for r in table.reference_rows],
+                },
+            }
+            for table in tables
+        },
+        "submissions": [
+            {"submission": s.id, "file": s.file, **{block: s.result[block] for block in SUBMISSION_BLOCKS}}
+            for s in collection.submissions
+        ],
+        "rejected": [{"file": r.file, "reasons": list(r.reasons)} for r in collection.rejected],
+        "superseded": [{"file": s.file, "by": s.by} for s in collection.superseded],
+    }
+
+
+def json_text(document: dict[str, Any]) -> str:
+    """Canonical JSON text: sorted keys, two-space indent, no NaN, final newline."""
+    return json.dumps(document, indent=2, sort_keys=True, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+def csv_rows(collection: Collection, tables: Sequence[TaskTable]) -> list[dict[str, Any]]:
+    """One row per (submission, task, level, group, metric) of the aggregates; ``best``
+    is 1 where the task table marks the cell, for the ``overall`` level."""
+    marks = {(t.task, row.submission, metric) for t in tables for row in t.rows for metric, cell in row.cells.items() if cell.best}
+    rows = []
+    for submission in collection.submissions:
+        base = {"submission": submission.id, "name": submission.name, "method": submission.method}
+        for task in sorted(submission.aggregates):
+            block = submission.aggregates[task]
+            for level, key in LEVELS:
+                groups = {"": block["overall"]} if key is None else block[key]
+                for group in sorted(groups):
+                    for metric in sorted(groups[group]):
+                        stat = groups[group][metric]
+                        rows.append({**base, "task": task, "level": level, "group": group, "metric": metric, **stat,
+                                     "best": int(level == LEVEL_OVERALL and (task, submission.id, metric) in marks)})
+            for metric in sorted(block["iqm_across_fish"]):
+                rows.append({**base, "task": task, "level": LEVEL_IQM, "group": "", "metric": metric,
+                             "mean": block["iqm_across_fish"][metric], "ci_low": None, "ci_high": None,
+                             "n": None, "n_fish": block["overall"][metric]["n_fish"], "best": 0})
+    return rows
+
+
+def csv_text(rows: Sequence[dict[str, Any]]) -> str:
+    """``rows`` as CSV with :data:`CSV_COLUMNS`; ``None`` as an empty field, floats in ``repr`` form."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({key: "" if row[key] is None else repr(row[key]) if isinstance(row[key], float) else row[key] for key in CSV_COLUMNS})
+    return buffer.getvalue()

@@ -1,0 +1,97 @@
+"""The leaderboard as one Markdown page (``leaderboard.md``)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from leaderboard.collect import Collection, Submission
+from leaderboard.tables import (
+    BREAKDOWN_EXTRA,
+    REFERENCE_LABEL,
+    TASK_COLUMNS,
+    TASK_TITLES,
+    Cell,
+    TaskTable,
+    breakdown,
+    submission_tasks,
+    format_cell,
+    format_value,
+)
+
+INTRO = ("Each cell: mean over fish (each fish weighs the same) with its 95% bootstrap interval; "
+         "**bold** marks the best in its column only where its interval separates from every other row's.")
+
+
+def _escape(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def _cell(cell: Cell) -> str:
+    text = format_cell(cell)
+    return f"**{text}**" if cell.best else text
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(row) + " |" for row in rows]
+
+
+def task_section(table: TaskTable) -> list[str]:
+    """A task's ranked table, its IQM table and the paper's reference rows."""
+    lines = [f"## {table.title}", ""]
+    if not table.rows:
+        lines += ["No submission evaluated this task.", ""]
+    else:
+        header = ["#", "submission", "method", *(c.label for c in table.columns), "blow-ups"]
+        rows = [[str(rank), f"{_escape(row.name)} (`{row.submission}`)", _escape(row.method),
+                 *(_cell(row.cells[c.metric]) for c in table.columns),
+                 f"{row.counts['blowup']}/{row.counts['episodes']}"] for rank, row in enumerate(table.rows, 1)]
+        lines += _table(header, rows) + [""]
+        lines += ["IQM across fish:", ""]
+        lines += _table(["submission", *(c.label for c in table.columns)],
+                        [[_escape(row.name), *(format_value(row.iqm.get(c.metric)) for c in table.columns)] for row in table.rows])
+        lines.append("")
+    if table.reference_rows:
+        fish = f", {table.reference_fish} fish" if table.reference_fish else ""
+        lines += [f"Reference rows: {REFERENCE_LABEL}: {table.reference_source}{fish}.", ""]
+        lines += _table(["reference (paper)", *(c.label for c in table.columns)],
+                        [[r.method, *(format_value(r.values.get(c.metric)) for c in table.columns)] for r in table.reference_rows])
+        lines.append("")
+    return lines
+
+
+def submission_section(submission: Submission) -> list[str]:
+    """Per-species and per-fish breakdowns of one submission."""
+    policy = submission.result["policy"]
+    lines = [f"### {_escape(submission.name)} (`{submission.id}`)", "",
+             f"Method {_escape(policy['method'])}, action space {_escape(policy['action_space'])}, "
+             f"by {_escape(', '.join(policy['authors']) or 'unknown')}, licence {_escape(policy['licence'])}, "
+             f"{policy['training_steps']} training steps, file `{submission.file}`.", ""]
+    for task in submission_tasks(submission):
+        columns = (*TASK_COLUMNS[task], *BREAKDOWN_EXTRA)
+        for level, label in (("per_species", "species"), ("per_fish", "fish")):
+            lines += [f"{TASK_TITLES[task]}, per {label}:", ""]
+            lines += _table([label, *(c.label for c in columns)],
+                            [[group, *(format_cell(cells[c.metric]) for c in columns)] for group, cells in breakdown(submission, task, level)])
+            lines.append("")
+    lines += [f"Note: {_escape(note)}" for note in submission.result["notes"]]
+    return lines
+
+
+def render_markdown(collection: Collection, tables: Sequence[TaskTable]) -> str:
+    """The whole leaderboard: tables per task, breakdowns per submission, rejected and superseded files."""
+    lines = ["# video2swimfish leaderboard", "", INTRO, ""]
+    if collection.dataset_sha256:
+        lines += [f"Dataset sha256 `{collection.dataset_sha256}`; {len(collection.submissions)} submission(s).", ""]
+    for table in tables:
+        lines += task_section(table)
+    if collection.submissions:
+        lines += ["## Per-species and per-fish breakdowns", ""]
+        for submission in collection.submissions:
+            lines += submission_section(submission) + [""]
+    if collection.rejected:
+        lines += ["## Rejected files", ""]
+        lines += [f"- `{r.file}`: " + "; ".join(_escape(reason) for reason in r.reasons) for r in collection.rejected] + [""]
+    if collection.superseded:
+        lines += ["## Superseded (a later result of the same policy is shown)", ""]
+        lines += [f"- `{s.file}`: superseded by `{s.by}`" for s in collection.superseded] + [""]
+    return "\n".join(lines).rstrip("\n") + "\n"
