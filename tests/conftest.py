@@ -102,7 +102,7 @@ def fake_result(seed: int, *, name: str = "policy", method: str = "blm_rl", skil
     )
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def make_result():
     """The :func:`fake_result` factory (tests import fixtures, not conftest functions)."""
     return fake_result

@@ -1,0 +1,72 @@
+"""Which result files the leaderboard shows, rejects or hides as superseded."""
+
+import copy
+import json
+
+import pytest
+
+from leaderboard.collect import Unreadable, collect, read_folder
+from v2sf_eval.results import write_result
+
+
+@pytest.fixture
+def three(make_result):
+    return [make_result(seed, name=f"policy-{seed}") for seed in (1, 2, 3)]
+
+
+def test_valid_results_are_all_shown(three):
+    collection = collect({f"r{i}.json": r for i, r in enumerate(three)})
+    assert [s.result for s in collection.submissions] == sorted(three, key=lambda r: r["policy"]["sha256"])
+    assert collection.rejected == () and collection.superseded == ()
+    assert collection.dataset_sha256 == three[0]["dataset"]["sha256"]
+
+
+def test_bad_files_are_rejected_with_their_reason(three, make_result):
+    unknown = copy.deepcopy(three[0]) | {"schema_version": 2}
+    missing = copy.deepcopy(three[1])
+    del missing["dataset"]["revision"]
+    tampered = copy.deepcopy(three[2])
+    tampered["aggregates"]["free_swimming"]["overall"]["frechet_dist_bl"]["mean"] += 0.1
+    other_data = make_result(4, dataset_sha256="e" * 64)
+    good = [make_result(seed) for seed in (5, 6)]
+    files = {"a.json": unknown, "b.json": missing, "c.json": tampered, "d.json": other_data,
+             "e.json": Unreadable("not JSON (oops)"), "f.json": good[0], "g.json": good[1]}
+    collection = collect(files)
+    reasons = {r.file: " ".join(r.reasons) for r in collection.rejected}
+    assert sorted(reasons) == ["a.json", "b.json", "c.json", "d.json", "e.json"]
+    assert "unknown schema version 2" in reasons["a.json"]
+    assert "dataset.revision: missing" in reasons["b.json"]
+    assert "aggregates.free_swimming.overall.frechet_dist_bl.mean: stored" in reasons["c.json"]
+    assert "recomputed from the episodes" in reasons["c.json"]
+    assert f"dataset.sha256 {'e' * 12}... differs from {'d' * 12}... of the majority (2 of 3 valid files)" in reasons["d.json"]
+    assert reasons["e.json"] == "not JSON (oops)"
+    assert {s.file for s in collection.submissions} == {"f.json", "g.json"}
+
+
+def test_the_dataset_majority_ignores_invalid_files(make_result):
+    files = {"a.json": make_result(1, dataset_sha256="a" * 64), "b.json": make_result(2, dataset_sha256="b" * 64),
+             "c.json": make_result(3, dataset_sha256="b" * 64) | {"schema_version": 9}}
+    collection = collect(files)
+    assert collection.dataset_sha256 == "a" * 64  # a tie (1:1 among valid files) goes to the smaller hash
+    assert [r.file for r in collection.rejected] == ["b.json", "c.json"]
+
+
+def test_two_results_of_one_policy_are_shown_once_latest_first(make_result):
+    sha = "f" * 64
+    early = make_result(1, policy_sha256=sha, finished_utc="2026-01-01T00:00:00Z")
+    late = make_result(2, policy_sha256=sha, finished_utc="2026-01-01T00:00:00.5Z")
+    other = make_result(3)
+    collection = collect({"x-late.json": late, "a-early.json": early, "o.json": other})
+    shown = {s.id: s.file for s in collection.submissions}
+    assert shown[sha[:12]] == "x-late.json" and len(shown) == 2
+    assert [(s.file, s.by) for s in collection.superseded] == [("a-early.json", "x-late.json")]
+
+
+def test_read_folder_parses_every_result(make_result, tmp_path):
+    paths = [write_result(tmp_path, make_result(seed)) for seed in (1, 2)]
+    (tmp_path / "junk.json").write_text("[1,")
+    (tmp_path / ".hidden.json.partial").write_text("{}")
+    parsed = read_folder(tmp_path)
+    assert sorted(parsed) == sorted([p.name for p in paths] + ["junk.json"])
+    assert parsed[paths[0].name] == json.loads(paths[0].read_text())
+    assert isinstance(parsed["junk.json"], Unreadable)
