@@ -34,8 +34,10 @@ def build_parser() -> argparse.ArgumentParser:
     reference = add_command(commands, "reference", _reference, "Print the published paper's tables (reference rows, never ranked).")
     reference.add_argument("--format", choices=("md", "json"), default="md", help="output format (default: md)")
     command = add_command(commands, "build", _build,
-                        "Build the leaderboard from a folder of result files: tables per task with 95% intervals, "
+                        "Build the leaderboard from a folder of result files: tables per task with bootstrap confidence intervals, "
                         "per-species and per-fish breakdowns, figures, and a static site (index.html, one page per submission).")
+    command.epilog = ("example: v2sf-leaderboard build results/ --out site/  (then open site/index.html; "
+                      "files that fail validation are listed as rejected, with the reason)")
     command.add_argument("results", type=Path, metavar="RESULTS_DIR", help="folder of result JSON files (one per submission run)")
     command.add_argument("--out", type=Path, required=True, metavar="SITE_DIR", help="folder to write into (created if missing)")
     command.add_argument("--format", action="append", choices=FORMATS, metavar="FORMAT",
