@@ -163,13 +163,15 @@ def task_section(table: TaskTable, figures: Sequence[tuple[str, str]]) -> str:
     return "\n".join(parts)
 
 
-def index_page(collection: Collection, tables: Sequence[TaskTable], figures: Mapping[str, Sequence[tuple[str, str]]]) -> str:
-    """``index.html``: every task section, then rejected and superseded files."""
+def index_page(collection: Collection, tables: Sequence[TaskTable], figures: Mapping[str, Sequence[tuple[str, str]]],
+               data_files: Mapping[str, str] | None = None) -> str:
+    """``index.html``: every task section, then rejected and superseded files;
+    ``data_files`` (label -> path) are linked at the top."""
     body = ["<h1>video2swimfish leaderboard</h1>", f"<p>{escape(INTRO).replace('**bold**', '<strong>highlighted</strong>')}</p>"]
     if collection.dataset_sha256:
+        links = ", ".join(f'<a href="{escape(path)}">{escape(label)}</a>' for label, path in (data_files or {}).items())
         body.append(f'<p class="note">Dataset sha256 <code>{collection.dataset_sha256}</code>; '
-                    f"{len(collection.submissions)} submission(s). Data: "
-                    '<a href="leaderboard.json">JSON</a>, <a href="leaderboard.csv">CSV</a>.</p>')
+                    f"{len(collection.submissions)} submission(s)." + (f" Data: {links}." if links else "") + "</p>")
     body += [task_section(table, figures.get(table.task, ())) for table in tables]
     if collection.rejected:
         items = "".join(f"<li><code>{escape(r.file)}</code>: " + "; ".join(escape(x) for x in r.reasons) + "</li>" for r in collection.rejected)

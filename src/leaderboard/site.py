@@ -63,7 +63,8 @@ def render(collection: Collection, formats: Iterable[str] = FORMATS) -> dict[str
     if "html" in formats:
         figures, captions = _figures(collection, tables)
         files.update(figures)
-        files[html.INDEX] = html.index_page(collection, tables, captions)
+        data = {label: path for label, path in (("JSON", JSON_FILE), ("CSV", CSV_FILE), ("Markdown", MARKDOWN_FILE)) if path in files}
+        files[html.INDEX] = html.index_page(collection, tables, captions, data)
         for submission in collection.submissions:
             own = {}
             for task in submission_tasks(submission):

@@ -143,3 +143,30 @@ def test_cli_build_and_its_errors(results_dir, tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli.main(["build", "--help"])
     assert "RESULTS_DIR" in capsys.readouterr().out
+
+
+def test_an_empty_folder_and_a_policy_whose_episodes_all_failed(make_result, tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    collection, written = build(empty, tmp_path / "site-empty")
+    assert collection.submissions == () and (tmp_path / "site-empty" / "index.html").is_file()
+    assert "No submission evaluated this task." in (tmp_path / "site-empty" / MARKDOWN_FILE).read_text()
+
+    from v2sf_eval.results import assemble_result
+
+    good = make_result(1, name="works")
+    broken = make_result(2, name="<script>alert(1)</script>")
+    for episode in broken["episodes"]:
+        episode.update(status="failed", reason="policy raised RuntimeError", metrics={})
+    broken = assemble_result(**{key: broken[key] for key in ("policy", "dataset", "simulator", "code", "evaluation", "episodes", "notes", "timing")})
+    folder = tmp_path / "results"
+    write_result(folder, good)
+    write_result(folder, broken)
+    collection, _ = build(folder, tmp_path / "site")
+    assert len(collection.submissions) == 2
+    board = json.loads((tmp_path / "site" / JSON_FILE).read_text())
+    rows = board["tasks"]["trajectory_following"]["rows"]
+    assert [row["name"] for row in rows] == ["works", "<script>alert(1)</script>"]  # completion 0 ranks last
+    assert rows[1]["cells"]["frechet_dist_bl"]["mean"] is None and rows[1]["cells"]["completion_rate"]["mean"] == 0.0
+    index = (tmp_path / "site" / "index.html").read_text()
+    assert "<script>alert(1)</script>" not in index and "&lt;script&gt;alert(1)&lt;/script&gt;" in index
