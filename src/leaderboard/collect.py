@@ -125,7 +125,10 @@ def collect(files: Mapping[str, Any]) -> Collection:
         if isinstance(content, Unreadable):
             rejected.append(Rejected(name, (content.reason,)))
             continue
-        reasons = validate_result(content) or aggregate_mismatches(content)
+        try:
+            reasons = validate_result(content) or aggregate_mismatches(content)
+        except ValueError as exc:  # the episodes cannot be aggregated
+            reasons = [f"aggregates: cannot be recomputed from the episodes ({exc})"]
         if reasons:
             rejected.append(Rejected(name, tuple(reasons)))
         else:

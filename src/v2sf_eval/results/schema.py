@@ -16,7 +16,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from v2sf_data.contracts import TASKS
+from v2sf_data.contracts import TASKS, parse_fish_id
 from v2sf_eval.metrics import names as n
 
 RESULT_SCHEMA_VERSION = 1
@@ -280,14 +280,36 @@ def _check(value: Json, node: Node, path: str) -> Iterator[str]:
 
 
 def _check_consistency(obj: Mapping[str, Json]) -> list[str]:
-    """Rules that cross fields: reasons for non-ok episodes, episode tasks evaluated."""
+    """Rules that cross fields or bound values: settings in range, fish ids well formed
+    and evaluated, one record per (task, fish, episode), reasons for non-ok episodes."""
     problems = []
-    tasks = set(obj["evaluation"]["tasks"])
+    settings = obj["evaluation"]
+    if not 0 < settings["confidence"] < 1:
+        problems.append(f"evaluation.confidence: must be in (0, 1), got {settings['confidence']!r}")
+    for key in ("n_resamples", "episodes_per_fish"):
+        if settings[key] < 1:
+            problems.append(f"evaluation.{key}: must be >= 1, got {settings[key]!r}")
+    tasks, fish = set(settings["tasks"]), set(settings["fish"])
+    seen: set[tuple[str, str, int]] = set()
     for index, episode in enumerate(obj["episodes"]):
+        where = f"episodes[{index}]"
         if episode["status"] != STATUS_OK and not episode["reason"]:
-            problems.append(f"episodes[{index}].reason: a {episode['status']} episode must say why")
+            problems.append(f"{where}.reason: a {episode['status']} episode must say why")
         if episode["task"] not in tasks:
-            problems.append(f"episodes[{index}].task: {episode['task']!r} is not in evaluation.tasks {sorted(tasks)}")
+            problems.append(f"{where}.task: {episode['task']!r} is not in evaluation.tasks {sorted(tasks)}")
+        if episode["fish_id"] not in fish:
+            problems.append(f"{where}.fish_id: {episode['fish_id']!r} is not in evaluation.fish")
+        try:
+            species, _ = parse_fish_id(episode["fish_id"])
+        except ValueError as exc:
+            problems.append(f"{where}.fish_id: {exc}")
+        else:
+            if species != episode["species"]:
+                problems.append(f"{where}.species: {episode['species']!r} does not match fish id {episode['fish_id']!r}")
+        key = (episode["task"], episode["fish_id"], episode["episode"])
+        if key in seen:
+            problems.append(f"{where}: a second record of {key[0]} episode {key[2]} of {key[1]}")
+        seen.add(key)
     return problems
 
 

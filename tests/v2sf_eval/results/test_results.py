@@ -46,6 +46,11 @@ def test_a_made_result_is_valid(make_result):
         (lambda r: r["episodes"][0]["metrics"].update(speed=1.0), r"^episodes\[0\]\.metrics\.speed: unknown metric 'speed'"),
         (lambda r: r["timing"].update(finished_utc="yesterday"), r"^timing\.finished_utc: 'yesterday' does not look like"),
         (lambda r: r.update(extra=1), r"^extra: unknown field$"),
+        (lambda r: r["evaluation"].update(confidence=95), r"^evaluation\.confidence: must be in \(0, 1\), got 95$"),
+        (lambda r: r["evaluation"].update(n_resamples=0), r"^evaluation\.n_resamples: must be >= 1"),
+        (lambda r: r["episodes"][0].update(fish_id="carp_001"), r"^episodes\[0\]\.fish_id: 'carp_001' is not in evaluation\.fish"),
+        (lambda r: r["episodes"][0].update(species="catfish"), r"^episodes\[0\]\.species: 'catfish' does not match fish id 'bluegill_001'"),
+        (lambda r: r["episodes"].append(dict(r["episodes"][0])), r"a second record of trajectory_following episode 0 of bluegill_001"),
         (lambda r: r["aggregates"]["free_swimming"].pop("counts"), r"^aggregates\.free_swimming\.counts: missing$"),
     ],
 )
