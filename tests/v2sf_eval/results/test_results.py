@@ -163,3 +163,15 @@ def test_every_field_is_documented():
     text = DOCS.read_text()
     missing = [path for path, _ in field_paths() if not re.search(r"\.(per_species|per_fish)\.<", path) and f"`{path}`" not in text]
     assert not missing, f"docs/results.md does not describe {missing}"
+
+
+def test_an_interrupted_write_leaves_nothing_behind(make_result, tmp_path, monkeypatch):
+    import os
+
+    def interrupted(source, target):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_result(tmp_path, make_result(9))
+    assert list(tmp_path.iterdir()) == []
