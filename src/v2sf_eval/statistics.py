@@ -114,15 +114,18 @@ def nested_bootstrap_ci(
         return float(pooled[0]), float(pooled[0])
     rng = np.random.default_rng(seed)
     n_groups, n_resamples = len(arrays), int(n_resamples)
-    chosen = rng.integers(0, n_groups, size=(n_resamples, n_groups))
+    # Stage 1: resample r draws groups chosen[r * n_groups : (r + 1) * n_groups].
+    chosen = rng.integers(0, n_groups, size=n_resamples * n_groups)
+    order = np.argsort(chosen, kind="stable")  # draw positions grouped by the group drawn
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(chosen, minlength=n_groups))])
     total = np.zeros(n_resamples)
     for index, array in enumerate(arrays):
-        slots = chosen == index  # (n_resamples, n_groups): where this group was drawn
-        draws = int(slots.sum())
-        if draws == 0:
+        rows = order[bounds[index] : bounds[index + 1]] // n_groups  # the resamples that drew this group, once per draw
+        if rows.size == 0:
             continue
-        means = array[rng.integers(0, array.size, size=(draws, array.size))].mean(axis=1)
-        total += np.bincount(np.nonzero(slots)[0], weights=means, minlength=n_resamples)
+        # Stage 2: each draw of this group resamples its values.
+        means = array[rng.integers(0, array.size, size=(rows.size, array.size))].mean(axis=1)
+        total += np.bincount(rows, weights=means, minlength=n_resamples)
     return _percentile_interval(total / n_groups, confidence)
 
 
