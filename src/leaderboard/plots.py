@@ -47,7 +47,7 @@ def fidelity_vs_success_svg(table: TaskTable) -> str:
                 if x.mean is None or y.mean is None:
                     continue
                 ax.errorbar(x.mean, y.mean, xerr=[[v] for v in _errors(x)], yerr=[[v] for v in _errors(y)],
-                            fmt="o", color=f"C{index % 10}", capsize=2, label=row.name)
+                            fmt="o", color=f"C{index % 10}", capsize=2, label=f"{row.name} ({row.method})")
                 ax.annotate(row.name, (x.mean, y.mean), textcoords="offset points", xytext=(4, 4), fontsize=7)
             reference = [(r.values[column.metric], r.values[COMPLETION.metric], r.method) for r in table.reference_rows
                          if column.metric in r.values and COMPLETION.metric in r.values]
