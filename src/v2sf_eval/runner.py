@@ -48,6 +48,7 @@ from v2sf_eval.results.store import write_result
 from v2sf_eval.rollout import Rollout
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.twin import load_twin
 
 ROLLOUTS_DIR = "rollouts"
 """Roll-outs of a result ``<store>/<name>.json`` live in ``<store>/rollouts/<name>/``."""
@@ -90,6 +91,10 @@ def run_fish(policy_path: str, trust_code: bool, task: str, fish_id: str, episod
     """Every requested episode of one fish and task, as result records (roll-outs saved to ``rollout_dir``)."""
     torch.manual_seed(seed)
     policy = load(policy_path, trust_code)
+    twin = load_twin(fish_id, source)
+    if twin.asset_dir is None:
+        return [_record(task, fish_id, twin.record.species, episode, STATUS_FAILED,
+                        f"no simulation asset: {twin.asset_problem}", {}) for episode in episodes]
     batch = FishBatch(task, fish_id, policy.action_space, source, hydrodynamics, n_envs=len(episodes), threads=1)
     twin, species = batch.twin, batch.twin.record.species
     status = [STATUS_OK] * len(episodes)
@@ -282,8 +287,6 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
 
 
 def _episodes(root: Path, task: str, fish_id: str, limit: int | None) -> list[int]:
-    from v2sf_sim.twin import load_twin
-
     count = len(load_twin(fish_id, root).episode_starts[task])
     return list(range(count if limit is None else min(limit, count)))
 

@@ -26,7 +26,8 @@ class FishTwin:
     """One fish: its 30 Hz behaviour (``frames`` config), its fixed episodes and its asset folder."""
 
     record: FishRecord
-    asset_dir: Path
+    asset_dir: Path | None
+    """None when the fish has no simulation asset (``asset_problem`` says why)."""
     xy_m: np.ndarray
     """(T, 2) path in the tank frame (NaN where not measured)."""
     heading_rad: np.ndarray
@@ -37,7 +38,15 @@ class FishTwin:
     """(T,) bool."""
     episode_starts: dict[str, np.ndarray]
     """Per task, the start frame of each of the fish's fixed episodes (``windows`` config), by episode index."""
-    cpg: CPGParams
+    cpg: CPGParams | None
+    asset_problem: str | None = None
+
+    def require_asset(self) -> Path:
+        """The asset folder, or a clear error when the fish has none."""
+        if self.asset_dir is None:
+            raise ValueError(f"{self.fish_id} has no simulation asset ({self.asset_problem}); "
+                             f"rebuild the dataset with `v2sf-data build`")
+        return self.asset_dir
 
     @property
     def fish_id(self) -> str:
@@ -58,10 +67,10 @@ def _rows(config: str, fish_id: str, source: str | os.PathLike | None) -> dict[s
 def _load_twin(fish_id: str, root: Path) -> FishTwin:
     record = fish_record(fish_id, root)
     assets = _rows(ASSETS_CONFIG, fish_id, root)
+    problem = None
     if not len(assets["fish_id"]) or not assets["mjcf"][0]:
-        why = "; ".join(assets["failures"][0]) if len(assets["fish_id"]) else "no row in the assets config"
-        raise ValueError(f"{fish_id} has no simulation asset ({why}); rebuild the dataset with `v2sf-data build`")
-    asset_dir = Path(assets["mjcf"][0]).parent
+        problem = "; ".join(assets["failures"][0]) if len(assets["fish_id"]) else "no row in the assets config"
+    asset_dir = None if problem else Path(assets["mjcf"][0]).parent
     frames = _rows(FRAMES, fish_id, root)
     order = np.argsort(frames["frame"])
     curvature = np.stack(frames["curvature"][order]).astype(float)
@@ -70,12 +79,13 @@ def _load_twin(fish_id: str, root: Path) -> FishTwin:
     by_episode = np.argsort(windows["episode"], kind="stable")
     starts = {task: windows["start_frame"][by_episode][windows["task"][by_episode] == code]
               for code, task in enumerate(TASKS)}
-    cpg_file = asset_dir / CPG_FILE
-    cpg = CPGParams.from_json(cpg_file.read_text()) if cpg_file.is_file() else fit_cpg(curvature, clean)
+    cpg_file = asset_dir / CPG_FILE if asset_dir else None
+    cpg = (CPGParams.from_json(cpg_file.read_text()) if cpg_file and cpg_file.is_file()
+           else fit_cpg(curvature, clean) if asset_dir else None)
     return FishTwin(record=record, asset_dir=asset_dir,
                     xy_m=np.column_stack([frames["x"][order], frames["y"][order]]).astype(float),
                     heading_rad=frames["heading"][order].astype(float), curvature=curvature, clean=clean,
-                    episode_starts=starts, cpg=cpg)
+                    episode_starts=starts, cpg=cpg, asset_problem=problem)
 
 
 def load_twin(fish_id: str, source: str | os.PathLike | None = None) -> FishTwin:

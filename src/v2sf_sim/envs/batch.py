@@ -102,9 +102,10 @@ class FishBatch:
         self.episode_starts = self.twin.episode_starts[task]
         if not len(self.episode_starts):
             raise ValueError(f"{fish_id} has no {task} episodes in the dataset's windows config")
-        self.sim = FishSimulator(self.twin.asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
+        asset_dir = self.twin.require_asset()
+        self.sim = FishSimulator(asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
         self.fish: FishModel = self.sim.fish
-        self.calibration = fish_calibration(self.twin.asset_dir)
+        self.calibration = fish_calibration(asset_dir)
         self.decoder = joint_decoder(self.calibration.phi)
         blm = self.twin.record.blm
         self.blm = blm

@@ -1,0 +1,91 @@
+"""The evaluation runner end to end on the tiny built dataset, with real policy files."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from v2sf_eval.baselines import save_cpg_baseline
+from v2sf_eval.cli import main
+from v2sf_eval.policy import ANY_FISH, MLPPolicy, PolicyMetadata, save
+from v2sf_eval.results.schema import validate_result
+from v2sf_eval.results.store import content_digest, read_result
+from v2sf_eval.rollout import Rollout
+from v2sf_eval.runner import EvaluationRequest, evaluate, rollouts_of
+
+META = PolicyMetadata(name="broken", method="test")
+
+
+@pytest.fixture(scope="module")
+def cpg_result(tiny_dataset, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cpg")
+    policy = save_cpg_baseline(folder / "cpg.pt")
+    request = EvaluationRequest(episodes=2)
+    return policy, evaluate(policy, request, source=tiny_dataset, results_dir=folder / "results", progress=False)
+
+
+def test_the_cpg_baseline_gives_a_valid_complete_result(cpg_result, tiny_dataset):
+    _, (result, path) = cpg_result
+    assert validate_result(result) == []
+    assert read_result(path) == json.loads(path.read_text())
+    tasks = {episode["task"] for episode in result["episodes"]}
+    assert tasks == {"trajectory_following", "free_swimming"}
+    # a benchmark fish without an asset (too few side-on frames at this tiny scale) is failed with the reason
+    missing = [e for e in result["episodes"] if e["status"] != "ok"]
+    assert all(e["status"] == "failed" and e["reason"].startswith("no simulation asset") for e in missing)
+    ran = [e for e in result["episodes"] if e["status"] == "ok"]
+    assert ran
+    task1 = [e for e in ran if e["task"] == "trajectory_following"]
+    assert all({"completed", "frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz"} <= set(e["metrics"])
+               for e in task1)
+    assert result["aggregates"]["trajectory_following"]["counts"]["ok"] == len(task1)
+    rollouts = sorted(rollouts_of(path).glob("*.npz"))
+    assert len(rollouts) == len(ran)
+    rollout = Rollout.load(rollouts[0])
+    assert rollout.sim_curvature.shape[1] == 20 and rollout.real_xy_bl.shape == (150, 2)
+    np.testing.assert_allclose(rollout.sim_xy_bl[0], 0.0, atol=1e-9)
+
+
+def test_the_same_policy_and_seed_give_the_same_result(cpg_result, tiny_dataset, tmp_path):
+    policy, (first, first_path) = cpg_result
+    again, again_path = evaluate(policy, EvaluationRequest(episodes=2), source=tiny_dataset, results_dir=tmp_path,
+                                 workers=2, progress=False)
+    assert content_digest(again) == content_digest(first)  # identical but for the timing block
+    assert again_path.name.split("-")[0] == first_path.name.split("-")[0] and first_path.is_file()
+
+
+def test_broken_policies_fail_their_episodes_with_reasons(tiny_dataset, tmp_path):
+    wrong_size = save(tmp_path / "wrong.pt", {ANY_FISH: MLPPolicy([3, 4])}, tasks=["free_swimming"],
+                      action_space="blm", metadata=META)
+    result, _ = evaluate(wrong_size, EvaluationRequest(episodes=1), source=tiny_dataset, results_dir=tmp_path,
+                         progress=False)
+    assert result["episodes"] and all(e["status"] == "failed" and "policy error" in e["reason"] for e in result["episodes"])
+    assert any("trajectory_following skipped" in note for note in result["notes"])
+    assert validate_result(result) == []
+
+    from v2sf_sim.envs.batch import FishBatch
+
+    fish_id = next(e["fish_id"] for e in result["episodes"] if e["reason"].startswith("policy error"))
+    size = FishBatch("free_swimming", fish_id, "blm", tiny_dataset).observation_space.shape[0]
+    nan = MLPPolicy([size, 4])
+    with torch.no_grad():
+        nan.mean[0].weight.fill_(float("nan"))
+    path = save(tmp_path / "nan.pt", {fish_id: nan}, tasks=["free_swimming"], action_space="blm", metadata=META)
+    result, _ = evaluate(path, EvaluationRequest(episodes=1, fish=(fish_id,)), source=tiny_dataset,
+                         results_dir=tmp_path, progress=False)
+    assert [e["reason"] for e in result["episodes"]] == ["NaN or infinite action at step 0"]
+
+
+def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
+    policy, (_, path) = cpg_result
+    assert main(["validate", str(policy)]) == 0
+    assert "valid" in capsys.readouterr().out
+    assert main(["show", str(path)]) == 0
+    shown = capsys.readouterr().out
+    assert "trajectory_following" in shown and "completion_rate" in shown
+    assert main(["submit", str(policy), "--source", str(tiny_dataset), "--results", str(tmp_path), "--episodes", "1",
+                 "--task", "free_swimming", "--quiet"]) == 0
+    assert "result:" in capsys.readouterr().out
+    assert main(["submit", str(tmp_path / "missing.pt"), "--source", str(tiny_dataset)]) != 0
+    assert "no such policy file" in capsys.readouterr().err
