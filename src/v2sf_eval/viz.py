@@ -1,0 +1,428 @@
+"""Roll-outs in rerun: the simulated fish beside the real one, one ``.rrd`` file.
+
+:func:`log_rollouts` writes every episode of a list of :class:`~v2sf_eval.rollout.Rollout`
+under ``episodes/<task>/<fish_id>/<episode>/``, all on one timeline, ``episode_time``
+(seconds since the episode started; the real fish's 30 Hz samples sit at ``k / 30`` s,
+the simulated steps at ``Rollout.t_s``). Per episode (entity paths relative to the
+episode root, all named once below):
+
+``video``
+    The real fish's top-view video: frame references into the MP4 asset, logged once
+    per video file under ``videos/<fish_id>/top`` (the file's own H.264, never
+    re-encoded). Video time = ``start_frame / 30 + t``, snapped to a real frame.
+``top/...``
+    A 2D top view in body lengths, episode frame (origin at the reset centre of mass,
+    +x along the reset heading), drawn in the top-view video's image convention (logged
+    as ``(x, -y)``, rows growing downwards): the real and simulated paths, their current
+    positions, the real midline rebuilt from its curvature (:func:`midline_from_curvature`)
+    and the simulated bone centres. The Rollout does not hold the real fish's tank pose
+    or the camera's pixel scale, so the real midline cannot be drawn in video pixels;
+    this panel sits beside the video instead.
+``scene/...``
+    3D, in body lengths, z up: both paths and the real midline at z = 0, and the
+    simulated fish (``scene/body``, scaled from metres): its skin mesh (``Asset3D``,
+    logged once) on the head bone's per-step ``Transform3D``, and one box per bone with
+    its own per-step transform.
+``curvature/...``
+    Kymographs (static tensors, time x 20 stations, kappa*BL; NaN shown as 0) and the
+    per-station kappa*BL series, sim vs real.
+``series/{speed,phase,heading}/{sim,real}``
+    Speed (BL/s), phase (BL: arc length along the path) and heading (rad, unwrapped).
+
+A default blueprint gives each episode a tab with these panels side by side.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import uuid
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from v2sf_data.contracts import CONTROL_RATE_HZ, N_STATIONS, STATIONS
+from v2sf_data.files import partial_path
+from v2sf_data.midline import midline_heading
+from v2sf_eval.rollout import Rollout
+
+TIMELINE = "episode_time"
+"""The one timeline: seconds since the episode started."""
+
+EPISODES_ROOT = "episodes"
+VIDEOS_ROOT = "videos"
+
+# entity paths relative to an episode's root
+VIDEO = "video"
+TOP_REAL_PATH = "top/real/path"
+TOP_REAL_POSITION = "top/real/position"
+TOP_REAL_MIDLINE = "top/real/midline"
+TOP_SIM_PATH = "top/sim/path"
+TOP_SIM_POSITION = "top/sim/position"
+TOP_SIM_BONES = "top/sim/bones"
+SCENE_REAL_PATH = "scene/real/path"
+SCENE_REAL_MIDLINE = "scene/real/midline"
+SCENE_SIM_PATH = "scene/sim/path"
+BODY = "scene/body"
+HEAD = "scene/body/head"
+SKIN = "scene/body/head/skin"
+BONES = "scene/body/bones"
+KYMOGRAPH_SIM = "curvature/kymograph/sim"
+KYMOGRAPH_REAL = "curvature/kymograph/real"
+CURVATURE_SIM = "curvature/stations/sim"
+CURVATURE_REAL = "curvature/stations/real"
+SERIES = "series"
+QUANTITIES: tuple[str, ...] = ("speed", "phase", "heading")
+"""Scalar series under ``series/<quantity>/{sim,real}``: BL/s, BL, rad."""
+
+SIM_COLOUR = (230, 126, 34)
+REAL_COLOUR = (52, 152, 219)
+BONE_COLOUR = (200, 200, 200)
+PATH_RADIUS_BL = 0.01
+MIDLINE_RADIUS_BL = 0.008
+POSITION_RADIUS_BL = 0.03
+VISIBLE_STATIONS: tuple[int, ...] = (5, 10, 15, 19)
+"""Stations whose kappa*BL series are shown by default (the others can be switched on)."""
+_IMAGE_CONVENTION = np.array([1.0, -1.0])
+"""(x, y) -> (x, -y): episode-frame points drawn as the top-view video shows them."""
+_BONE_HALF_WIDTH_BL = 0.04
+"""Half width and height of a bone's box where the mesh has no vertex in its slab (BL)."""
+
+
+def bone_path(index: int) -> str:
+    """Entity path (relative to the episode root) of bone ``index`` (head = 0)."""
+    return f"{BONES}/bone_{index:02d}"
+
+
+def episode_root(rollout: Rollout) -> str:
+    """``episodes/<task>/<fish_id>/<episode>``: where the episode's entities live."""
+    return f"{EPISODES_ROOT}/{rollout.task}/{rollout.fish_id}/{rollout.episode:02d}"
+
+
+def open_command(path: str | os.PathLike) -> str:
+    """The shell line that opens a recording in the rerun viewer.
+
+    >>> open_command("runs/cpg.rrd")
+    'rerun runs/cpg.rrd'
+    """
+    return f"rerun {shlex.quote(str(path))}"
+
+
+def midline_from_curvature(kappa_bl: np.ndarray, centre_bl: np.ndarray, heading_rad: np.ndarray) -> np.ndarray:
+    """Midlines ``(N, 20, 2)`` (BL) of one body length from curvature at the 20 stations.
+
+    ``kappa_bl (N, 20)`` is kappa*BL, head first, positive counter-clockwise; each midline
+    is integrated snout to tail, turned so that :func:`~v2sf_data.midline.midline_heading`
+    equals ``heading_rad (N,)`` and moved so that its mean point is ``centre_bl (N, 2)``.
+    Rows with any NaN input come out NaN.
+
+    >>> line = midline_from_curvature(np.zeros((1, 20)), np.zeros((1, 2)), np.zeros(1))[0]
+    >>> line[[0, -1]].round(3).tolist()
+    [[0.5, 0.0], [-0.5, 0.0]]
+    """
+    kappa = np.asanyarray(kappa_bl, dtype=float)
+    centre = np.asanyarray(centre_bl, dtype=float)
+    heading = np.asanyarray(heading_rad, dtype=float)
+    n = len(kappa)
+    if kappa.shape != (n, N_STATIONS) or centre.shape != (n, 2) or heading.shape != (n,):
+        raise ValueError(f"expected kappa_bl (N, {N_STATIONS}), centre_bl (N, 2), heading_rad (N,); "
+                         f"got {kappa.shape}, {centre.shape}, {heading.shape}")
+    step = np.diff(STATIONS)
+    angle = np.concatenate([np.zeros((n, 1)), np.cumsum((kappa[:, 1:] + kappa[:, :-1]) * step / 2, axis=1)], axis=1)
+    tangent = np.stack([np.cos(angle), np.sin(angle)], axis=-1)           # snout to tail
+    segments = (tangent[:, 1:] + tangent[:, :-1]) / 2 * step[None, :, None]
+    points = np.concatenate([np.zeros((n, 1, 2)), np.cumsum(segments, axis=1)], axis=1)
+    turn = heading - midline_heading(points)
+    c, s = np.cos(turn), np.sin(turn)
+    rotation = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (N, 2, 2)
+    points = points - points.mean(axis=1, keepdims=True)
+    return np.einsum("nij,nkj->nki", rotation, points) + centre[:, None, :]
+
+
+def _check_rollout(rollout: Rollout) -> None:
+    """Shapes of the arrays this module reads; ``ValueError`` naming the field otherwise."""
+    t, r = len(rollout.t_s), len(rollout.real_xy_bl)
+    n_bones = rollout.bone_position_m.shape[1] if rollout.bone_position_m.ndim == 3 else -1
+    expected = {
+        "t_s": (t,), "sim_xy_bl": (t, 2), "sim_heading_rad": (t,), "sim_curvature": (t, N_STATIONS),
+        "sim_phase_bl": (t,), "bone_position_m": (t, n_bones, 3), "bone_quaternion": (t, n_bones, 4),
+        "real_xy_bl": (r, 2), "real_heading_rad": (r,), "real_curvature": (r, N_STATIONS),
+        "bone_centres_m": (n_bones, 3),
+    }
+    for name, shape in expected.items():
+        got = np.shape(getattr(rollout, name))
+        if got != shape:
+            raise ValueError(f"roll-out {episode_root(rollout)}: {name} must have shape {shape}, got {got}")
+    if t < 1 or r < 1 or n_bones < 1:
+        raise ValueError(f"roll-out {episode_root(rollout)} is empty: {t} steps, {r} real samples, {n_bones} bones")
+
+
+def _check_files(rollouts: Sequence[Rollout]) -> None:
+    for rollout in rollouts:
+        for what, name in (("top-view video", rollout.top_video), ("skin mesh", rollout.mesh)):
+            if not Path(name).is_file():
+                raise FileNotFoundError(
+                    f"roll-out {episode_root(rollout)}: its {what} {name} does not exist; "
+                    "make the dataset and assets it was evaluated with available at that path "
+                    "(or evaluate the policy again) before logging it to rerun")
+
+
+def _unwrap_finite(angle: np.ndarray) -> np.ndarray:
+    """``np.unwrap`` over the finite entries only (NaN stays NaN and does not poison the rest)."""
+    out = np.full(np.shape(angle), np.nan)
+    finite = np.isfinite(angle)
+    out[finite] = np.unwrap(np.asarray(angle)[finite])
+    return out
+
+
+def _speed(xy: np.ndarray, t_s: np.ndarray) -> np.ndarray:
+    """(N,) speed along a path ``xy (N, 2)`` sampled at ``t_s (N,)`` (units of xy per s)."""
+    if len(xy) < 2:
+        return np.zeros(len(xy))
+    return np.linalg.norm(np.gradient(xy, t_s, axis=0), axis=1)
+
+
+def _arc_length(xy: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+
+
+def _xyzw(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    return np.asarray(quaternion_wxyz)[..., [1, 2, 3, 0]]
+
+
+def _bone_half_sizes_m(mesh_path: str, bone_centres_m: np.ndarray) -> np.ndarray:
+    """(n_bones, 3) half sizes of each bone's box: the skin's extent in the bone's slab along x."""
+    import trimesh
+
+    vertices = np.asarray(trimesh.load(mesh_path, force="mesh").vertices, dtype=float)
+    x = bone_centres_m[:, 0]
+    edges = np.concatenate([[x[0] + (x[0] - x[1]) / 2 if len(x) > 1 else x[0] + 0.05],
+                            (x[1:] + x[:-1]) / 2,
+                            [x[-1] - (x[-2] - x[-1]) / 2 if len(x) > 1 else x[0] - 0.05]])
+    span = float(np.ptp(vertices[:, 0])) or 1.0
+    half = np.empty((len(x), 3))
+    for i, centre in enumerate(bone_centres_m):
+        low, high = sorted((edges[i], edges[i + 1]))
+        inside = vertices[(vertices[:, 0] >= low) & (vertices[:, 0] <= high)]
+        half[i, 0] = (high - low) / 2
+        if len(inside):
+            half[i, 1:] = np.abs(inside[:, 1:] - centre[1:]).max(axis=0)
+        else:
+            half[i, 1:] = _BONE_HALF_WIDTH_BL * span
+    return half
+
+
+class _VideoAssets:
+    """Each top-view video logged once (static, under ``videos/``), with its frame timestamps."""
+
+    def __init__(self, recording: rr.RecordingStream) -> None:
+        self._recording = recording
+        self._entities: dict[Path, tuple[str, np.ndarray]] = {}
+
+    def entity(self, rollout: Rollout) -> tuple[str, np.ndarray]:
+        """(entity path, (F,) frame timestamps in ns) of the rollout's top video."""
+        key = Path(rollout.top_video).resolve()
+        if key not in self._entities:
+            base = f"{VIDEOS_ROOT}/{rollout.fish_id}/top"
+            taken = {entity for entity, _ in self._entities.values()}
+            path = base if base not in taken else f"{base}_{len(taken)}"
+            asset = rr.AssetVideo(path=key)
+            try:
+                timestamps = np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64)
+            except Exception as error:
+                raise ValueError(f"{key}: rerun cannot read this video's frames ({error}); it must be an "
+                                 "H.264 MP4 as v2sf_data.video writes them") from error
+            if not len(timestamps):
+                raise ValueError(f"{key}: the video has no frames")
+            self._recording.log(path, asset, static=True, strict=True)
+            self._entities[key] = (path, timestamps)
+        return self._entities[key]
+
+
+def _frame_timestamps(video_times_s: np.ndarray, frames_ns: np.ndarray) -> np.ndarray:
+    """The timestamp (ns) of the real frame nearest to each video time (s after the first frame)."""
+    target = frames_ns[0] + np.rint(np.asarray(video_times_s) * 1e9).astype(np.int64)
+    index = np.clip(np.searchsorted(frames_ns, target), 1, len(frames_ns) - 1)
+    earlier = np.abs(target - frames_ns[index - 1]) <= np.abs(frames_ns[index] - target)
+    return frames_ns[np.where(earlier, index - 1, index)] if len(frames_ns) > 1 else np.repeat(frames_ns, len(target))
+
+
+class _Episode:
+    """Everything of one roll-out, logged under its episode root."""
+
+    def __init__(self, recording: rr.RecordingStream, rollout: Rollout, videos: _VideoAssets) -> None:
+        self.rec, self.r, self.root, self.videos = recording, rollout, episode_root(rollout), videos
+        self.sim_time = rr.TimeColumn(TIMELINE, duration=np.asarray(rollout.t_s, dtype=float))
+        self.real_t_s = np.arange(len(rollout.real_xy_bl)) / CONTROL_RATE_HZ
+        self.real_time = rr.TimeColumn(TIMELINE, duration=self.real_t_s)
+
+    def _static(self, path: str, *archetypes: object) -> None:
+        for archetype in archetypes:
+            self.rec.log(f"{self.root}/{path}", archetype, static=True, strict=True)
+
+    def _columns(self, path: str, time: rr.TimeColumn, columns: object) -> None:
+        self.rec.send_columns(f"{self.root}/{path}", indexes=[time], columns=columns, strict=True)
+
+    def log(self) -> None:
+        self._video()
+        self._top_view()
+        self._scene()
+        self._curvature()
+        self._series()
+
+    def _video(self) -> None:
+        entity, frames_ns = self.videos.entity(self.r)
+        times = self.r.start_frame / CONTROL_RATE_HZ + self.real_t_s
+        stamps = _frame_timestamps(times, frames_ns)
+        self._columns(VIDEO, self.real_time,
+                      rr.VideoFrameReference.columns(timestamp=stamps, video_reference=[entity] * len(stamps)))
+
+    def _real_midlines(self) -> np.ndarray:
+        """(R, 20, 2) the real midline at each real sample (BL, episode frame; NaN where not clean)."""
+        r = self.r
+        return midline_from_curvature(r.real_curvature, r.real_xy_bl, r.real_heading_rad)
+
+    def _strips(self, path: str, time: rr.TimeColumn, lines: np.ndarray, colour: tuple[int, int, int],
+                radius: float, archetype: type) -> None:
+        """One strip ``lines[k]`` per row; a row whose line has NaN is logged empty (clears the last one)."""
+        valid = np.isfinite(lines).all(axis=(1, 2))
+        self._static(path, archetype.from_fields(colors=[colour], radii=[radius]))  # styling only: static strips would hide the rows
+        columns = archetype.columns(strips=list(lines[valid])).partition(valid.astype(int))
+        self._columns(path, time, columns)
+
+    def _top_view(self) -> None:
+        r, flip = self.r, _IMAGE_CONVENTION
+        self._static(TOP_REAL_PATH, rr.LineStrips2D([r.real_xy_bl * flip], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
+        self._static(TOP_SIM_PATH, rr.LineStrips2D([r.sim_xy_bl * flip], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
+        for path, time, xy, colour in ((TOP_REAL_POSITION, self.real_time, r.real_xy_bl, REAL_COLOUR),
+                                       (TOP_SIM_POSITION, self.sim_time, r.sim_xy_bl, SIM_COLOUR)):
+            self._static(path, rr.Points2D.from_fields(colors=[colour], radii=[POSITION_RADIUS_BL]))
+            self._columns(path, time, rr.Points2D.columns(positions=xy * flip))
+        self._strips(TOP_REAL_MIDLINE, self.real_time, self._real_midlines() * flip, REAL_COLOUR,
+                     MIDLINE_RADIUS_BL, rr.LineStrips2D)
+        bones_bl = r.bone_position_m[:, :, :2] / r.body_length_m
+        self._strips(TOP_SIM_BONES, self.sim_time, bones_bl * flip, SIM_COLOUR, MIDLINE_RADIUS_BL, rr.LineStrips2D)
+
+    def _scene(self) -> None:
+        r = self.r
+        flat = lambda xy: np.column_stack([xy, np.zeros(len(xy))])  # noqa: E731
+        self._static(SCENE_REAL_PATH, rr.LineStrips3D([flat(r.real_xy_bl)], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
+        self._static(SCENE_SIM_PATH, rr.LineStrips3D([flat(r.sim_xy_bl)], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
+        midlines = self._real_midlines()
+        midlines = np.concatenate([midlines, np.zeros(midlines.shape[:2] + (1,))], axis=2)
+        self._strips(SCENE_REAL_MIDLINE, self.real_time, midlines, REAL_COLOUR, MIDLINE_RADIUS_BL, rr.LineStrips3D)
+        self._static(BODY, rr.Transform3D(scale=1.0 / r.body_length_m))
+        self._columns(HEAD, self.sim_time, rr.Transform3D.columns(
+            translation=r.bone_position_m[:, 0], quaternion=_xyzw(r.bone_quaternion[:, 0])))
+        self._static(SKIN, rr.Transform3D(translation=-np.asarray(r.bone_centres_m[0], dtype=float)),
+                     rr.Asset3D(path=r.mesh))
+        half_sizes = _bone_half_sizes_m(r.mesh, np.asarray(r.bone_centres_m, dtype=float))
+        for bone, half in enumerate(half_sizes):
+            self._static(bone_path(bone), rr.Boxes3D(half_sizes=[half], colors=[BONE_COLOUR], fill_mode="solid"))
+            self._columns(bone_path(bone), self.sim_time, rr.Transform3D.columns(
+                translation=r.bone_position_m[:, bone], quaternion=_xyzw(r.bone_quaternion[:, bone])))
+
+    def _curvature(self) -> None:
+        r = self.r
+        names = [f"station {i} (xi {xi:.2f})" for i, xi in enumerate(STATIONS)]
+        visible = [i in VISIBLE_STATIONS for i in range(N_STATIONS)]
+        finite = [k[np.isfinite(k)] for k in (r.sim_curvature, r.real_curvature)]
+        peak = max([float(np.abs(k).max()) for k in finite if len(k)] or [1.0]) or 1.0
+        for path, kappa in ((KYMOGRAPH_SIM, r.sim_curvature), (KYMOGRAPH_REAL, r.real_curvature)):
+            data = np.nan_to_num(np.asarray(kappa, dtype=np.float32))
+            self._static(path, rr.Tensor(data, dim_names=["time", "station"], value_range=[-peak, peak]))
+        for path, time, kappa, colour in ((CURVATURE_SIM, self.sim_time, r.sim_curvature, SIM_COLOUR),
+                                          (CURVATURE_REAL, self.real_time, r.real_curvature, REAL_COLOUR)):
+            self._static(path, rr.SeriesLines(names=names, visible_series=visible,
+                                              colors=[_shade(colour, i) for i in range(N_STATIONS)]))
+            self._columns(path, time, rr.Scalars.columns(scalars=np.asarray(kappa, dtype=float).ravel())
+                          .partition(np.full(len(kappa), N_STATIONS)))
+
+    def _series(self) -> None:
+        r = self.r
+        values = {
+            "sim": (self.sim_time, SIM_COLOUR, {
+                "speed": _speed(r.sim_xy_bl, r.t_s), "phase": r.sim_phase_bl,
+                "heading": _unwrap_finite(r.sim_heading_rad)}),
+            "real": (self.real_time, REAL_COLOUR, {
+                "speed": _speed(r.real_xy_bl, self.real_t_s), "phase": _arc_length(r.real_xy_bl),
+                "heading": _unwrap_finite(r.real_heading_rad)}),
+        }
+        for source, (time, colour, quantities) in values.items():
+            for quantity in QUANTITIES:
+                path = f"{SERIES}/{quantity}/{source}"
+                self._static(path, rr.SeriesLines(names=[source], colors=[colour]))
+                self._columns(path, time, rr.Scalars.columns(scalars=np.asarray(quantities[quantity], dtype=float)))
+
+
+def _shade(colour: tuple[int, int, int], station: int) -> tuple[int, int, int]:
+    """``colour`` darkened towards the head: station 0 at 40%, the tail at 100%."""
+    weight = 0.4 + 0.6 * station / (N_STATIONS - 1)
+    return tuple(int(round(channel * weight)) for channel in colour)  # type: ignore[return-value]
+
+
+def episode_blueprint(rollout: Rollout) -> rrb.Container:
+    """One episode's tab: video and top view | 3D scene and kymographs | scalar series."""
+    root = episode_root(rollout)
+    series = [rrb.TimeSeriesView(origin=f"{root}/{SERIES}/{quantity}", name=f"{quantity} ({unit})")
+              for quantity, unit in zip(QUANTITIES, ("BL/s", "BL", "rad"))]
+    return rrb.Horizontal(
+        rrb.Vertical(
+            rrb.Spatial2DView(origin=f"{root}/{VIDEO}", name="real fish, top video"),
+            rrb.Spatial2DView(origin=f"{root}/top", name="top view (BL, episode frame)"),
+        ),
+        rrb.Vertical(
+            rrb.Spatial3DView(origin=f"{root}/scene", name="sim skin and bones vs real (BL)"),
+            rrb.Horizontal(
+                rrb.TensorView(origin=f"{root}/{KYMOGRAPH_SIM}", name="kymograph sim (kappa*BL)"),
+                rrb.TensorView(origin=f"{root}/{KYMOGRAPH_REAL}", name="kymograph real (kappa*BL)"),
+            ),
+        ),
+        rrb.Vertical(*series, rrb.TimeSeriesView(
+            origin=f"{root}/curvature/stations", name="kappa*BL per station (sim vs real)")),
+        name=f"{rollout.task} {rollout.fish_id} #{rollout.episode}",
+    )
+
+
+def blueprint(rollouts: Sequence[Rollout]) -> rrb.Blueprint:
+    """The default layout: one tab per episode (:func:`episode_blueprint`)."""
+    return rrb.Blueprint(rrb.Tabs(*[episode_blueprint(rollout) for rollout in rollouts]), collapse_panels=False)
+
+
+def log_rollouts(rollouts: Sequence[Rollout], out_path: str | os.PathLike, *,
+                 application_id: str = "video2swimfish") -> Path:
+    """Write the roll-outs ``rollouts`` to one rerun recording at ``out_path`` (``.rrd``).
+
+    The file is written under a temporary name and renamed when complete, so a failure
+    (a missing video or mesh: ``FileNotFoundError`` naming the file; a malformed
+    roll-out: ``ValueError`` naming the field) leaves nothing at ``out_path``. Returns
+    ``out_path``. Open it with :func:`open_command`.
+    """
+    out = Path(out_path)
+    rollouts = list(rollouts)
+    if not rollouts:
+        raise ValueError("no roll-outs to log; evaluate at least one episode first")
+    for rollout in rollouts:
+        _check_rollout(rollout)
+    _check_files(rollouts)
+    roots = [episode_root(rollout) for rollout in rollouts]
+    duplicated = sorted({root for root in roots if roots.count(root) > 1})
+    if duplicated:
+        raise ValueError(f"episodes logged twice: {duplicated}; pass each (task, fish, episode) once")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = partial_path(out)
+    recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+    try:
+        recording.save(partial, default_blueprint=blueprint(rollouts))
+        with recording:
+            videos = _VideoAssets(recording)
+            for rollout in rollouts:
+                _Episode(recording, rollout, videos).log()
+        os.replace(partial, out)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
+    return out

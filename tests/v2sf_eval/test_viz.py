@@ -1,0 +1,182 @@
+"""The rerun recording of roll-outs, read back with rerun's own reader."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+import trimesh
+
+from v2sf_data.contracts import CONTROL_DT_S, N_STATIONS, STATIONS, TRAJECTORY_FOLLOWING
+from v2sf_data.files import partial_path
+from v2sf_data.midline import curvature_of_chains, midline_heading
+from v2sf_data.video import VideoWriter
+from v2sf_eval import viz
+from v2sf_eval.rollout import Rollout
+
+N_STEPS = 60
+N_REAL = 50
+N_BONES = 4
+BODY_LENGTH_M = 0.2
+START_FRAME = 12
+VIDEO_FRAMES = START_FRAME + N_REAL + 8
+
+
+def _write_video(path: Path) -> Path:
+    with VideoWriter(path, 32, 24, 30.0) as writer:
+        for k in range(VIDEO_FRAMES):
+            frame = np.zeros((24, 32, 3), np.uint8)
+            frame[:, k % 32] = 255
+            writer.write(frame)
+    return path
+
+
+def _write_mesh(path: Path) -> Path:
+    box = trimesh.creation.box(extents=(BODY_LENGTH_M, 0.03, 0.04))
+    box.apply_translation((-BODY_LENGTH_M / 2 + 0.01, 0.0, 0.0))  # snout near x = 0.01, body along -x
+    path.write_bytes(box.export(file_type="glb"))
+    return path
+
+
+def _wave(t_s: np.ndarray, amplitude: float = 1.2, hz: float = 2.0) -> np.ndarray:
+    """(T, 20) travelling-wave kappa*BL growing towards the tail."""
+    return amplitude * (0.2 + 0.8 * STATIONS) * np.sin(2 * np.pi * (hz * t_s[:, None] - STATIONS))
+
+
+def make_rollout(tmp_path: Path, episode: int = 0, video: Path | None = None, mesh: Path | None = None) -> Rollout:
+    """A 2 s swim along a gentle arc: sim at 0.5 BL/s with bones trailing on the path, real at 0.6 BL/s."""
+    video = video or _write_video(tmp_path / "top.mp4")
+    mesh = mesh or _write_mesh(tmp_path / "mesh.glb")
+    t = np.arange(N_STEPS) * CONTROL_DT_S
+    turn = 0.2 * t
+    sim_xy_bl = 0.5 * np.column_stack([np.sin(turn) / 0.2, (1 - np.cos(turn)) / 0.2])
+    spacing_m = BODY_LENGTH_M / N_BONES
+    bone_centres_m = np.column_stack([-spacing_m * (np.arange(N_BONES) + 0.5), np.zeros(N_BONES), np.zeros(N_BONES)])
+    heading = np.column_stack([np.cos(turn), np.sin(turn)])
+    bone_position_m = (sim_xy_bl[:, None, :] * BODY_LENGTH_M
+                       + bone_centres_m[None, :, :1] * heading[:, None, :] + 0.3 * spacing_m)
+    bone_position_m = np.concatenate([bone_position_m, np.zeros((N_STEPS, N_BONES, 1))], axis=2)
+    yaw = turn[:, None] + 0.2 * np.sin(2 * np.pi * (2 * t[:, None] - np.arange(N_BONES) / N_BONES))
+    bone_quaternion = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=2)
+    real_t = np.arange(N_REAL) * CONTROL_DT_S
+    real_curvature = _wave(real_t, 1.5)
+    real_curvature[7] = np.nan                       # a frame the extraction did not keep
+    return Rollout(
+        task=TRAJECTORY_FOLLOWING, fish_id="catfish_002", species="catfish", episode=episode,
+        start_frame=START_FRAME, body_length_m=BODY_LENGTH_M, status="ok", reason="",
+        t_s=t, sim_xy_bl=sim_xy_bl, sim_heading_rad=turn, sim_curvature=_wave(t),
+        sim_phase_bl=0.5 * t, bone_position_m=bone_position_m, bone_quaternion=bone_quaternion,
+        real_xy_bl=np.column_stack([0.6 * real_t, 0.05 * np.sin(real_t)]),
+        real_heading_rad=0.05 * np.cos(real_t), real_curvature=real_curvature,
+        top_video=str(video), mesh=str(mesh), bone_centres_m=bone_centres_m,
+    )
+
+
+def _read_back(path: Path) -> tuple[dict[str, int], set[str], list[rr.chunk.Chunk]]:
+    """(rows on the episode timeline per entity, entities with static data, all chunks)."""
+    chunks = rr.chunk.RrdReader(path).stream().to_chunks()
+    rows: dict[str, int] = defaultdict(int)
+    static: set[str] = set()
+    for chunk in chunks:
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+        elif viz.TIMELINE in chunk.timeline_names:
+            rows[chunk.entity_path] += chunk.num_rows
+    return dict(rows), static, chunks
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Rollout], Path]:
+    tmp_path = tmp_path_factory.mktemp("viz")
+    first = make_rollout(tmp_path, episode=0)
+    second = replace(make_rollout(tmp_path, episode=3, video=Path(first.top_video), mesh=Path(first.mesh)),
+                     task="free_swimming", sim_phase_bl=np.zeros(N_STEPS))
+    out = viz.log_rollouts([first, second], tmp_path / "out" / "rollouts.rrd")
+    return [first, second], out
+
+
+def test_every_entity_has_one_row_per_step(recorded: tuple[list[Rollout], Path]) -> None:
+    rollouts, out = recorded
+    assert out.is_file() and not partial_path(out).exists()
+    rows, static, _ = _read_back(out)
+    for rollout in rollouts:
+        root = "/" + viz.episode_root(rollout)
+        per_real = [viz.VIDEO, viz.TOP_REAL_POSITION, viz.TOP_REAL_MIDLINE, viz.SCENE_REAL_MIDLINE, viz.CURVATURE_REAL]
+        per_sim = [viz.TOP_SIM_POSITION, viz.TOP_SIM_BONES, viz.HEAD, viz.CURVATURE_SIM]
+        per_sim += [viz.bone_path(bone) for bone in range(N_BONES)]
+        for quantity in viz.QUANTITIES:
+            per_real.append(f"{viz.SERIES}/{quantity}/real")
+            per_sim.append(f"{viz.SERIES}/{quantity}/sim")
+        for path in per_real:
+            assert rows.get(f"{root}/{path}") == N_REAL, path
+        for path in per_sim:
+            assert rows.get(f"{root}/{path}") == N_STEPS, path
+        for path in (viz.SKIN, viz.BODY, viz.KYMOGRAPH_SIM, viz.KYMOGRAPH_REAL, viz.TOP_REAL_PATH,
+                     viz.TOP_SIM_PATH, viz.SCENE_REAL_PATH, viz.SCENE_SIM_PATH, viz.bone_path(0)):
+            assert f"{root}/{path}" in static, path
+    # the one video file shared by both episodes is logged once
+    assert [entity for entity in static if entity.startswith(f"/{viz.VIDEOS_ROOT}/")] == ["/videos/catfish_002/top"]
+    assert len(rr.chunk.RrdReader(out).blueprints()) == 1
+
+
+def test_frame_references_land_on_real_frames(recorded: tuple[list[Rollout], Path]) -> None:
+    rollouts, out = recorded
+    _, _, chunks = _read_back(out)
+    frames_ns = rr.AssetVideo(path=rollouts[0].top_video).read_frame_timestamps_nanos()
+    assert len(frames_ns) == VIDEO_FRAMES
+    video_entity = "/" + viz.episode_root(rollouts[0]) + "/" + viz.VIDEO
+    batches = [chunk.to_record_batch() for chunk in chunks if chunk.entity_path == video_entity]
+    column = next(name for name in batches[0].schema.names if name.endswith("timestamp"))
+    stamps = np.concatenate([np.concatenate(batch.column(column).to_pylist()) for batch in batches])
+    np.testing.assert_array_equal(np.sort(stamps), frames_ns[START_FRAME:START_FRAME + N_REAL])
+
+
+def test_midline_from_curvature_is_one_body_length_with_the_given_curvature_and_pose() -> None:
+    t = np.arange(5) * 0.1
+    kappa = _wave(t)
+    centre, heading = np.array([[0.3, -0.2]] * 5), np.linspace(-1.0, 2.0, 5)
+    lines = viz.midline_from_curvature(kappa, centre, heading)
+    assert lines.shape == (5, N_STATIONS, 2)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(lines, axis=1), axis=2).sum(axis=1), 1.0, rtol=2e-3)
+    np.testing.assert_allclose(lines.mean(axis=1), centre, atol=1e-12)
+    np.testing.assert_allclose(midline_heading(lines), heading, atol=1e-9)
+    np.testing.assert_allclose(curvature_of_chains(lines, 1.0)[:, 2:-2], kappa[:, 2:-2], atol=0.15)
+    with pytest.raises(ValueError, match="kappa_bl"):
+        viz.midline_from_curvature(kappa[:, :5], centre, heading)
+
+
+@pytest.mark.parametrize("missing", ["top_video", "mesh"])
+def test_a_missing_file_is_named_and_nothing_is_left(tmp_path: Path, missing: str) -> None:
+    rollout = make_rollout(tmp_path)
+    gone = tmp_path / f"gone-{missing}"
+    out = tmp_path / "out.rrd"
+    with pytest.raises(FileNotFoundError, match=str(gone)):
+        viz.log_rollouts([replace(rollout, **{missing: str(gone)})], out)
+    assert not out.exists() and not partial_path(out).exists()
+
+
+def test_a_failure_while_writing_leaves_nothing(tmp_path: Path) -> None:
+    rollout = make_rollout(tmp_path)
+    (tmp_path / "not_a_video.mp4").write_bytes(b"not a video")
+    out = tmp_path / "out.rrd"
+    with pytest.raises(ValueError, match="not_a_video.mp4"):
+        viz.log_rollouts([replace(rollout, top_video=str(tmp_path / "not_a_video.mp4"))], out)
+    assert not out.exists() and not partial_path(out).exists()
+
+
+def test_malformed_rollouts_are_refused(tmp_path: Path) -> None:
+    rollout = make_rollout(tmp_path)
+    with pytest.raises(ValueError, match="sim_curvature"):
+        viz.log_rollouts([replace(rollout, sim_curvature=rollout.sim_curvature[:, :5])], tmp_path / "x.rrd")
+    with pytest.raises(ValueError, match="twice"):
+        viz.log_rollouts([rollout, rollout], tmp_path / "x.rrd")
+    with pytest.raises(ValueError, match="no roll-outs"):
+        viz.log_rollouts([], tmp_path / "x.rrd")
+
+
+def test_open_command_quotes_the_path() -> None:
+    assert viz.open_command(Path("runs/a b.rrd")) == "rerun 'runs/a b.rrd'"
