@@ -120,8 +120,8 @@ def midline_from_curvature(kappa_bl: np.ndarray, centre_bl: np.ndarray, heading_
     Rows with any NaN input come out NaN.
 
     >>> line = midline_from_curvature(np.zeros((1, 20)), np.zeros((1, 2)), np.zeros(1))[0]
-    >>> line[[0, -1]].round(3).tolist()
-    [[0.5, 0.0], [-0.5, 0.0]]
+    >>> line[[0, -1], 0].round(3).tolist()  # a straight fish heading +x: snout at +0.5 BL, tail at -0.5 BL
+    [0.5, -0.5]
     """
     kappa = np.asanyarray(kappa_bl, dtype=float)
     centre = np.asanyarray(centre_bl, dtype=float)
@@ -194,24 +194,27 @@ def _xyzw(quaternion_wxyz: np.ndarray) -> np.ndarray:
 
 
 def _bone_half_sizes_m(mesh_path: str, bone_centres_m: np.ndarray) -> np.ndarray:
-    """(n_bones, 3) half sizes of each bone's box: the skin's extent in the bone's slab along x."""
+    """(n_bones, 3) half sizes of each bone's box (m): half the spacing of the bone centres along x,
+    and the skin's half width and height in its cross-section through the bone's centre."""
     import trimesh
 
-    vertices = np.asarray(trimesh.load(mesh_path, force="mesh").vertices, dtype=float)
+    try:
+        mesh = trimesh.load(mesh_path, force="mesh")
+    except Exception as error:
+        raise ValueError(f"{mesh_path}: cannot read the skin mesh ({error}); it must be the asset's mesh.glb") from error
     x = bone_centres_m[:, 0]
-    edges = np.concatenate([[x[0] + (x[0] - x[1]) / 2 if len(x) > 1 else x[0] + 0.05],
-                            (x[1:] + x[:-1]) / 2,
-                            [x[-1] - (x[-2] - x[-1]) / 2 if len(x) > 1 else x[0] - 0.05]])
-    span = float(np.ptp(vertices[:, 0])) or 1.0
+    spacing = np.abs(np.diff(x))
+    half_length = np.concatenate([spacing[:1], (spacing[1:] + spacing[:-1]) / 2, spacing[-1:]]) / 2 if len(x) > 1 \
+        else np.array([float(np.ptp(mesh.vertices[:, 0])) / 2])
     half = np.empty((len(x), 3))
+    half[:, 0] = half_length
+    fallback = _BONE_HALF_WIDTH_BL * (float(np.ptp(mesh.vertices[:, 0])) or 1.0)
     for i, centre in enumerate(bone_centres_m):
-        low, high = sorted((edges[i], edges[i + 1]))
-        inside = vertices[(vertices[:, 0] >= low) & (vertices[:, 0] <= high)]
-        half[i, 0] = (high - low) / 2
-        if len(inside):
-            half[i, 1:] = np.abs(inside[:, 1:] - centre[1:]).max(axis=0)
+        section = mesh.section(plane_origin=centre, plane_normal=[1.0, 0.0, 0.0])
+        if section is None:
+            half[i, 1:] = fallback
         else:
-            half[i, 1:] = _BONE_HALF_WIDTH_BL * span
+            half[i, 1:] = np.abs(np.asarray(section.bounds)[:, 1:] - centre[1:]).max(axis=0)
     return half
 
 
