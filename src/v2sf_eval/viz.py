@@ -56,6 +56,7 @@ EPISODES_ROOT = "episodes"
 VIDEOS_ROOT = "videos"
 
 # entity paths relative to an episode's root
+INFO = "info"
 VIDEO = "video"
 TOP_REAL_PATH = "top/real/path"
 TOP_REAL_POSITION = "top/real/position"
@@ -156,8 +157,9 @@ def _check_rollout(rollout: Rollout) -> None:
         got = np.shape(getattr(rollout, name))
         if got != shape:
             raise ValueError(f"roll-out {episode_root(rollout)}: {name} must have shape {shape}, got {got}")
-    if t < 1 or r < 1 or n_bones < 1:
-        raise ValueError(f"roll-out {episode_root(rollout)} is empty: {t} steps, {r} real samples, {n_bones} bones")
+    if r < 1 or n_bones < 1:
+        raise ValueError(f"roll-out {episode_root(rollout)} has {r} real samples and {n_bones} bones; "
+                         "it needs at least one of each (zero simulated steps is fine: a failed episode)")
 
 
 def _check_files(rollouts: Sequence[Rollout]) -> None:
@@ -234,7 +236,7 @@ class _VideoAssets:
             path = base if base not in taken else f"{base}_{len(taken)}"
             asset = rr.AssetVideo(path=key)
             try:
-                timestamps = np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64)
+                timestamps = np.unique(np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64))
             except Exception as error:
                 raise ValueError(f"{key}: rerun cannot read this video's frames ({error}); it must be an "
                                  "H.264 MP4 as v2sf_data.video writes them") from error
@@ -246,11 +248,20 @@ class _VideoAssets:
 
 
 def _frame_timestamps(video_times_s: np.ndarray, frames_ns: np.ndarray) -> np.ndarray:
-    """The timestamp (ns) of the real frame nearest to each video time (s after the first frame)."""
-    target = frames_ns[0] + np.rint(np.asarray(video_times_s) * 1e9).astype(np.int64)
-    index = np.clip(np.searchsorted(frames_ns, target), 1, len(frames_ns) - 1)
-    earlier = np.abs(target - frames_ns[index - 1]) <= np.abs(frames_ns[index] - target)
-    return frames_ns[np.where(earlier, index - 1, index)] if len(frames_ns) > 1 else np.repeat(frames_ns, len(target))
+    """The timestamp (ns) of the frame nearest to each video time ``video_times_s (N,)`` (s after the
+    first frame), among the video's sorted frame timestamps ``frames_ns (F,)``; times past the end get
+    the last frame."""
+    target = frames_ns[0] + np.rint(np.asarray(video_times_s, dtype=float) * 1e9).astype(np.int64)
+    if len(frames_ns) == 1:
+        return np.repeat(frames_ns, len(target))
+    after = np.clip(np.searchsorted(frames_ns, target), 1, len(frames_ns) - 1)
+    earlier = np.abs(target - frames_ns[after - 1]) <= np.abs(frames_ns[after] - target)
+    return frames_ns[np.where(earlier, after - 1, after)]
+
+
+def _on_floor(xy: np.ndarray) -> np.ndarray:
+    """(N, 3) the points ``xy (N, 2)`` at z = 0."""
+    return np.column_stack([xy, np.zeros(len(xy))])
 
 
 class _Episode:
@@ -267,14 +278,25 @@ class _Episode:
             self.rec.log(f"{self.root}/{path}", archetype, static=True, strict=True)
 
     def _columns(self, path: str, time: rr.TimeColumn, columns: object) -> None:
+        if not len(time.as_arrow_array()):
+            return  # a failed episode with no simulated step: nothing to send
         self.rec.send_columns(f"{self.root}/{path}", indexes=[time], columns=columns, strict=True)
 
     def log(self) -> None:
+        self._info()
         self._video()
         self._top_view()
         self._scene()
         self._curvature()
         self._series()
+
+    def _info(self) -> None:
+        r = self.r
+        lines = [f"**{r.task}** · `{r.fish_id}` ({r.species}) · episode {r.episode}",
+                 f"status: **{r.status}**" + (f" ({r.reason})" if r.reason else ""),
+                 f"{len(r.t_s)} simulated steps, {len(r.real_xy_bl)} real samples from frame {r.start_frame}",
+                 f"body length {r.body_length_m:.4f} m; real in blue, simulated in orange"]
+        self._static(INFO, rr.TextDocument("\n\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
     def _video(self) -> None:
         entity, frames_ns = self.videos.entity(self.r)
@@ -311,9 +333,8 @@ class _Episode:
 
     def _scene(self) -> None:
         r = self.r
-        flat = lambda xy: np.column_stack([xy, np.zeros(len(xy))])  # noqa: E731
-        self._static(SCENE_REAL_PATH, rr.LineStrips3D([flat(r.real_xy_bl)], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
-        self._static(SCENE_SIM_PATH, rr.LineStrips3D([flat(r.sim_xy_bl)], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
+        self._static(SCENE_REAL_PATH, rr.LineStrips3D([_on_floor(r.real_xy_bl)], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
+        self._static(SCENE_SIM_PATH, rr.LineStrips3D([_on_floor(r.sim_xy_bl)], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
         midlines = self._real_midlines()
         midlines = np.concatenate([midlines, np.zeros(midlines.shape[:2] + (1,))], axis=2)
         self._strips(SCENE_REAL_MIDLINE, self.real_time, midlines, REAL_COLOUR, MIDLINE_RADIUS_BL, rr.LineStrips3D)
@@ -374,8 +395,10 @@ def episode_blueprint(rollout: Rollout) -> rrb.Container:
               for quantity, unit in zip(QUANTITIES, ("BL/s", "BL", "rad"))]
     return rrb.Horizontal(
         rrb.Vertical(
+            rrb.TextDocumentView(origin=f"{root}/{INFO}", name="episode"),
             rrb.Spatial2DView(origin=f"{root}/{VIDEO}", name="real fish, top video"),
             rrb.Spatial2DView(origin=f"{root}/top", name="top view (BL, episode frame)"),
+            row_shares=[1, 4, 4],
         ),
         rrb.Vertical(
             rrb.Spatial3DView(origin=f"{root}/scene", name="sim skin and bones vs real (BL)"),
@@ -392,7 +415,7 @@ def episode_blueprint(rollout: Rollout) -> rrb.Container:
 
 def blueprint(rollouts: Sequence[Rollout]) -> rrb.Blueprint:
     """The default layout: one tab per episode (:func:`episode_blueprint`)."""
-    return rrb.Blueprint(rrb.Tabs(*[episode_blueprint(rollout) for rollout in rollouts]), collapse_panels=False)
+    return rrb.Blueprint(rrb.Tabs(*[episode_blueprint(rollout) for rollout in rollouts]))
 
 
 def log_rollouts(rollouts: Sequence[Rollout], out_path: str | os.PathLike, *,

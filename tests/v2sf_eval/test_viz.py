@@ -26,9 +26,9 @@ START_FRAME = 12
 VIDEO_FRAMES = START_FRAME + N_REAL + 8
 
 
-def _write_video(path: Path) -> Path:
-    with VideoWriter(path, 32, 24, 30.0) as writer:
-        for k in range(VIDEO_FRAMES):
+def _write_video(path: Path, fps: float = 30.0) -> Path:
+    with VideoWriter(path, 32, 24, fps) as writer:
+        for k in range(round(VIDEO_FRAMES * fps / 30.0)):
             frame = np.zeros((24, 32, 3), np.uint8)
             frame[:, k % 32] = 255
             writer.write(frame)
@@ -89,6 +89,17 @@ def _read_back(path: Path) -> tuple[dict[str, int], set[str], list[rr.chunk.Chun
     return dict(rows), static, chunks
 
 
+def _video_stamps(path: Path, entity: str) -> np.ndarray:
+    """(N,) the frame timestamps (ns) the video entity ``entity`` references, in time order."""
+    chunks = [chunk for chunk in rr.chunk.RrdReader(path).stream().to_chunks() if chunk.entity_path == entity]
+    rows = []
+    for batch in (chunk.to_record_batch() for chunk in chunks):
+        column = next(name for name in batch.schema.names if name.endswith("timestamp"))
+        rows += zip(batch.column(viz.TIMELINE).cast("int64").to_pylist(),
+                    [value[0] for value in batch.column(column).to_pylist()])
+    return np.array([stamp for _, stamp in sorted(rows)], dtype=np.int64)
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[Rollout], Path]:
     tmp_path = tmp_path_factory.mktemp("viz")
@@ -125,14 +136,30 @@ def test_every_entity_has_one_row_per_step(recorded: tuple[list[Rollout], Path])
 
 def test_frame_references_land_on_real_frames(recorded: tuple[list[Rollout], Path]) -> None:
     rollouts, out = recorded
-    _, _, chunks = _read_back(out)
     frames_ns = rr.AssetVideo(path=rollouts[0].top_video).read_frame_timestamps_nanos()
     assert len(frames_ns) == VIDEO_FRAMES
-    video_entity = "/" + viz.episode_root(rollouts[0]) + "/" + viz.VIDEO
-    batches = [chunk.to_record_batch() for chunk in chunks if chunk.entity_path == video_entity]
-    column = next(name for name in batches[0].schema.names if name.endswith("timestamp"))
-    stamps = np.concatenate([np.concatenate(batch.column(column).to_pylist()) for batch in batches])
-    np.testing.assert_array_equal(np.sort(stamps), frames_ns[START_FRAME:START_FRAME + N_REAL])
+    stamps = _video_stamps(out, "/" + viz.episode_root(rollouts[0]) + "/" + viz.VIDEO)
+    np.testing.assert_array_equal(stamps, frames_ns[START_FRAME:START_FRAME + N_REAL])
+
+
+def test_frame_references_follow_the_video_clock_at_another_frame_rate(tmp_path: Path) -> None:
+    rollout = make_rollout(tmp_path, video=_write_video(tmp_path / "top60.mp4", fps=60.0))
+    out = viz.log_rollouts([rollout], tmp_path / "r.rrd")
+    frames_ns = rr.AssetVideo(path=rollout.top_video).read_frame_timestamps_nanos()
+    stamps = _video_stamps(out, "/" + viz.episode_root(rollout) + "/" + viz.VIDEO)
+    np.testing.assert_array_equal(stamps, frames_ns[2 * START_FRAME:2 * (START_FRAME + N_REAL):2])
+
+
+def test_a_failed_episode_without_steps_still_shows_the_real_fish(tmp_path: Path) -> None:
+    rollout = make_rollout(tmp_path)
+    failed = replace(rollout, status="failed", reason="policy raised", t_s=rollout.t_s[:0],
+                     sim_xy_bl=rollout.sim_xy_bl[:0], sim_heading_rad=rollout.sim_heading_rad[:0],
+                     sim_curvature=rollout.sim_curvature[:0], sim_phase_bl=rollout.sim_phase_bl[:0],
+                     bone_position_m=rollout.bone_position_m[:0], bone_quaternion=rollout.bone_quaternion[:0])
+    rows, static, _ = _read_back(viz.log_rollouts([failed], tmp_path / "f.rrd"))
+    root = "/" + viz.episode_root(failed)
+    assert rows[f"{root}/{viz.VIDEO}"] == N_REAL and rows[f"{root}/{viz.TOP_REAL_MIDLINE}"] == N_REAL
+    assert f"{root}/{viz.HEAD}" not in rows and f"{root}/{viz.INFO}" in static
 
 
 def test_midline_from_curvature_is_one_body_length_with_the_given_curvature_and_pose() -> None:
