@@ -224,3 +224,20 @@ def test_bone_boxes_follow_the_skin_and_the_skin_sits_on_the_head_bone(recorded:
     np.testing.assert_allclose(static_value(viz.SKIN, "Transform3D:translation"), [-rollouts[0].bone_centres_m[0]], atol=1e-7)
     assert static_value(viz.SKIN, "Asset3D:blob").size > 0
     np.testing.assert_allclose(static_value(viz.BODY, "Transform3D:scale"), [[1 / BODY_LENGTH_M] * 3], rtol=1e-6)
+
+
+def test_every_view_of_the_blueprint_shows_logged_entities(recorded: tuple[list[Rollout], Path]) -> None:
+    rollouts, out = recorded
+    reader = rr.chunk.RrdReader(out)
+    entities = {chunk.entity_path for chunk in reader.stream().to_chunks()}
+    origins, tabs = [], []
+    for chunk in reader.stream(store=reader.blueprints()[0]).to_chunks():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            origins += [value[0] for value in batch.column("ViewBlueprint:space_origin").to_pylist()]
+        if "ContainerBlueprint:display_name" in batch.schema.names:
+            tabs += [value[0] for value in batch.column("ContainerBlueprint:display_name").to_pylist() if value]
+    assert len(origins) == 10 * len(rollouts)  # info, video, top, scene, 2 kymographs, 3 series, stations
+    for origin in origins:
+        assert any(entity == f"/{origin}" or entity.startswith(f"/{origin}/") for entity in entities), origin
+    assert {f"{rollout.task} {rollout.fish_id} #{rollout.episode}" for rollout in rollouts} <= set(tabs)
