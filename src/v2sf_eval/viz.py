@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import trimesh
 
 from v2sf_data.contracts import CONTROL_RATE_HZ, N_STATIONS, STATIONS
 from v2sf_data.files import partial_path
@@ -58,23 +59,26 @@ VIDEOS_ROOT = "videos"
 # entity paths relative to an episode's root
 INFO = "info"
 VIDEO = "video"
-TOP_REAL_PATH = "top/real/path"
-TOP_REAL_POSITION = "top/real/position"
-TOP_REAL_MIDLINE = "top/real/midline"
-TOP_SIM_PATH = "top/sim/path"
-TOP_SIM_POSITION = "top/sim/position"
-TOP_SIM_BONES = "top/sim/bones"
-SCENE_REAL_PATH = "scene/real/path"
-SCENE_REAL_MIDLINE = "scene/real/midline"
-SCENE_SIM_PATH = "scene/sim/path"
-BODY = "scene/body"
-HEAD = "scene/body/head"
-SKIN = "scene/body/head/skin"
-BONES = "scene/body/bones"
+TOP = "top"
+TOP_REAL_PATH = f"{TOP}/real/path"
+TOP_REAL_POSITION = f"{TOP}/real/position"
+TOP_REAL_MIDLINE = f"{TOP}/real/midline"
+TOP_SIM_PATH = f"{TOP}/sim/path"
+TOP_SIM_POSITION = f"{TOP}/sim/position"
+TOP_SIM_BONES = f"{TOP}/sim/bones"
+SCENE = "scene"
+SCENE_REAL_PATH = f"{SCENE}/real/path"
+SCENE_REAL_MIDLINE = f"{SCENE}/real/midline"
+SCENE_SIM_PATH = f"{SCENE}/sim/path"
+BODY = f"{SCENE}/body"
+HEAD = f"{BODY}/head"
+SKIN = f"{HEAD}/skin"
+BONES = f"{BODY}/bones"
 KYMOGRAPH_SIM = "curvature/kymograph/sim"
 KYMOGRAPH_REAL = "curvature/kymograph/real"
-CURVATURE_SIM = "curvature/stations/sim"
-CURVATURE_REAL = "curvature/stations/real"
+CURVATURE = "curvature/stations"
+CURVATURE_SIM = f"{CURVATURE}/sim"
+CURVATURE_REAL = f"{CURVATURE}/real"
 SERIES = "series"
 QUANTITIES: tuple[str, ...] = ("speed", "phase", "heading")
 """Scalar series under ``series/<quantity>/{sim,real}``: BL/s, BL, rad."""
@@ -89,8 +93,8 @@ VISIBLE_STATIONS: tuple[int, ...] = (5, 10, 15, 19)
 """Stations whose kappa*BL series are shown by default (the others can be switched on)."""
 _IMAGE_CONVENTION = np.array([1.0, -1.0])
 """(x, y) -> (x, -y): episode-frame points drawn as the top-view video shows them."""
-_BONE_HALF_WIDTH_BL = 0.04
-"""Half width and height of a bone's box where the mesh has no vertex in its slab (BL)."""
+_BONE_HALF_WIDTH = 0.04
+"""Half width and height of a bone's box where the skin has no cross-section there (fraction of the skin's length)."""
 
 
 def bone_path(index: int) -> str:
@@ -196,26 +200,25 @@ def _xyzw(quaternion_wxyz: np.ndarray) -> np.ndarray:
 
 
 def _bone_half_sizes_m(mesh_path: str, bone_centres_m: np.ndarray) -> np.ndarray:
-    """(n_bones, 3) half sizes of each bone's box (m): half the spacing of the bone centres along x,
-    and the skin's half width and height in its cross-section through the bone's centre."""
-    import trimesh
-
+    """(n_bones, 3) half sizes of each bone's box (m): along x half the spacing of the bone centres
+    (``bone_centres_m (n_bones, 3)``, canonical frame), across it the skin's half width and height in
+    its cross-section through the bone's centre."""
     try:
         mesh = trimesh.load(mesh_path, force="mesh")
     except Exception as error:
-        raise ValueError(f"{mesh_path}: cannot read the skin mesh ({error}); it must be the asset's mesh.glb") from error
+        raise ValueError(f"{mesh_path}: cannot read the skin mesh ({error}); "
+                         "it must be the fish asset's mesh.glb") from error
+    mesh_length = float(np.ptp(mesh.vertices[:, 0])) or 1.0
     x = bone_centres_m[:, 0]
-    spacing = np.abs(np.diff(x))
-    half_length = np.concatenate([spacing[:1], (spacing[1:] + spacing[:-1]) / 2, spacing[-1:]]) / 2 if len(x) > 1 \
-        else np.array([float(np.ptp(mesh.vertices[:, 0])) / 2])
-    half = np.empty((len(x), 3))
-    half[:, 0] = half_length
-    fallback = _BONE_HALF_WIDTH_BL * (float(np.ptp(mesh.vertices[:, 0])) or 1.0)
+    if len(x) > 1:
+        spacing = np.abs(np.diff(x))
+        half_length = np.concatenate([spacing[:1], (spacing[1:] + spacing[:-1]) / 2, spacing[-1:]]) / 2
+    else:
+        half_length = np.array([mesh_length / 2])
+    half = np.column_stack([half_length, np.full((len(x), 2), _BONE_HALF_WIDTH * mesh_length)])
     for i, centre in enumerate(bone_centres_m):
         section = mesh.section(plane_origin=centre, plane_normal=[1.0, 0.0, 0.0])
-        if section is None:
-            half[i, 1:] = fallback
-        else:
+        if section is not None:
             half[i, 1:] = np.abs(np.asarray(section.bounds)[:, 1:] - centre[1:]).max(axis=0)
     return half
 
@@ -314,14 +317,15 @@ class _Episode:
                 radius: float, archetype: type) -> None:
         """One strip ``lines[k]`` per row; a row whose line has NaN is logged empty (clears the last one)."""
         valid = np.isfinite(lines).all(axis=(1, 2))
-        self._static(path, archetype.from_fields(colors=[colour], radii=[radius]))  # styling only: static strips would hide the rows
+        # styling only: static strips would hide the per-row ones
+        self._static(path, archetype.from_fields(colors=[colour], radii=[radius]))
         columns = archetype.columns(strips=list(lines[valid])).partition(valid.astype(int))
         self._columns(path, time, columns)
 
     def _top_view(self) -> None:
         r, flip = self.r, _IMAGE_CONVENTION
-        self._static(TOP_REAL_PATH, rr.LineStrips2D([r.real_xy_bl * flip], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
-        self._static(TOP_SIM_PATH, rr.LineStrips2D([r.sim_xy_bl * flip], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
+        for path, xy, colour in ((TOP_REAL_PATH, r.real_xy_bl, REAL_COLOUR), (TOP_SIM_PATH, r.sim_xy_bl, SIM_COLOUR)):
+            self._static(path, rr.LineStrips2D([xy * flip], colors=[colour], radii=PATH_RADIUS_BL))
         for path, time, xy, colour in ((TOP_REAL_POSITION, self.real_time, r.real_xy_bl, REAL_COLOUR),
                                        (TOP_SIM_POSITION, self.sim_time, r.sim_xy_bl, SIM_COLOUR)):
             self._static(path, rr.Points2D.from_fields(colors=[colour], radii=[POSITION_RADIUS_BL]))
@@ -333,8 +337,9 @@ class _Episode:
 
     def _scene(self) -> None:
         r = self.r
-        self._static(SCENE_REAL_PATH, rr.LineStrips3D([_on_floor(r.real_xy_bl)], colors=[REAL_COLOUR], radii=PATH_RADIUS_BL))
-        self._static(SCENE_SIM_PATH, rr.LineStrips3D([_on_floor(r.sim_xy_bl)], colors=[SIM_COLOUR], radii=PATH_RADIUS_BL))
+        for path, xy, colour in ((SCENE_REAL_PATH, r.real_xy_bl, REAL_COLOUR),
+                                 (SCENE_SIM_PATH, r.sim_xy_bl, SIM_COLOUR)):
+            self._static(path, rr.LineStrips3D([_on_floor(xy)], colors=[colour], radii=PATH_RADIUS_BL))
         midlines = self._real_midlines()
         midlines = np.concatenate([midlines, np.zeros(midlines.shape[:2] + (1,))], axis=2)
         self._strips(SCENE_REAL_MIDLINE, self.real_time, midlines, REAL_COLOUR, MIDLINE_RADIUS_BL, rr.LineStrips3D)
@@ -397,18 +402,18 @@ def episode_blueprint(rollout: Rollout) -> rrb.Container:
         rrb.Vertical(
             rrb.TextDocumentView(origin=f"{root}/{INFO}", name="episode"),
             rrb.Spatial2DView(origin=f"{root}/{VIDEO}", name="real fish, top video"),
-            rrb.Spatial2DView(origin=f"{root}/top", name="top view (BL, episode frame)"),
+            rrb.Spatial2DView(origin=f"{root}/{TOP}", name="top view (BL, episode frame)"),
             row_shares=[1, 4, 4],
         ),
         rrb.Vertical(
-            rrb.Spatial3DView(origin=f"{root}/scene", name="sim skin and bones vs real (BL)"),
+            rrb.Spatial3DView(origin=f"{root}/{SCENE}", name="sim skin and bones vs real (BL)"),
             rrb.Horizontal(
                 rrb.TensorView(origin=f"{root}/{KYMOGRAPH_SIM}", name="kymograph sim (kappa*BL)"),
                 rrb.TensorView(origin=f"{root}/{KYMOGRAPH_REAL}", name="kymograph real (kappa*BL)"),
             ),
         ),
-        rrb.Vertical(*series, rrb.TimeSeriesView(
-            origin=f"{root}/curvature/stations", name="kappa*BL per station (sim vs real)")),
+        rrb.Vertical(*series, rrb.TimeSeriesView(origin=f"{root}/{CURVATURE}",
+                                                 name="kappa*BL per station (sim vs real)")),
         name=f"{rollout.task} {rollout.fish_id} #{rollout.episode}",
     )
 

@@ -215,13 +215,15 @@ def test_bone_boxes_follow_the_skin_and_the_skin_sits_on_the_head_bone(recorded:
     _, _, chunks = _read_back(out)
 
     def static_value(path: str, component: str) -> np.ndarray:
-        batches = [chunk.to_record_batch() for chunk in chunks if chunk.entity_path == f"{root}/{path}" and chunk.is_static]
+        batches = [chunk.to_record_batch() for chunk in chunks
+                   if chunk.entity_path == f"{root}/{path}" and chunk.is_static]
         batch = next(batch for batch in batches if component in batch.schema.names)
         return np.asarray(batch.column(component).to_pylist()[0], dtype=float)
 
     # the box mesh is 0.03 m wide and 0.04 m high; bones are 0.05 m apart
     np.testing.assert_allclose(static_value(viz.bone_path(1), "Boxes3D:half_sizes"), [[0.025, 0.015, 0.02]], atol=1e-6)
-    np.testing.assert_allclose(static_value(viz.SKIN, "Transform3D:translation"), [-rollouts[0].bone_centres_m[0]], atol=1e-7)
+    np.testing.assert_allclose(static_value(viz.SKIN, "Transform3D:translation"), [-rollouts[0].bone_centres_m[0]],
+                               atol=1e-7)
     assert static_value(viz.SKIN, "Asset3D:blob").size > 0
     np.testing.assert_allclose(static_value(viz.BODY, "Transform3D:scale"), [[1 / BODY_LENGTH_M] * 3], rtol=1e-6)
 
