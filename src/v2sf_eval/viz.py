@@ -6,6 +6,8 @@ under ``episodes/<task>/<fish_id>/<episode>/``, all on one timeline, ``episode_t
 the simulated steps at ``Rollout.t_s``). Per episode (entity paths relative to the
 episode root, all named once below):
 
+``info``
+    A Markdown summary: task, fish, episode, status and failure reason, step counts.
 ``video``
     The real fish's top-view video: frame references into the MP4 asset, logged once
     per video file under ``videos/<fish_id>/top`` (the file's own H.264, never
@@ -429,10 +431,14 @@ def log_rollouts(rollouts: Sequence[Rollout], out_path: str | os.PathLike, *,
 
     The file is written under a temporary name and renamed when complete, so a failure
     (a missing video or mesh: ``FileNotFoundError`` naming the file; a malformed
-    roll-out: ``ValueError`` naming the field) leaves nothing at ``out_path``. Returns
-    ``out_path``. Open it with :func:`open_command`.
+    roll-out: ``ValueError`` naming the field; an unreadable video or mesh: ``ValueError``
+    naming the file) leaves ``out_path`` as it was and no partial file. A roll-out with
+    no simulated step (a failed episode) logs the real fish only. Returns ``out_path``;
+    open it with :func:`open_command`.
     """
     out = Path(out_path)
+    if out.suffix != ".rrd":
+        raise ValueError(f"out_path must end in .rrd (the rerun viewer opens recordings by it), got {out}")
     rollouts = list(rollouts)
     if not rollouts:
         raise ValueError("no roll-outs to log; evaluate at least one episode first")

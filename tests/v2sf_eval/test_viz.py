@@ -203,6 +203,9 @@ def test_malformed_rollouts_are_refused(tmp_path: Path) -> None:
         viz.log_rollouts([rollout, rollout], tmp_path / "x.rrd")
     with pytest.raises(ValueError, match="no roll-outs"):
         viz.log_rollouts([], tmp_path / "x.rrd")
+    with pytest.raises(ValueError, match=r"\.rrd"):
+        viz.log_rollouts([rollout], tmp_path / "x.mp4")
+    assert not list(tmp_path.glob("*.rrd")) and not list(tmp_path.glob(".*partial"))
 
 
 def test_open_command_quotes_the_path() -> None:
