@@ -184,6 +184,10 @@ def test_a_missing_file_is_named_and_nothing_is_left(tmp_path: Path, missing: st
     with pytest.raises(FileNotFoundError, match=str(gone)):
         viz.log_rollouts([replace(rollout, **{missing: str(gone)})], out)
     assert not out.exists() and not partial_path(out).exists()
+    out.write_bytes(b"an earlier recording")
+    with pytest.raises(FileNotFoundError, match=str(gone)):
+        viz.log_rollouts([replace(rollout, **{missing: str(gone)})], out)
+    assert out.read_bytes() == b"an earlier recording" and not partial_path(out).exists()
 
 
 def test_a_failure_while_writing_leaves_nothing(tmp_path: Path) -> None:
