@@ -86,6 +86,17 @@ def test_the_cpg_fit_recovers_a_travelling_wave():
     assert lo <= 2.2 <= hi
 
 
+def test_slow_turning_does_not_pass_for_the_tail_beat():
+    amplitude, kappa = _wave(1.2)
+    t = np.arange(len(kappa)) * CONTROL_DT_S
+    turning = 2.5 * np.sin(2 * np.pi * 0.2 * t)[:, None] * np.ones(20)  # a strong 0.2 Hz turning rhythm
+    from v2sf_data.locomotion import dominant_frequency
+
+    assert dominant_frequency((kappa + turning)[:150], CONTROL_DT_S) < 0.5  # the published estimator is fooled
+    params = fit_cpg(kappa + turning, np.ones(len(kappa), bool))
+    assert params.frequency_hz == pytest.approx(1.2, abs=0.05)
+
+
 def test_zero_action_replays_the_fitted_wave():
     _, kappa = _wave(1.5)
     params = fit_cpg(kappa, np.ones(len(kappa), bool))
