@@ -41,11 +41,11 @@ from torch import nn
 
 from v2sf_data.contracts import TASKS
 from v2sf_data.files import partial_path
+from v2sf_sim.controllers import ACTION_SPACES
 
 POLICY_FORMAT = "video2swimfish.policy"
 POLICY_VERSION = 1
 ANY_FISH = "*"
-ACTION_SPACES = ("blm", "joint", "cpg")
 ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU}
 
 

@@ -85,3 +85,12 @@ def test_stage_one_lists_failures():
     assert any("misaligned" in f for f in report.failures)
     with pytest.raises(ValueError, match="reaches past the body"):
         fit_inside(Bone((0.1, 0, 0), (0.02, 0.001, 0.001)), profiles)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from(SPECIES), st.floats(0.015, 0.31))
+def test_completion_adds_no_sliver_bones(species, length):
+    profiles = plan_profiles(species, length)
+    bones = complete(first_chain(profiles, choose_template(4.0), PAPER_SKELETON), profiles)
+    lengths = np.array([2 * bone.half_extents[0] for bone in bones])
+    assert lengths.min() >= PAPER_SKELETON.min_end_fraction * np.median(lengths) * 0.99

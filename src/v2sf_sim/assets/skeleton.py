@@ -40,6 +40,10 @@ class SkeletonPreset:
     tail_threshold: float = 0.03
     """... and toward the caudal-fin base while it is >= this fraction."""
     max_bones: int = 22
+    min_end_fraction: float = 0.5
+    """Extension never adds an end bone shorter than this fraction of the median bone: it stretches
+    the end bone instead. (A 0.16 mm sliver at a fry's skull, with ~10^-14 kg m^2 of inertia
+    under the skull's drag, made the simulation diverge.)"""
     margin: float = 0.98
     """A fitted bone's corners reach at most this fraction of the way to the skin."""
 
@@ -181,9 +185,15 @@ def complete(bones: list[Bone], profiles: BodyProfiles, preset: SkeletonPreset =
     step = float(np.median([x1 - x0 for x0, x1 in filled]))
     while filled[0][1] + 1e-12 < head_x and len(filled) < preset.max_bones:
         top = filled[0][1]
+        if head_x - top < preset.min_end_fraction * step:  # stretch the end bone rather than add a sliver
+            filled[0] = (filled[0][0], head_x)
+            break
         filled.insert(0, (top, min(top + step, head_x)))
     while filled[-1][0] - 1e-12 > tail_x and len(filled) < preset.max_bones:
         bottom = filled[-1][0]
+        if bottom - tail_x < preset.min_end_fraction * step:
+            filled[-1] = (tail_x, filled[-1][1])
+            break
         filled.append((max(bottom - step, tail_x), bottom))
     while len(filled) > preset.max_bones:
         lengths = [filled[i][1] - filled[i + 1][0] for i in range(len(filled) - 1)]

@@ -24,6 +24,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.midline import midline_heading
 from v2sf_sim.assets.export import MJCF_FILE
@@ -93,8 +94,6 @@ class FishBatch:
         if action_space not in ACTION_SPACES:
             raise ValueError(f"unknown action_space {action_space!r}; choose one of {', '.join(ACTION_SPACES)}")
         if fish_id is None:
-            from loaders import list_fish
-
             candidates = list_fish(source=source, task=task) or list_fish(source=source)
             fish_id = candidates[0].fish_id
         self.task, self.action_space_name, self.preset = task, action_space, preset
@@ -121,7 +120,7 @@ class FishBatch:
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.controller.action_size,), np.float32)
         self.observation_spec = spec_of(task, self.fields, self.action_space_name, self.controller.action_size)
-        length = self.fish.body_length_m
+        self._length = self.fish.body_length_m
         self.timeout_steps = round(preset.timeout_s / CONTROL_DT_S) if task == TRAJECTORY_FOLLOWING else EPISODE_FRAMES
         self.reference = np.zeros((n_envs, EPISODE_FRAMES, 2))
         """(n_envs, 150, 2) the real path from the reset frame on, re-rooted at the reset pose (m)."""
@@ -136,7 +135,6 @@ class FishBatch:
         self.target_direction = np.zeros(n_envs)
         """(n_envs,) the path's direction there (rad)."""
         self._nearest = np.zeros(n_envs, int)
-        self._length = length
 
     @property
     def n_envs(self) -> int:
