@@ -13,7 +13,9 @@ summed into one force and torque per bone (applied through ``xfrc_applied``). Ea
 bone's force is capped at ``momentum_cap`` x its momentum per step (torque likewise with
 its angular momentum), and the body's centre-of-mass speed at ``max_speed_bl_s`` body
 lengths per second: all relative to the fish, none in absolute units. The drag is
-computed by a numba kernel that releases the GIL, between ``mj_step1`` and ``mj_step2``.
+computed by a numba kernel between ``mj_step1`` and ``mj_step2``; :meth:`advance` runs a
+whole control step of a batch (MuJoCo's own C functions called from numba, through its
+shared library) in one compiled call that holds no GIL, so threads step in parallel.
 
 ``inertia_box`` is MuJoCo's native fluid model (``opt.density`` = 1000: per-axis
 quadratic drag on each body's equivalent inertia box, the normal term of the panel model
@@ -25,13 +27,17 @@ thrust; stride lengths come out far below real fish (``docs/simulation.md``).
 
 from __future__ import annotations
 
+import ctypes
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import mujoco
 import numba
 import numpy as np
 import trimesh
+from numba.typed import List
 
 from v2sf_sim.physics import FishModel
 
@@ -62,12 +68,14 @@ PAPER_PANELS = PanelPreset()
 
 
 class Hydrodynamics(Protocol):
-    """A fluid model bound to one fish: advances one ``MjData`` by one physics step."""
+    """A fluid model bound to one fish: advances ``MjData`` of its model by physics steps."""
 
     name: str
     version: str
 
     def physics_step(self, data: mujoco.MjData) -> None: ...
+
+    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -204,6 +212,46 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
                 out[b, k] *= limit / magnitude
 
 
+def _mujoco_library() -> ctypes.CDLL | None:
+    """MuJoCo's own shared library (the one the Python bindings load), for stepping from numba."""
+    folder = Path(mujoco.__file__).parent
+    for candidate in sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")):
+        try:
+            return ctypes.CDLL(str(candidate))
+        except OSError:
+            continue
+    return None
+
+
+_LIBRARY = _mujoco_library()
+if _LIBRARY is not None:
+    _STEP1, _STEP2, _STEP = _LIBRARY.mj_step1, _LIBRARY.mj_step2, _LIBRARY.mj_step
+    for _function in (_STEP1, _STEP2, _STEP):
+        _function.argtypes, _function.restype = [ctypes.c_size_t, ctypes.c_size_t], None
+
+    # Not cached on disk: the addresses of MuJoCo's functions differ from process to process.
+    @numba.njit(nogil=True)
+    def _panel_steps(model, datas, steps, xipos, xmat, cvel, com, qvel, xfrc, root, body_ids, body_mass,
+                     body_inertia, panel_bone, panel_centre, panel_normal, panel_area, coefficients,
+                     caps):  # pragma: no cover - compiled
+        for _ in range(steps):
+            for e in range(datas.shape[0]):
+                _STEP1(model, datas[e])
+                _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass, body_inertia,
+                            panel_bone, panel_centre, panel_normal, panel_area, coefficients, caps, xfrc[e])
+                _STEP2(model, datas[e])
+
+    @numba.njit(nogil=True)
+    def _native_steps(model, datas, steps):  # pragma: no cover - compiled
+        for _ in range(steps):
+            for e in range(datas.shape[0]):
+                _STEP(model, datas[e])
+
+
+def _addresses(data: Sequence[mujoco.MjData]) -> np.ndarray:
+    return np.array([d._address for d in data], dtype=np.uint64)
+
+
 class PanelHydrodynamics:
     """The paper's resistive panel model on one fish (see the module docstring)."""
 
@@ -222,13 +270,32 @@ class PanelHydrodynamics:
         self._caps = np.array([preset.momentum_cap, preset.max_speed_bl_s * fish.body_length_m, model.opt.timestep])
         self._model = model
         self._root = int(fish.bone_body_ids[0])
+        self._views: dict[int, tuple] = {}
 
     def physics_step(self, data: mujoco.MjData) -> None:
+        """One physics step of one ``MjData`` (from Python; :meth:`advance` is the fast path)."""
         mujoco.mj_step1(self._model, data)
         _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, self._body_ids,
                     self._mass, self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal,
                     self.panels.area_m2, self._coefficients, self._caps, data.xfrc_applied)
         mujoco.mj_step2(self._model, data)
+
+    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None:
+        """``steps`` physics steps of every ``MjData`` in one compiled call that holds no GIL."""
+        if _LIBRARY is None:
+            for _ in range(steps):
+                for item in data:
+                    self.physics_step(item)
+            return
+        key = tuple(id(item) for item in data)
+        if key not in self._views:  # MjData buffers never move: their views are made once
+            self._views = {key: (_addresses(data),) + tuple(
+                List([getattr(item, name) for item in data])
+                for name in ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied"))}
+        addresses, *views = self._views[key]
+        _panel_steps(self._model._address, addresses, steps, *views, self._root, self._body_ids, self._mass,
+                     self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal, self.panels.area_m2,
+                     self._coefficients, self._caps)
 
 
 class InertiaBoxHydrodynamics:
@@ -243,6 +310,15 @@ class InertiaBoxHydrodynamics:
 
     def physics_step(self, data: mujoco.MjData) -> None:
         mujoco.mj_step(self._model, data)
+
+    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None:
+        """``steps`` physics steps of every ``MjData``, in one compiled call when MuJoCo's library is at hand."""
+        if _LIBRARY is None:
+            for _ in range(steps):
+                for item in data:
+                    mujoco.mj_step(self._model, item)
+            return
+        _native_steps(self._model._address, _addresses(data), steps)
 
 
 HYDRODYNAMICS = {"panel": PanelHydrodynamics, "inertia_box": InertiaBoxHydrodynamics}

@@ -67,16 +67,19 @@ class FishSimulator:
 
     def _advance(self, indices: range, ctrl: np.ndarray, active: np.ndarray, blowup: np.ndarray) -> None:
         limit = self.preset.blowup_joint_speed_rad_s
-        for index in indices:
-            if not active[index]:
-                continue
+        chosen = [index for index in indices if active[index]]
+        if not chosen:
+            return
+        before = {}
+        for index in chosen:
             data = self.data[index]
-            before = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
+            before[index] = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
             data.ctrl[:] = ctrl[index]
-            for _ in range(self.preset.decimation):
-                self.hydrodynamics.physics_step(data)
+        self.hydrodynamics.advance([self.data[index] for index in chosen], self.preset.decimation)
+        for index in chosen:
+            data = self.data[index]
             after = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
-            blowup[index] = (after > before or not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
+            blowup[index] = (after > before[index] or not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
                              or np.abs(data.qvel[ROOT_DOF:]).max(initial=0.0) > limit)
 
     def step(self, ctrl: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:

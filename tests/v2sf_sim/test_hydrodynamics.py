@@ -86,3 +86,22 @@ def test_both_models_slow_a_gliding_fish_and_inertia_box_is_native(trout):
     assert load_fish_model(trout).model.opt.density == 0  # only inertia_box turns MuJoCo's own fluid on
     with pytest.raises(ValueError, match="unknown hydrodynamics"):
         make_hydrodynamics("potential_flow", load_fish_model(trout))
+
+
+@pytest.mark.parametrize("name", ["panel", "inertia_box"])
+def test_the_compiled_batch_path_steps_exactly_as_python(trout, name):
+    fish = load_fish_model(trout)
+    hydro = make_hydrodynamics(name, fish)
+    rng = np.random.default_rng(4)
+    fast, slow = [mujoco.MjData(fish.model) for _ in range(2)], [mujoco.MjData(fish.model) for _ in range(2)]
+    for _ in range(5):
+        ctrl = rng.uniform(-0.5, 0.5, (2, fish.model.nu))
+        for data, c in zip(fast + slow, np.vstack([ctrl, ctrl])):
+            data.ctrl[:] = c
+        hydro.advance(fast, 4)
+        for data in slow:
+            for _ in range(4):
+                hydro.physics_step(data)
+    for a, b in zip(fast, slow):
+        np.testing.assert_array_equal(a.qpos, b.qpos)
+        np.testing.assert_array_equal(a.qvel, b.qvel)
