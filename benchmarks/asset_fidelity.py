@@ -11,7 +11,9 @@ mesh volume error (relative), and the paper's silhouette IoU of the mesh's side 
 against the segmented canonical frame (similarity, then affine alignment). Then the skeleton on the measured profiles (template, first
 chain, actor/critic loop, structural completion: ``make_skeleton``): bones, coverage,
 stage-1 pass; and the exported MJCF: it loads in MuJoCo and holds still for 10 s with zero
-action. Medians per species.
+action. The fins measured from the canonical frame's faint silhouette against the body plan's
+(caudal length and span, dorsal height and length, relative errors; which fins were made).
+Medians per species.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from v2sf_data.behavior.tracking import track_fish
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.synth import BODY_PLANS, Truth
 from v2sf_sim.assets.export import write_asset
+from v2sf_sim.assets.fins import measure_fins
 from v2sf_sim.assets.fidelity import silhouette_fit
 from v2sf_sim.assets.mesh import body_mesh
 from v2sf_data.behavior.canonical import choose_canonical, crop_canonical
@@ -55,13 +58,17 @@ def evaluate(recording: Path) -> dict[str, object]:
     width, height = plan.width(profiles.stations), plan.height(profiles.stations)
     true_volume = np.trapezoid(np.pi * width * height, profiles.stations) * truth.body_length_m**3
     mesh = body_mesh(profiles)
-    _, _, mask = crop_canonical(recording / FRONT_VIDEO, info.cameras["front"], info.tank,
+    _, _, mask, faint = crop_canonical(recording / FRONT_VIDEO, info.cameras["front"], info.tank,
                                 choose_canonical(top, front, info.sync_offset_s))
     fit = silhouette_fit(mesh, mask)
+    fins = measure_fins(mask, faint, profiles)
+    made = {fin.name: fin for fin in fins.fins}
+    caudal, dorsal = plan.caudal_fin, plan.dorsal_fin
     skeleton = make_skeleton(profiles)
     report = skeleton.verification
     with tempfile.TemporaryDirectory() as folder:
-        still = holds_still(write_asset(folder, info.fish_id, profiles, skeleton.bones, skeleton.template, report))
+        still = holds_still(write_asset(folder, info.fish_id, profiles, skeleton.bones, skeleton.template, report,
+                                        fins=fins))
     return {
         "fish_id": info.fish_id, "species": info.species,
         "width_rmse_bl": float(np.sqrt(np.mean((profiles.half_width_bl - width) ** 2))),
@@ -73,6 +80,12 @@ def evaluate(recording: Path) -> dict[str, object]:
         "watertight": bool(mesh.is_watertight),
         "n_bones": report.n_bones, "coverage": report.coverage, "stage1": report.passed, "holds_still": still,
         "body_length_px": truth.body_length_m * info.cameras["top"].px_per_m,
+        "caudal_length_error": made["caudal"].length_bl / caudal.length - 1 if "caudal" in made else np.nan,
+        "caudal_span_error": (made["caudal"].height_bl / (caudal.half_span * (1 + caudal.upper_lobe)) - 1
+                              if "caudal" in made else np.nan),
+        "dorsal_height_error": made["dorsal"].height_bl / dorsal.height - 1 if "dorsal" in made else np.nan,
+        "dorsal_length_error": made["dorsal"].length_bl / (dorsal.end - dorsal.start) - 1 if "dorsal" in made else np.nan,
+        "fins_made": "+".join(made) or "none",
     }
 
 
@@ -96,6 +109,16 @@ def main() -> None:
         print(f"| {species} | {len(group)} | " + " | ".join(cells) + f" | {all(row['watertight'] for row in group)} | "
               f"{'/'.join(str(row['n_bones']) for row in group)} | {np.median([row['coverage'] for row in group]):.2f} | "
               f"{sum(row['stage1'] for row in group)}/{len(group)} | {sum(row['holds_still'] for row in group)}/{len(group)} |")
+    fin_keys = ["caudal_length_error", "caudal_span_error", "dorsal_height_error", "dorsal_length_error"]
+    print("\n| species | fins made | " + " | ".join(fin_keys) + " |")
+    print("|---|---|" + "---|" * len(fin_keys))
+    for species in dict.fromkeys(row["species"] for row in rows):
+        group = [row for row in rows if row["species"] == species]
+        cells = []
+        for key in fin_keys:
+            values = [row[key] for row in group if np.isfinite(row[key])]
+            cells.append(f"{np.median(values):+.3f}" if values else "-")
+        print(f"| {species} | {' / '.join(row['fins_made'] for row in group)} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

@@ -1,11 +1,16 @@
-"""Shared fixtures: a tiny synthetic set and its built dataset, made once per test session.
+"""Shared fixtures: a tiny synthetic set and its built dataset, made once per test session, and a
+minimal OpenAI-compatible chat-completions server on 127.0.0.1 (no network).
 
 Every test runs offline and away from the user's caches: the Hugging Face caches and
 ``V2SF_HOME`` point into a temporary folder (set before ``datasets`` is imported).
 """
 
+import json
 import os
 import tempfile
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 _SESSION_HOME = Path(tempfile.mkdtemp(prefix="v2sf-tests-"))
@@ -106,3 +111,52 @@ def fake_result(seed: int, *, name: str = "policy", method: str = "blm_rl", skil
 def make_result():
     """The :func:`fake_result` factory (tests import fixtures, not conftest functions)."""
     return fake_result
+
+
+class ChatServer:
+    """A minimal ``/v1/chat/completions``: records each request (path, headers, JSON body) and
+    answers with ``self.answer(body) -> (status, content string or raw bytes)``."""
+
+    def __init__(self) -> None:
+        self.requests: list[dict] = []
+        self.answer = lambda body: (200, json.dumps({"scores": []}))
+        self.delay_s = 0.0
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_POST(self) -> None:  # noqa: N802 (http.server's name)
+                body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+                server.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
+                time.sleep(server.delay_s)
+                status, content = server.answer(body)
+                if isinstance(content, bytes):
+                    payload = content
+                else:
+                    payload = json.dumps({"id": "chatcmpl-test", "object": "chat.completion", "model": body["model"],
+                                          "choices": [{"index": 0, "finish_reason": "stop",
+                                                       "message": {"role": "assistant", "content": content}}]}).encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(payload)))
+                self.end_headers()
+                self.wfile.write(payload)
+
+            def log_message(self, *args) -> None:
+                pass
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.url = f"http://127.0.0.1:{self.httpd.server_address[1]}"
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+@pytest.fixture
+def chat_server():
+    """An OpenAI-compatible ``/v1/chat/completions`` on 127.0.0.1 (port 0) recording what it receives."""
+    server = ChatServer()
+    yield server
+    server.close()

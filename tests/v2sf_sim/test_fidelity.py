@@ -42,3 +42,20 @@ def test_iou_and_bad_input():
     assert iou(a, a) == 1.0 and iou(a, ~a) == 0.0
     with pytest.raises(ValueError, match="empty"):
         silhouette_fit(mesh_of("catfish"), np.zeros((10, 10), bool))
+
+
+@pytest.mark.parametrize("length_px", [100, 400, 700, 1400])
+def test_the_side_view_is_solid_at_every_size(length_px):
+    """The rendered silhouette has no holes and the body's lateral area, at any size (a single
+    fillPoly of all triangles once left a 600 px catfish a quarter empty)."""
+    plan = BODY_PLANS["catfish"]
+    stations = np.linspace(0, 1, 101)
+    mesh = body_mesh(BodyProfiles(stations, plan.width(stations), plan.height(stations), 0.3))
+    rendered = lateral_silhouette(mesh, length_px)
+    contours, _ = cv2.findContours(rendered.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    solid = np.zeros(rendered.shape, np.uint8)
+    cv2.drawContours(solid, contours, -1, 1, -1)
+    assert rendered.sum() == solid.sum()
+    lateral_area_px = np.trapezoid(2 * plan.height(stations), stations) * length_px**2
+    # within 3%, and half a pixel along the outline (about twice the length) that rasterising adds
+    assert rendered.sum() == pytest.approx(lateral_area_px, abs=0.03 * lateral_area_px + 1.2 * length_px)

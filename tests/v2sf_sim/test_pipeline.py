@@ -82,3 +82,32 @@ def test_a_brought_mesh_becomes_the_skin(extraction, tmp_path):
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "asset" / MJCF_FILE))
     assert model.nu == 3 * (report.n_bones - 1)
     assert not make_asset(extraction, tmp_path / "asset").cached  # another backend: made again
+
+
+def test_the_command_with_a_vlm_scorer(tiny_recordings, tmp_path, chat_server):
+    """``--canonical-scorer``: the server is asked, its choice and reason land in canonical.json;
+    an extraction folder or a scorer without a model is refused."""
+    import json
+
+    recording = next(r for r in tiny_recordings if r.name == "bluegill_002")
+    chat_server.answer = lambda body: (200, json.dumps({"scores": [
+        {"candidate": k, "score": 0.5 + 0.1 * k, "reason": f"pose {k}"}
+        for k in range(sum(part["type"] == "image_url" for part in body["messages"][-1]["content"]))]}))
+    out = tmp_path / "asset"
+    command = [str(BIN / "v2sf-data"), "assets", str(recording), "--out", str(out),
+               "--canonical-scorer", chat_server.url + "/v1", "--canonical-model", "qwen-test"]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    canonical = json.loads((out / "extraction" / "canonical.json").read_text())
+    n_candidates = sum(part["type"] == "image_url" for part in chat_server.requests[0]["body"]["messages"][-1]["content"])
+    assert canonical["scorer"] == "openai-chat:qwen-test" and canonical["reason"] == f"pose {n_candidates - 1}"
+    assert chat_server.requests[0]["body"]["model"] == "qwen-test" and len(chat_server.requests) == 1
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "(cached)" in again.stdout and len(chat_server.requests) == 1
+    refused = subprocess.run([str(BIN / "v2sf-data"), "assets", str(out / "extraction"), "--out", str(tmp_path / "x"),
+                              "--canonical-scorer", chat_server.url, "--canonical-model", "m"],
+                             capture_output=True, text=True, timeout=60)
+    assert refused.returncode == 1 and "needs the recording folder" in refused.stderr
+    alone = subprocess.run([str(BIN / "v2sf-data"), "assets", str(recording), "--out", str(tmp_path / "y"),
+                            "--canonical-scorer", chat_server.url], capture_output=True, text=True, timeout=60)
+    assert alone.returncode == 1 and "go together" in alone.stderr

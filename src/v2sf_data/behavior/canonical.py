@@ -11,19 +11,28 @@ fractions in [0, 1]:
 
 Frames cut by the image border or without a midline score 0. The frame with the highest
 score is the canonical frame; its crop is the padded bounding box of the fish's
-background-subtracted silhouette, stored as an RGB image and a mask.
+background-subtracted silhouette, stored as an RGB image and two masks: the body (the
+segmentation's body threshold, as tracking) and the faint silhouette (a low threshold:
+the body with its translucent fins, from which the asset's fins are measured).
+
+A :class:`~v2sf_data.behavior.frame_scorers.FrameScorer` may have the last word
+(:func:`scored_canonical`): the rule's best ``CanonicalPreset.n_candidates`` frames, at
+least ``min_separation_s`` apart, are cropped and the scorer's best becomes the canonical
+frame, its score and written reason recorded in ``canonical.json``. The default scorer is
+the rule itself (one crop, the rule's best frame); a VLM scorer is opt-in.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from v2sf_data.behavior.frame_scorers import Candidate, FrameScorer, GeometricScorer, ScorerError
 from v2sf_data.behavior.profiles import lateral_fraction, straightness, top_frame_at
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, SegmentationPreset, find_fish, view_mask
 from v2sf_data.behavior.tracking import ViewTrack
@@ -32,6 +41,8 @@ from v2sf_data.recording import Camera, Tank
 from v2sf_data.video import VideoFile, sample_luma
 
 CANONICAL_FILE, CROP_FILE, MASK_FILE = "canonical.json", "canonical.png", "canonical_mask.png"
+FAINT_MASK_FILE = "canonical_faint_mask.png"
+"""The canonical crop's faint silhouette: body and translucent fins."""
 CROP_PADDING = 0.05
 """The crop extends the silhouette's box by this fraction of its longer side on every side."""
 
@@ -48,9 +59,42 @@ class CanonicalFrame:
     area: float
     crop_box_px: tuple[int, int, int, int] | None = None
     """(left, top, right, bottom) of the crop in the front image, right and bottom exclusive."""
+    scorer: str = "geometric"
+    """Who chose the frame among the candidates (``FrameScorer.name``)."""
+    scorer_score: float | None = None
+    """The chooser's score of this frame, in [0, 1] (the rule's ``score`` for the geometric rule)."""
+    reason: str = ""
+    """The chooser's written reason."""
 
     def save(self, path: str | os.PathLike) -> None:
         write_text_atomic(path, json.dumps(asdict(self), indent=2) + "\n")
+
+
+@dataclass(frozen=True)
+class CanonicalPreset:
+    n_candidates: int = 4
+    """Frames a scorer other than the geometric rule chooses among: the rule's best ones."""
+    min_separation_s: float = 1.0
+    """Candidates lie at least this far apart in time, so that they show different poses."""
+
+
+DEFAULT_CANONICAL = CanonicalPreset()
+
+
+@dataclass(frozen=True)
+class FaintPreset:
+    """The faint silhouette: the body with its translucent fins (``canonical_faint_mask.png``)."""
+
+    fraction: float = 0.08
+    """Pixels darker than the background by this fraction of the body's contrast (P90) are faint parts
+    (the body's own threshold is 0.45; the synthetic fins, drawn at opacity 0.25, reach about a
+    quarter of it)."""
+    fin_level: float = 0.5
+    """The fins' edge: this fraction of the fins' own contrast (half way down a blurred edge)."""
+    clearance_px: float = 2.0
+    """The fins' contrast is measured this far from the body at least (its blurred rim is not a fin)."""
+    smoothing_px: float = 1.0
+    """Gaussian smoothing of the difference image before the thresholds (pixels; sensor noise)."""
 
 
 def frame_scores(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> dict[str, np.ndarray]:
@@ -75,31 +119,117 @@ def choose_canonical(top: ViewTrack, front: ViewTrack, sync_offset_s: float) -> 
     return CanonicalFrame(best, float(front.t_s[best]), **{name: float(values[best]) for name, values in scores.items()})
 
 
+def candidate_frames(top: ViewTrack, front: ViewTrack, sync_offset_s: float,
+                     preset: CanonicalPreset = DEFAULT_CANONICAL) -> list[CanonicalFrame]:
+    """The rule's best frames, best first: at most ``preset.n_candidates``, each at least
+    ``preset.min_separation_s`` from every better one, all scoring above 0."""
+    if preset.n_candidates < 1:
+        raise ValueError(f"n_candidates must be at least 1, got {preset.n_candidates}")
+    scores = frame_scores(top, front, sync_offset_s)
+    chosen: list[int] = []
+    for index in np.argsort(-scores["score"], kind="stable"):
+        if scores["score"][index] <= 0 or len(chosen) == preset.n_candidates:
+            break
+        if all(abs(front.t_s[index] - front.t_s[other]) >= preset.min_separation_s for other in chosen):
+            chosen.append(int(index))
+    return [CanonicalFrame(index, float(front.t_s[index]), **{name: float(values[index]) for name, values in scores.items()})
+            for index in chosen]
+
+
+Crop = tuple[CanonicalFrame, np.ndarray, np.ndarray, np.ndarray]
+"""A frame with its crop box, the crop ``(h, w, 3) uint8`` RGB, the body mask and the faint mask ``(h, w) bool``."""
+
+
 def crop_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, canonical: CanonicalFrame,
-                   preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> tuple[CanonicalFrame, np.ndarray, np.ndarray]:
-    """The canonical frame's crop ``(h, w, 3) uint8`` and silhouette mask ``(h, w) bool`` (background
-    subtraction against the median background), and the frame with its crop box."""
+                   preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Crop:
+    """The canonical frame's crop ``(h, w, 3) uint8``, its body mask ``(h, w) bool`` (background
+    subtraction against the median background, the segmentation's body threshold) and faint mask
+    (body and translucent fins, :func:`faint_silhouette`), and the frame with its crop box: the
+    padded box of the faint mask, so the fins are inside."""
+    return crop_frames(video, camera, tank, [canonical], preset)[0]
+
+
+def crop_frames(video: str | os.PathLike, camera: Camera, tank: Tank, chosen: list[CanonicalFrame],
+                preset: SegmentationPreset = DEFAULT_SEGMENTATION, faint: FaintPreset | None = None) -> list[Crop]:
+    """:func:`crop_canonical` of each frame of ``chosen``, against one median background (luma, as tracking)."""
     background = Background.from_frames(sample_luma(video, preset.background_samples), view_mask(camera, tank), preset)
-    with VideoFile(video) as frames:
-        rgb = frames.frame(canonical.index)
-    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-    blob = find_fish(grey, background, preset=preset)
+    with VideoFile(video) as colour, VideoFile(video, luma=True) as grey:
+        images = [(colour.frame(canonical.index), grey.frame(canonical.index)) for canonical in chosen]
+    return [_crop(pair, background, canonical, video, preset, faint or FaintPreset()) for pair, canonical in zip(images, chosen)]
+
+
+def _crop(images: tuple[np.ndarray, np.ndarray], background: Background, canonical: CanonicalFrame,
+          video: str | os.PathLike, preset: SegmentationPreset, faint: FaintPreset
+          ) -> Crop:
+    """One frame's crop: the body found again on its luma (as tracking segments it), the faint
+    silhouette around it, the box padded around the latter."""
+    rgb, luma = images
+    blob = find_fish(luma, background, preset=preset)
     if blob is None:
         raise ValueError(f"{video}: no fish found again in the canonical frame {canonical.index}")
-    left, top, right, bottom = blob.bbox
-    pad = int(np.ceil(CROP_PADDING * max(right - left, bottom - top)))
-    box = (max(left - pad, 0), max(top - pad, 0), min(right + 1 + pad, grey.shape[1]), min(bottom + 1 + pad, grey.shape[0]))
-    mask = np.zeros(grey.shape, np.uint8)
+    mask = np.zeros(luma.shape, np.uint8)
     cv2.fillPoly(mask, [np.round(blob.contour).astype(np.int32)], 1)
+    full = faint_silhouette(luma, background, mask.astype(bool), faint)
+    rows, cols = np.flatnonzero(full.any(axis=1)), np.flatnonzero(full.any(axis=0))
+    left, top, right, bottom = cols[0], rows[0], cols[-1], rows[-1]
+    pad = int(np.ceil(CROP_PADDING * max(right - left, bottom - top)))
+    box = (max(left - pad, 0), max(top - pad, 0), min(right + 1 + pad, luma.shape[1]), min(bottom + 1 + pad, luma.shape[0]))
     x0, y0, x1, y1 = box
-    return (CanonicalFrame(**{**asdict(canonical), "crop_box_px": box}), rgb[y0:y1, x0:x1].copy(),
-            mask[y0:y1, x0:x1].astype(bool))
+    return (CanonicalFrame(**{**asdict(canonical), "crop_box_px": tuple(int(v) for v in box)}), rgb[y0:y1, x0:x1].copy(),
+            mask[y0:y1, x0:x1].astype(bool), full[y0:y1, x0:x1].copy())
 
 
-def save_canonical(out_dir: str | os.PathLike, canonical: CanonicalFrame, crop: np.ndarray, mask: np.ndarray) -> None:
-    """Write ``canonical.png``, ``canonical_mask.png`` and, last, ``canonical.json`` into ``out_dir``."""
+def faint_silhouette(luma: np.ndarray, background: Background, body: np.ndarray,
+                     preset: FaintPreset | None = None) -> np.ndarray:
+    """(H, W) bool: the fish with its translucent fins. The fins' own contrast is measured (P90 of the
+    lightly smoothed difference from the background over the faint pixels, above ``preset.fraction``
+    of the body's contrast, at least ``clearance_px`` from the ``body`` mask ``(H, W) bool``), and
+    the fins' edge is where the difference falls to ``preset.fin_level`` of it: the same rule as the
+    body's own edge, so a blurred fin is neither grown nor shrunk. The region holding the body."""
+    preset = preset or FaintPreset()
+    difference = cv2.GaussianBlur(cv2.subtract(background.image, luma).astype(np.float32), (0, 0), preset.smoothing_px)
+    body = np.asarray(body, bool)
+    contrast = float(np.percentile(difference[body], 90)) if body.any() else 0.0
+    clear = cv2.distanceTransform((~body).astype(np.uint8), cv2.DIST_L2, 5) >= preset.clearance_px
+    faint = clear & (difference > max(background.threshold, preset.fraction * contrast))
+    if not faint.any():
+        return body.copy()
+    fin_contrast = float(np.percentile(difference[faint], 90))
+    candidates = (difference > max(background.threshold, preset.fin_level * fin_contrast)) | body
+    _, labels = cv2.connectedComponents(candidates.astype(np.uint8), connectivity=8)
+    keep = np.unique(labels[body])
+    return np.isin(labels, keep[keep > 0])
+
+
+def scored_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, top: ViewTrack, front: ViewTrack,
+                     sync_offset_s: float, scorer: FrameScorer | None = None, preset: CanonicalPreset = DEFAULT_CANONICAL,
+                     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
+                     ) -> Crop | None:
+    """The canonical frame, its crop and mask, chosen by ``scorer`` (default: the geometric rule) among
+    the rule's candidates (:func:`candidate_frames`); None when no frame scores above 0. Ties go to
+    the candidate the rule ranks higher."""
+    scorer = scorer or GeometricScorer()
+    frames = candidate_frames(top, front, sync_offset_s, preset)
+    if isinstance(scorer, GeometricScorer):
+        frames = frames[:1]  # the rule's best frame: no other crop needed
+    if not frames:
+        return None
+    crops = crop_frames(video, camera, tank, frames, segmentation)
+    scores = scorer.score([Candidate(frame, crop, mask) for frame, crop, mask, _ in crops])
+    if len(scores) != len(crops):
+        raise ScorerError(f"scorer {scorer.name!r} gave {len(scores)} scores for {len(crops)} candidates")
+    best = max(range(len(crops)), key=lambda k: (scores[k].score, -k))
+    frame, crop, mask, faint = crops[best]
+    return replace(frame, scorer=scorer.name, scorer_score=scores[best].score, reason=scores[best].reason), crop, mask, faint
+
+
+def save_canonical(out_dir: str | os.PathLike, canonical: CanonicalFrame, crop: np.ndarray, mask: np.ndarray,
+                   faint: np.ndarray) -> None:
+    """Write ``canonical.png``, ``canonical_mask.png``, ``canonical_faint_mask.png`` and, last,
+    ``canonical.json`` into ``out_dir``."""
     out_dir = Path(out_dir)
-    for name, image in ((CROP_FILE, cv2.cvtColor(crop, cv2.COLOR_RGB2BGR)), (MASK_FILE, mask.astype(np.uint8) * 255)):
+    for name, image in ((CROP_FILE, cv2.cvtColor(crop, cv2.COLOR_RGB2BGR)), (MASK_FILE, mask.astype(np.uint8) * 255),
+                        (FAINT_MASK_FILE, faint.astype(np.uint8) * 255)):
         partial = partial_path(out_dir / name)
         ok, encoded = cv2.imencode(".png", image)
         if not ok:

@@ -22,7 +22,9 @@ from scipy.signal import savgol_filter
 from tqdm import tqdm
 
 from v2sf_data.argparsing import package_version
-from v2sf_data.behavior.canonical import CANONICAL_FILE, CanonicalFrame, choose_canonical, crop_canonical, save_canonical
+from v2sf_data.behavior.canonical import (CANONICAL_FILE, DEFAULT_CANONICAL, CanonicalFrame, CanonicalPreset, save_canonical,
+                                          scored_canonical)
+from v2sf_data.behavior.frame_scorers import FrameScorer
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles, ProfilePreset, measure_profiles
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
@@ -60,6 +62,7 @@ class ExtractionPreset:
     quality: QualityPreset = DEFAULT_QUALITY
     body_length: BodyLengthPreset = field(default_factory=BodyLengthPreset)
     profiles: ProfilePreset = field(default_factory=ProfilePreset)
+    canonical: CanonicalPreset = DEFAULT_CANONICAL
     midline_noise_px: float = 0.2
     """Positional noise of a contour midline point (px); sets the curvature spline's smoothing."""
     path_window_s: float = 0.3
@@ -87,14 +90,17 @@ class Extraction:
     summary: Summary
     profiles: BodyProfiles | None = None
     """Width and height profiles (recordings with a front view, when enough side-on frames)."""
-    canonical: tuple[CanonicalFrame, np.ndarray, np.ndarray] | None = None
-    """The canonical front-view frame, its RGB crop and silhouette mask (recordings with a front view)."""
+    canonical: tuple[CanonicalFrame, np.ndarray, np.ndarray, np.ndarray] | None = None
+    """The canonical front-view frame, its RGB crop, body mask and faint (body and fins) mask
+    (recordings with a front view)."""
 
 
 def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = DEFAULT_EXTRACTION,
-                      on_frame: Callable[[], None] | None = None) -> Extraction:
+                      on_frame: Callable[[], None] | None = None, scorer: FrameScorer | None = None) -> Extraction:
     """Behaviour of the fish in the recording folder ``directory`` (``recording.json``, ``top.mp4``,
-    ``front.mp4``). ``on_frame`` is called once per decoded video frame (both views)."""
+    ``front.mp4``). ``on_frame`` is called once per decoded video frame (both views); ``scorer``
+    chooses the canonical frame among the geometric rule's candidates (default: the rule itself;
+    a :class:`~v2sf_data.behavior.frame_scorers.ScorerError` from it stops the extraction)."""
     directory = Path(directory)
     info = RecordingInfo.load(directory)
     top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation, on_frame=on_frame)
@@ -107,11 +113,10 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
         profiles = measure_profiles(top, front, extraction.summary.body_length_m, info.sync_offset_s, preset.profiles)
     except ValueError as exc:
         warnings.append(f"no body profiles: {exc}")
-    chosen = choose_canonical(top, front, info.sync_offset_s)
-    if chosen is None:
+    canonical = scored_canonical(directory / FRONT_VIDEO, info.cameras["front"], info.tank, top, front, info.sync_offset_s,
+                                 scorer, preset.canonical, preset.segmentation)
+    if canonical is None:
         warnings.append("no canonical frame: the fish is never seen whole and side-on in the front view")
-    else:
-        canonical = crop_canonical(directory / FRONT_VIDEO, info.cameras["front"], info.tank, chosen, preset.segmentation)
     summary = replace(extraction.summary, warnings=[*extraction.summary.warnings, *warnings])
     return replace(extraction, summary=summary, profiles=profiles, canonical=canonical)
 

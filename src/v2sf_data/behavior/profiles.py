@@ -10,6 +10,16 @@ over the nearly straight measured frames (end-to-end distance over length >= ``m
 for the front view only frames where the fish is seen side-on (the synchronised
 top-view midline lies along the tank) count, since an oblique fish looks short and thick.
 
+The silhouette's outline (OpenCV's contour) runs through the centres of its boundary
+pixels, so a cross-section measured between two outline points is one pixel short of the
+silhouette it bounds, and the midline from tip to tip one pixel short of the fish: every
+half cross-section and each end get ``ProfilePreset.edge_px`` (half a pixel) back. On a
+blurred bar of known half-width (2-16 px, blur sigma 0.7 px, thresholded at 45% of its
+contrast as segmentation does) the outline's half-width is 0.5 px short at every size;
+a wider blur lets the 45% threshold move the edge out by about 0.13 sigma (0.3 px short
+at sigma 1.4 px), which is left uncorrected. Half a pixel is nothing on a 20 px
+half-width and 15% of a 3 px one: it is what the small fish of a 1/3-scale video lose.
+
 >>> stations = np.linspace(0, 1, 5)
 >>> BodyProfiles(stations, np.full(5, 0.1), np.full(5, 0.2), 0.1).volume_m3 > 0
 True
@@ -41,6 +51,9 @@ class ProfilePreset:
     about 25 degrees, as for the body length)."""
     min_frames: int = 15
     """Fewer qualifying frames than this and the profile is not measured."""
+    edge_px: float = 0.5
+    """Pixels between the outline (through the boundary pixels' centres) and the silhouette's edge,
+    added to every half cross-section and to each end of the midline."""
 
 
 DEFAULT_PROFILES = ProfilePreset()
@@ -73,14 +86,20 @@ class BodyProfiles:
         return float(np.trapezoid(area, self.stations) * self.body_length_m**3)
 
 
-def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarray) -> np.ndarray:
-    """Median over ``frames`` (bool, per video frame) of the silhouette's half cross-section at
-    ``stations`` (fractions of each frame's midline length), divided by that length."""
+def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarray, edge_px: float = 0.0) -> np.ndarray:
+    """(n,) BL: median over ``frames`` ((T,) bool) of the silhouette's half cross-section at
+    ``stations`` ((n,) fractions of each frame's length), divided by that length. ``edge_px``
+    (px, >= 0) extends each half cross-section and each end of the midline (the outline's
+    half-pixel, module docstring); the tips stay 0."""
+    if edge_px < 0:
+        raise ValueError(f"edge_px must be >= 0 pixels, got {edge_px}")
     profiles = []
     for index in np.flatnonzero(frames):
         points = track.midline_px[index]
         along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        profiles.append(np.interp(stations * along[-1], along, track.half_width_px[index]) / along[-1])
+        half = np.where(track.half_width_px[index] > 0, track.half_width_px[index] + edge_px, 0.0)
+        length = along[-1] + 2 * edge_px
+        profiles.append(np.interp(stations * length - edge_px, along, half) / length)
     if not profiles:
         raise ValueError("no frames to measure a profile from")
     return np.median(profiles, axis=0)
@@ -117,5 +136,5 @@ def measure_profiles(top: ViewTrack, front: ViewTrack, body_length_m: float, syn
         if frames.sum() < preset.min_frames:
             raise ValueError(f"{view} view: {int(frames.sum())} straight{' side-on' if view == 'front' else ''} frames, "
                              f"a profile needs at least {preset.min_frames}")
-    return BodyProfiles(stations, half_extent_profile(top, top_frames, stations),
-                        half_extent_profile(front, front_frames, stations), float(body_length_m))
+    return BodyProfiles(stations, half_extent_profile(top, top_frames, stations, preset.edge_px),
+                        half_extent_profile(front, front_frames, stations, preset.edge_px), float(body_length_m))

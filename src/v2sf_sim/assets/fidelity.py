@@ -19,6 +19,8 @@ import trimesh
 
 SILHOUETTE_PX = 400
 """Length of the rendered silhouette (px) before alignment."""
+_SUBPIXEL_BITS = 4
+_SUBPIXEL = 1 << _SUBPIXEL_BITS
 
 
 @dataclass(frozen=True)
@@ -34,7 +36,10 @@ def lateral_silhouette(mesh: trimesh.Trimesh, length_px: int = SILHOUETTE_PX) ->
     pixels = (xz - xz.min(axis=0)) * scale + 2
     size = np.ceil(pixels.max(axis=0)).astype(int) + 3
     image = np.zeros((size[1], size[0]), np.uint8)
-    cv2.fillPoly(image, list(np.round(pixels[mesh.faces]).astype(np.int32)), 1)
+    # one triangle at a time (a single fillPoly of all of them leaves holes where triangles overlap
+    # or fall between pixel centres: a 600 px catfish came out a quarter empty), sub-pixel vertices
+    for triangle in np.round(pixels[mesh.faces] * _SUBPIXEL).astype(np.int32):
+        cv2.fillConvexPoly(image, triangle, 1, lineType=cv2.LINE_8, shift=_SUBPIXEL_BITS)
     return image.astype(bool)
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import cv2
 
-from v2sf_data.behavior.canonical import CROP_FILE, MASK_FILE
+from v2sf_data.behavior.canonical import CROP_FILE, FAINT_MASK_FILE, MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.files import write_text_atomic
@@ -26,6 +26,7 @@ from v2sf_data.schema import asset_folder
 from v2sf_sim.assets.backends import GeometricBackend, MeshBackend, profiles_from_mesh
 from v2sf_sim.assets.export import MESH_GLB, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.fidelity import silhouette_fit
+from v2sf_sim.assets.fins import DEFAULT_FINS, FinMeasurement, FinPreset, measure_fins
 from v2sf_sim.assets.mjcf import PAPER_EXPORT, ExportPreset
 from v2sf_sim.assets.skeleton import PAPER_SKELETON, SkeletonPreset
 from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
@@ -60,12 +61,13 @@ class AssetReport:
         return self.skeleton["verification"]["failures"]
 
 
-def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset, backend: MeshBackend) -> str:
+def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset, fins: FinPreset,
+                backend: MeshBackend) -> str:
     digest = hashlib.sha256()
-    for name in (PROFILES_FILE, SUMMARY_FILE, MASK_FILE):
+    for name in (PROFILES_FILE, SUMMARY_FILE, MASK_FILE, FAINT_MASK_FILE):
         if (extraction_dir / name).is_file():
             digest.update(name.encode() + (extraction_dir / name).read_bytes())
-    digest.update(repr((skeleton, export, type(backend).__name__, vars(backend))).encode())
+    digest.update(repr((skeleton, export, fins, type(backend).__name__, vars(backend))).encode())
     return digest.hexdigest()
 
 
@@ -75,15 +77,17 @@ def _report(folder: Path, cached: bool) -> AssetReport:
 
 def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, actor: Actor | None = None,
                critic: Critic | None = None, skeleton: SkeletonPreset = PAPER_SKELETON,
-               export: ExportPreset = PAPER_EXPORT, backend: MeshBackend | None = None) -> AssetReport:
+               export: ExportPreset = PAPER_EXPORT, backend: MeshBackend | None = None,
+               fins: FinPreset = DEFAULT_FINS) -> AssetReport:
     """The asset of the fish extracted into ``extraction_dir``, written into ``out_dir`` (or found there).
-    ``backend`` makes the mesh (default: the geometric reconstruction); the skeleton is built inside it."""
+    ``backend`` makes the mesh (default: the geometric reconstruction); the skeleton is built inside it.
+    The geometric mesh gets the fins the canonical frame's faint silhouette shows."""
     extraction_dir, out_dir = Path(extraction_dir), Path(out_dir)
     if not (extraction_dir / PROFILES_FILE).is_file():
         raise ValueError(f"{extraction_dir}: no {PROFILES_FILE}; the extraction measured no body profiles "
                          "(see the warnings in its summary.json) or is older than the asset stage: extract again")
     backend = backend or GeometricBackend()
-    wanted = _input_hash(extraction_dir, skeleton, export, backend)
+    wanted = _input_hash(extraction_dir, skeleton, export, fins, backend)
     if (out_dir / MJCF_FILE).is_file() and (out_dir / INPUT_HASH_FILE).is_file() \
             and (out_dir / INPUT_HASH_FILE).read_text().strip() == wanted:
         return _report(out_dir, cached=True)
@@ -94,11 +98,23 @@ def make_asset(extraction_dir: str | os.PathLike, out_dir: str | os.PathLike, ac
     if not isinstance(backend, GeometricBackend):  # the skin is the brought mesh
         profiles = profiles_from_mesh(mesh, profiles.body_length_m)
     made = make_skeleton(profiles, actor, critic, preset=skeleton)
-    fit = None
+    fit, body_mask = None, None
     if (extraction_dir / MASK_FILE).is_file():
-        fit = silhouette_fit(mesh, cv2.imread(str(extraction_dir / MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0)
+        body_mask = cv2.imread(str(extraction_dir / MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0
+        fit = silhouette_fit(mesh, body_mask)  # the body against the body: the fins are not in this mask
+    if not isinstance(backend, GeometricBackend):
+        measured = FinMeasurement.none(f"the mesh came from {type(backend).__name__}: its fins are its own")
+    elif body_mask is None or not (extraction_dir / FAINT_MASK_FILE).is_file():
+        measured = FinMeasurement.none(f"the extraction has no {FAINT_MASK_FILE} (older than the fins): extract again")
+    else:
+        faint = cv2.imread(str(extraction_dir / FAINT_MASK_FILE), cv2.IMREAD_GRAYSCALE) > 0
+        try:
+            measured = measure_fins(body_mask, faint, profiles, fins)
+        except ValueError as exc:  # a fish too small to tell its fins: the body stands alone
+            measured = FinMeasurement.none(str(exc))
     (out_dir / INPUT_HASH_FILE).unlink(missing_ok=True)
-    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, fit, export, mesh)
+    write_asset(out_dir, summary.fish_id, profiles, made.bones, made.template, made.verification, fit, export, mesh,
+                measured, fins)
     write_text_atomic(out_dir / INPUT_HASH_FILE, wanted + "\n")
     return _report(out_dir, cached=False)
 

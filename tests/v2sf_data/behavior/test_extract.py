@@ -89,7 +89,8 @@ def test_outputs_round_trip_with_their_schema(tmp_path, extraction):
     np.testing.assert_array_equal(loaded.xy_m, extraction.behavior.xy_m)
     assert Summary.load(tmp_path / "summary.json") == extraction.summary
     assert sorted(path.name for path in tmp_path.iterdir()) == ["behavior.parquet", "canonical.json", "canonical.png",
-                                                                "canonical_mask.png", "profiles.npz", "summary.json"]
+                                                                "canonical_faint_mask.png", "canonical_mask.png",
+                                                                "profiles.npz", "summary.json"]
     profiles = BodyProfiles.load(tmp_path / "profiles.npz")
     np.testing.assert_array_equal(profiles.half_height_bl, extraction.profiles.half_height_bl)
     assert profiles.body_length_m == extraction.summary.body_length_m
@@ -169,7 +170,7 @@ def test_the_canonical_frame_is_the_best_scored_side_on_frame(tmp_path, extracti
     from v2sf_data.behavior.tracking import track_fish
     from v2sf_data.recording import RecordingInfo
 
-    canonical, crop, mask = extraction.canonical
+    canonical, crop, mask, faint = extraction.canonical
     info = RecordingInfo.load(recording)
     top = track_fish(recording / "top.mp4", info.cameras["top"], info.tank)
     front = track_fish(recording / "front.mp4", info.cameras["front"], info.tank)
@@ -179,3 +180,5 @@ def test_the_canonical_frame_is_the_best_scored_side_on_frame(tmp_path, extracti
     assert canonical.lateral >= 0.9 and canonical.straight_front >= 0.95
     assert crop.shape[:2] == mask.shape and crop.shape[1] > 2 * crop.shape[0]  # a fish seen from the side is long
     assert 0.2 < mask.mean() < 0.9 and mask[:, 0].sum() == 0 and mask[:, -1].sum() == 0  # padded: the fish inside
+    assert faint.shape == mask.shape and faint[mask].all() and faint.sum() > 1.05 * mask.sum()  # the body and its fins
+    assert faint[:, 0].sum() == faint[:, -1].sum() == faint[0].sum() == faint[-1].sum() == 0  # the fins inside too
