@@ -48,7 +48,7 @@ from v2sf_eval.results.store import write_result
 from v2sf_eval.rollout import Rollout
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
-from v2sf_sim.twin import load_twin
+from v2sf_sim.twin import FishTwin, load_twin
 
 ROLLOUTS_DIR = "rollouts"
 """Roll-outs of a result ``<store>/<name>.json`` live in ``<store>/rollouts/<name>/``."""
@@ -169,12 +169,12 @@ def _snapshot(batch: FishBatch, index: int) -> dict[str, Any]:
             "bone_position": data.xpos[bones].copy(), "bone_quaternion": data.xquat[bones].copy()}
 
 
-def _real_window(twin, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _real_window(twin: FishTwin, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     end = min(start + EPISODE_FRAMES, len(twin.xy_m))
     return twin.xy_m[start:end], np.unwrap(twin.heading_rad[start:end]), twin.curvature[start:end]
 
 
-def _score(task: str, twin, start: int, trace: list[dict[str, Any]], batch: FishBatch, index: int) -> dict[str, float]:
+def _score(task: str, twin: FishTwin, start: int, trace: list[dict[str, Any]], batch: FishBatch, index: int) -> dict[str, float]:
     length = twin.body_length_m
     xy, heading, curvature = _real_window(twin, start)
     clean = np.isfinite(curvature).all(axis=1)
@@ -198,7 +198,8 @@ def _record(task: str, fish_id: str, species: str, episode: int, status: str, re
             "reason": reason, "metrics": dict(metrics)}
 
 
-def _rollout(task, twin, episode, start, status, reason, trace, batch, index) -> Rollout:
+def _rollout(task: str, twin: FishTwin, episode: int, start: int, status: str, reason: str | None,
+             trace: list[dict[str, Any]], batch: FishBatch, index: int) -> Rollout:
     length = twin.body_length_m
     xy, heading, curvature = _real_window(twin, start)
     path = batch.reference[index, :len(xy)] / length

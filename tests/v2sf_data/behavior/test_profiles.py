@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from v2sf_data.behavior.tracking import track_fish
@@ -77,6 +77,7 @@ def test_the_half_pixel_edge_correction_recovers_a_known_outline(length_px, aspe
     (The truth is taken where each station lies on the straight midline, so that the pointed
     tips, which the outline resolves less well, do not enter.)"""
     half_px = aspect * length_px
+    assume(half_px >= 3.0)  # thinner outlines are quantised to whole pixels (a 1.7 px half-height reads 2.0)
     track = _ellipse_track(length_px, half_px)
     head, tail = track.midline_px[0, 0], track.midline_px[0, -1]
     centre_x, direction = (head[0] + tail[0]) / 2, np.sign(tail[0] - head[0])
