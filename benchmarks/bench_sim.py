@@ -7,7 +7,8 @@
 2. Control steps/s of the environment (Task 1, random actions) for 1 environment and a
    batch, under ``panel`` and ``inertia_box``; the ratio panel / inertia_box of the batch.
 3. Open-loop CPG at each fish's own fitted gait (zero action), both fluid models: forward
-   speed (BL/s) and stride length (BL per tail beat) next to the real fish's.
+   speed (BL/s) and stride length (BL per tail beat) next to the real fish's (its median
+   speed over clean frames, per beat of the same fitted tail-beat frequency).
 Each timing is the median of ``--repeats`` runs.
 """
 
@@ -83,7 +84,7 @@ def main() -> None:
     parser.add_argument("--fish", default=None, help="fish for the timings (default: the one with most bones)")
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--physics-steps", type=int, default=8000)
-    parser.add_argument("--env-steps", type=int, default=200, help="control steps per timing run")
+    parser.add_argument("--env-steps", type=int, default=400, help="control steps per timing run")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--swim-seconds", type=float, default=10.0)
     args = parser.parse_args()
@@ -119,7 +120,7 @@ def main() -> None:
         for hydrodynamics in ("panel", "inertia_box"):
             speeds[hydrodynamics], frequency = open_loop(record.fish_id, args.source, hydrodynamics, args.swim_seconds)
         real_speed = record.swim_speed_bl_s or float("nan")
-        real_frequency = record.dominant_freq_hz or float("nan")
+        real_frequency = frequency  # the wave is fitted to the real fish's curvature: its tail-beat frequency
         print(f"| {record.fish_id} | {record.species} | {record.body_length_m * 100:.1f} | {frequency:.2f} "
               f"| {speeds['panel']:.3f} | {speeds['inertia_box']:.3f} | {speeds['panel'] / frequency:.3f} "
               f"| {speeds['inertia_box'] / frequency:.3f} | {real_speed:.2f} | {real_speed / real_frequency:.2f} |")
