@@ -75,7 +75,7 @@ class Hydrodynamics(Protocol):
 
     def physics_step(self, data: mujoco.MjData) -> None: ...
 
-    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None: ...
+    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -231,25 +231,32 @@ if _LIBRARY is not None:
 
     # Not cached on disk: the addresses of MuJoCo's functions differ from process to process.
     @numba.njit(nogil=True)
-    def _panel_steps(model, datas, steps, xipos, xmat, cvel, com, qvel, xfrc, root, body_ids, body_mass,
+    def _panel_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, root, body_ids, body_mass,
                      body_inertia, panel_bone, panel_centre, panel_normal, panel_area, coefficients,
                      caps):  # pragma: no cover - compiled
         for _ in range(steps):
             for e in range(datas.shape[0]):
+                if not active[e]:
+                    continue
                 _STEP1(model, datas[e])
                 _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass, body_inertia,
                             panel_bone, panel_centre, panel_normal, panel_area, coefficients, caps, xfrc[e])
                 _STEP2(model, datas[e])
 
     @numba.njit(nogil=True)
-    def _native_steps(model, datas, steps):  # pragma: no cover - compiled
+    def _native_steps(model, datas, active, steps):  # pragma: no cover - compiled
         for _ in range(steps):
             for e in range(datas.shape[0]):
-                _STEP(model, datas[e])
+                if active[e]:
+                    _STEP(model, datas[e])
 
 
 def _addresses(data: Sequence[mujoco.MjData]) -> np.ndarray:
     return np.array([d._address for d in data], dtype=np.uint64)
+
+
+def _mask(active: np.ndarray | None, n: int) -> np.ndarray:
+    return np.ones(n, np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
 
 
 class PanelHydrodynamics:
@@ -280,20 +287,24 @@ class PanelHydrodynamics:
                     self.panels.area_m2, self._coefficients, self._caps, data.xfrc_applied)
         mujoco.mj_step2(self._model, data)
 
-    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None:
-        """``steps`` physics steps of every ``MjData`` in one compiled call that holds no GIL."""
+    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None:
+        """``steps`` physics steps of the ``active`` ones (default: all) of ``data``, in one compiled call
+        that holds no GIL. Each thread passes its own fixed slice of the batch."""
+        active = _mask(active, len(data))
         if _LIBRARY is None:
             for _ in range(steps):
-                for item in data:
-                    self.physics_step(item)
+                for item, on in zip(data, active):
+                    if on:
+                        self.physics_step(item)
             return
         key = tuple(id(item) for item in data)
-        if key not in self._views:  # MjData buffers never move: their views are made once
-            self._views = {key: (_addresses(data),) + tuple(
+        views = self._views.get(key)
+        if views is None:  # MjData buffers never move: their views are made once per slice
+            views = self._views[key] = (_addresses(data),) + tuple(
                 List([getattr(item, name) for item in data])
-                for name in ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied"))}
-        addresses, *views = self._views[key]
-        _panel_steps(self._model._address, addresses, steps, *views, self._root, self._body_ids, self._mass,
+                for name in ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied"))
+        addresses, *arrays = views
+        _panel_steps(self._model._address, addresses, active, steps, *arrays, self._root, self._body_ids, self._mass,
                      self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal, self.panels.area_m2,
                      self._coefficients, self._caps)
 
@@ -311,14 +322,17 @@ class InertiaBoxHydrodynamics:
     def physics_step(self, data: mujoco.MjData) -> None:
         mujoco.mj_step(self._model, data)
 
-    def advance(self, data: Sequence[mujoco.MjData], steps: int) -> None:
-        """``steps`` physics steps of every ``MjData``, in one compiled call when MuJoCo's library is at hand."""
+    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None:
+        """``steps`` physics steps of the ``active`` ones of ``data``, in one compiled call when MuJoCo's
+        library is at hand."""
+        active = _mask(active, len(data))
         if _LIBRARY is None:
             for _ in range(steps):
-                for item in data:
-                    mujoco.mj_step(self._model, item)
+                for item, on in zip(data, active):
+                    if on:
+                        mujoco.mj_step(self._model, item)
             return
-        _native_steps(self._model._address, _addresses(data), steps)
+        _native_steps(self._model._address, _addresses(data), active, steps)
 
 
 HYDRODYNAMICS = {"panel": PanelHydrodynamics, "inertia_box": InertiaBoxHydrodynamics}

@@ -75,7 +75,8 @@ class FishSimulator:
             data = self.data[index]
             before[index] = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
             data.ctrl[:] = ctrl[index]
-        self.hydrodynamics.advance([self.data[index] for index in chosen], self.preset.decimation)
+        self.hydrodynamics.advance([self.data[index] for index in indices], self.preset.decimation,
+                                   active[list(indices)])
         for index in chosen:
             data = self.data[index]
             after = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)

@@ -105,3 +105,16 @@ def test_the_compiled_batch_path_steps_exactly_as_python(trout, name):
     for a, b in zip(fast, slow):
         np.testing.assert_array_equal(a.qpos, b.qpos)
         np.testing.assert_array_equal(a.qvel, b.qvel)
+
+
+@pytest.mark.parametrize("name", ["panel", "inertia_box"])
+def test_inactive_environments_are_left_alone(trout, name):
+    fish = load_fish_model(trout)
+    hydro = make_hydrodynamics(name, fish)
+    data = [mujoco.MjData(fish.model) for _ in range(3)]
+    for item in data:
+        item.ctrl[:] = 0.3
+    hydro.advance(data, 4, np.array([True, False, True]))
+    assert np.all(data[1].qpos == fish.model.qpos0) and data[1].time == 0
+    assert data[0].time > 0 and data[2].time > 0
+    np.testing.assert_array_equal(data[0].qpos, data[2].qpos)

@@ -281,9 +281,9 @@ class FishBatch:
         observation = np.concatenate(parts + [lateral, self.controller.state()], axis=1)
         return np.nan_to_num(observation, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
 
-    def info(self, index: int) -> dict[str, object]:
-        """What the evaluator scores from, for environment ``index`` (lengths in BL, episode frame)."""
+    def info(self) -> dict[str, np.ndarray]:
+        """What the evaluator scores from, as arrays over the batch (lengths in BL, episode frame)."""
         state = self.state
-        return {"curvature": state.curvature[index].copy(), "position_bl": state.position[index] / self._length,
-                "heading_rad": float(state.heading[index]), "phase_bl": float(self.phase[index] / self._length),
-                "t_s": float(self.steps[index] * CONTROL_DT_S), "episode": int(self.episode[index])}
+        return {"curvature": state.curvature.copy(), "position_bl": state.position / self._length,
+                "heading_rad": state.heading.copy(), "phase_bl": self.phase / self._length,
+                "t_s": self.steps * CONTROL_DT_S, "episode": self.episode.copy()}

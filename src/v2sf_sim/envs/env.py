@@ -50,15 +50,18 @@ class FishEnv(gym.Env[np.ndarray, np.ndarray]):
         episode = (options or {}).get("episode")
         episode = int(self.np_random.integers(self.batch.n_episodes)) if episode is None else int(episode)
         self.batch.reset_env(0, episode)
-        info = {**self.batch.info(0), "observation_spec": copy.deepcopy(self.batch.observation_spec),
+        info = {**self._info(), "observation_spec": copy.deepcopy(self.batch.observation_spec),
                 "reference_path_bl": self.batch.reference[0] / self.batch.fish.body_length_m,
                 "start_frame": int(self.batch.episode_starts[episode])}
         return self.batch.observe()[0], info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         reward, terminated, truncated, blowup, completed = self.batch.step(np.asarray(action)[None])
-        info = {**self.batch.info(0), "blowup": bool(blowup[0]), "completed": bool(completed[0])}
+        info = {**self._info(), "blowup": bool(blowup[0]), "completed": bool(completed[0])}
         return self.batch.observe()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def _info(self) -> dict[str, Any]:
+        return {key: value[0].copy() if value.ndim > 1 else value[0].item() for key, value in self.batch.info().items()}
 
     def close(self) -> None:
         self.batch.close()

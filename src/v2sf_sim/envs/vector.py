@@ -17,7 +17,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 
@@ -47,7 +47,7 @@ class FishVectorEnv(gym.vector.VectorEnv):
         for index, episode in enumerate(episodes):
             self.batch.reset_env(index, int(episode))
         self._needs_reset[:] = False
-        return self.batch.observe(), {**self._info(), "observation_spec": copy.deepcopy(self.batch.observation_spec)}
+        return self.batch.observe(), {**self.batch.info(), "observation_spec": copy.deepcopy(self.batch.observation_spec)}
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         resetting = self._needs_reset.copy()
@@ -55,14 +55,8 @@ class FishVectorEnv(gym.vector.VectorEnv):
             self.batch.reset_env(index, int(self._rng.integers(self.batch.n_episodes)))
         reward, terminated, truncated, blowup, completed = self.batch.step(actions, active=~resetting)
         self._needs_reset = terminated | truncated
-        info = {**self._info(), "blowup": blowup, "completed": completed}
+        info = {**self.batch.info(), "blowup": blowup, "completed": completed}
         return self.batch.observe(), reward.astype(np.float64), terminated, truncated, info
-
-    def _info(self) -> dict[str, np.ndarray]:
-        length, state = self.batch.fish.body_length_m, self.batch.state
-        return {"curvature": state.curvature.copy(), "position_bl": state.position / length,
-                "heading_rad": state.heading.copy(), "phase_bl": self.batch.phase / length,
-                "t_s": self.batch.steps * CONTROL_DT_S, "episode": self.batch.episode.copy()}
 
     def close_extras(self, **kwargs: Any) -> None:
         self.batch.close()
