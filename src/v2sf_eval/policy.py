@@ -17,14 +17,16 @@ normaliser) and ``zero`` (a non-learned policy that always outputs zeros: with t
 ``cpg`` action space, the open-loop generator at the fish's own gait). Actions are the
 deterministic mean, clipped to [-1, 1] by the environment.
 
-TorchScript files run arbitrary graphs: :func:`load` refuses them unless
-``trust_code=True``, and then :class:`ScriptedPolicy` runs them in a separate process.
+TorchScript files and ``torch.export`` programs run arbitrary graphs: :func:`load` refuses
+them unless ``trust_code=True``, and then :class:`ScriptedPolicy` runs them in a separate
+process; their tasks and action space come from a ``<file>.json`` beside them.
 """
 
 from __future__ import annotations
 
 import hashlib
 import io
+import json
 import multiprocessing
 import os
 import pickle
@@ -203,11 +205,17 @@ def _check_header(tasks: list[str], action_space: str) -> None:
         raise PolicyError(f"action_space must be one of {', '.join(ACTION_SPACES)}; got {action_space!r}")
 
 
-def _is_torchscript(path: Path) -> bool:
+def program_kind(path: Path) -> str | None:
+    """``torchscript`` or ``exported`` (a ``torch.export`` program) for files that hold code, else None."""
     if not zipfile.is_zipfile(path):
-        return False
+        return None
     with zipfile.ZipFile(path) as archive:
-        return any(name.split("/", 1)[-1].startswith("code/") for name in archive.namelist())
+        names = [name.split("/", 1)[-1] for name in archive.namelist()]
+    if any(name.startswith("code/") for name in names):
+        return "torchscript"
+    if "archive_format" in names or any(name.startswith("models/") for name in names):
+        return "exported"
+    return None
 
 
 def load(path: str | os.PathLike, trust_code: bool = False) -> Policy:
@@ -216,12 +224,14 @@ def load(path: str | os.PathLike, trust_code: bool = False) -> Policy:
     if not path.is_file():
         raise PolicyError(f"{path}: no such policy file")
     sha = file_sha256(path)
-    if _is_torchscript(path):
+    kind = program_kind(path)
+    if kind is not None:
+        label = "TorchScript" if kind == "torchscript" else "an exported program (torch.export)"
         if not trust_code:
-            raise PolicyError(f"{path} is TorchScript, which runs arbitrary code; pass --trust-code to run it "
+            raise PolicyError(f"{path} is {label}, which runs arbitrary code; pass --trust-code to run it "
                               f"in a separate worker process, or save it in the safe format (v2sf_eval.policy.save)")
-        warnings.warn(f"{path}: running TorchScript code from the submission in a worker process", stacklevel=2)
-        return _scripted(path, sha)
+        warnings.warn(f"{path}: running {label} from the submission in a worker process", stacklevel=2)
+        return _scripted(path, sha, kind)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile) as exc:
@@ -262,11 +272,15 @@ def _from_payload(payload: Any, path: Path, sha: str) -> Policy:
 
 
 # -- TorchScript, run in a worker process ---------------------------------------------------
-def _scripted_worker(path: str, connection) -> None:  # pragma: no cover - runs in the worker process
+def _scripted_worker(path: str, kind: str, connection) -> None:  # pragma: no cover - runs in the worker process
     try:
-        module = torch.jit.load(path, map_location="cpu")
-        extra = getattr(module, "v2sf_header", None)
-        connection.send(("ok", extra() if callable(extra) else None))
+        if kind == "torchscript":
+            module = torch.jit.load(path, map_location="cpu")
+            extra = getattr(module, "v2sf_header", None)
+            header = extra() if callable(extra) else None
+        else:
+            module, header = torch.export.load(path).module(), None
+        connection.send(("ok", header))
     except Exception as exc:  # noqa: BLE001 - reported to the parent
         connection.send(("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -284,15 +298,15 @@ def _scripted_worker(path: str, connection) -> None:  # pragma: no cover - runs 
 class ScriptedPolicy:
     """A TorchScript module in its own process: observations go in through a pipe, actions come back."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, kind: str = "torchscript") -> None:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
-        self._process = context.Process(target=_scripted_worker, args=(str(path), child), daemon=True)
+        self._process = context.Process(target=_scripted_worker, args=(str(path), kind, child), daemon=True)
         self._process.start()
         status, value = self._connection.recv()
         if status != "ok":
             self.close()
-            raise PolicyError(f"{path}: the TorchScript module did not load: {value}")
+            raise PolicyError(f"{path}: the {kind} program did not load: {value}")
         self.header = value
         self.observation_spec = None
 
@@ -314,14 +328,18 @@ class ScriptedPolicy:
                 self._process.kill()
 
 
-def _scripted(path: Path, sha: str) -> Policy:
-    scripted = ScriptedPolicy(path)
-    header = scripted.header or {}
+def _scripted(path: Path, sha: str, kind: str) -> Policy:
+    """A program policy; its header (``tasks``, ``action_space``, ``name``, ``method``) comes from a
+    ``<file>.json`` beside it, else from a TorchScript ``v2sf_header()`` method, else the defaults
+    (every task, ``blm``)."""
+    sidecar = path.with_name(path.name + ".json")
+    scripted = ScriptedPolicy(path, kind)
+    header = json.loads(sidecar.read_text()) if sidecar.is_file() else (scripted.header or {})
     tasks, action_space = list(header.get("tasks", TASKS)), header.get("action_space", "blm")
     _check_header(tasks, action_space)
     metadata = PolicyMetadata(name=str(header.get("name", path.stem)), method=str(header.get("method", "torchscript")))
-    return Policy(tuple(tasks), action_space, metadata, {ANY_FISH: scripted}, sha, path, format="torchscript",
-                  notes=["TorchScript policy run with --trust-code in a worker process"])
+    return Policy(tuple(tasks), action_space, metadata, {ANY_FISH: scripted}, sha, path, format=kind,
+                  notes=[f"{kind} policy run with --trust-code in a worker process"])
 
 
 def describe(policy: Policy) -> str:

@@ -97,3 +97,23 @@ def test_only_registered_architectures_are_saved(tmp_path):
     with pytest.raises(PolicyError, match="not a registered architecture"):
         save(tmp_path / "p.pt", {ANY_FISH: torch.nn.Linear(3, 2)}, tasks=["free_swimming"], action_space="joint",
              metadata=META)
+
+
+def test_an_exported_program_needs_trust_and_takes_its_header_from_beside_it(tmp_path):
+    network = torch.nn.Linear(4, 3)
+    batch = torch.export.Dim("batch")
+    program = torch.export.export(network, (torch.ones(2, 4),), dynamic_shapes=({0: batch},))
+    path = tmp_path / "policy.pt2"
+    torch.export.save(program, path)
+    with pytest.raises(PolicyError, match="exported program"):
+        load(path)
+    (tmp_path / "policy.pt2.json").write_text('{"tasks": ["free_swimming"], "action_space": "cpg", "name": "exp"}')
+    with pytest.warns(UserWarning, match="exported program"):
+        policy = load(path, trust_code=True)
+    assert policy.tasks == ("free_swimming",) and policy.action_space == "cpg" and policy.format == "exported"
+    observation = np.ones((5, 4), dtype=np.float32)
+    with torch.no_grad():
+        expected = network(torch.as_tensor(observation)).numpy()
+    actor = policy.actor_for("any_001")
+    np.testing.assert_allclose(actor.act(observation, 3), expected, atol=1e-6)
+    actor.close()
