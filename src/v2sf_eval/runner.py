@@ -218,11 +218,11 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
              source: str | os.PathLike | None = None, results_dir: str | os.PathLike | None = None,
              workers: int = 1, trust_code: bool = False, progress: bool = True) -> tuple[dict[str, Any], Path]:
     """Evaluate a policy file; returns the result and the path it was written to (never overwriting another)."""
-    started = time.perf_counter()
     policy: Policy = load(policy_path, trust_code)
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {sorted(HYDRODYNAMICS)}")
     root = dataset_root(source)
+    started = time.perf_counter()  # the evaluation's own time, not the first-use build of the default data
     notes = list(policy.notes)
     tasks = [task for task in request.tasks if task in policy.tasks]
     notes += [f"{task} skipped: the policy was made for {', '.join(policy.tasks)}" for task in request.tasks
