@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -60,7 +61,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Calibration:
-        values = json.loads(open(path).read())
+        values = json.loads(Path(path).read_text())
         return cls(np.asarray(values["phi"], dtype=float), float(values["condition_number"]), str(values["source"]))
 
 

@@ -259,6 +259,14 @@ def _mask(active: np.ndarray | None, n: int) -> np.ndarray:
     return np.ones(n, np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
 
 
+def _python_steps(model: Hydrodynamics, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray) -> None:
+    """The fallback of ``advance`` without MuJoCo's shared library: one ``physics_step`` at a time."""
+    for _ in range(steps):
+        for item, on in zip(data, active):
+            if on:
+                model.physics_step(item)
+
+
 class PanelHydrodynamics:
     """The paper's resistive panel model on one fish (see the module docstring)."""
 
@@ -292,11 +300,7 @@ class PanelHydrodynamics:
         that holds no GIL. Each thread passes its own fixed slice of the batch."""
         active = _mask(active, len(data))
         if _LIBRARY is None:
-            for _ in range(steps):
-                for item, on in zip(data, active):
-                    if on:
-                        self.physics_step(item)
-            return
+            return _python_steps(self, data, steps, active)
         key = tuple(id(item) for item in data)
         views = self._views.get(key)
         if views is None:  # MjData buffers never move: their views are made once per slice
@@ -327,11 +331,7 @@ class InertiaBoxHydrodynamics:
         library is at hand."""
         active = _mask(active, len(data))
         if _LIBRARY is None:
-            for _ in range(steps):
-                for item, on in zip(data, active):
-                    if on:
-                        mujoco.mj_step(self._model, item)
-            return
+            return _python_steps(self, data, steps, active)
         _native_steps(self._model._address, _addresses(data), active, steps)
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +38,13 @@ class FishTwin:
     """(T,) bool."""
     episode_starts: dict[str, np.ndarray]
     """Per task, the start frame of each of the fish's fixed episodes (``windows`` config), by episode index."""
-    cpg: CPGParams | None
     asset_problem: str | None = None
+
+    @cached_property
+    def cpg(self) -> CPGParams:
+        """The travelling wave fitted to the fish: the asset's ``cpg.json`` (written by the build), else fitted now."""
+        cpg_file = self.require_asset() / CPG_FILE
+        return CPGParams.from_json(cpg_file.read_text()) if cpg_file.is_file() else fit_cpg(self.curvature, self.clean)
 
     def require_asset(self) -> Path:
         """The asset folder, or a clear error when the fish has none."""
@@ -79,13 +84,10 @@ def _load_twin(fish_id: str, root: Path) -> FishTwin:
     by_episode = np.argsort(windows["episode"], kind="stable")
     starts = {task: windows["start_frame"][by_episode][windows["task"][by_episode] == code]
               for code, task in enumerate(TASKS)}
-    cpg_file = asset_dir / CPG_FILE if asset_dir else None
-    cpg = (CPGParams.from_json(cpg_file.read_text()) if cpg_file and cpg_file.is_file()
-           else fit_cpg(curvature, clean) if asset_dir else None)
     return FishTwin(record=record, asset_dir=asset_dir,
                     xy_m=np.column_stack([frames["x"][order], frames["y"][order]]).astype(float),
                     heading_rad=frames["heading"][order].astype(float), curvature=curvature, clean=clean,
-                    episode_starts=starts, cpg=cpg, asset_problem=problem)
+                    episode_starts=starts, asset_problem=problem)
 
 
 def load_twin(fish_id: str, source: str | os.PathLike | None = None) -> FishTwin:

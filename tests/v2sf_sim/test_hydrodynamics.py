@@ -118,3 +118,18 @@ def test_inactive_environments_are_left_alone(trout, name):
     assert np.all(data[1].qpos == fish.model.qpos0) and data[1].time == 0
     assert data[0].time > 0 and data[2].time > 0
     np.testing.assert_array_equal(data[0].qpos, data[2].qpos)
+
+
+@pytest.mark.parametrize("name", ["panel", "inertia_box"])
+def test_without_mujocos_library_advance_falls_back_to_python_steps(trout, name, monkeypatch):
+    import v2sf_sim.hydrodynamics as hydrodynamics
+
+    fish = load_fish_model(trout)
+    hydro = make_hydrodynamics(name, fish)
+    compiled, fallback = mujoco.MjData(fish.model), mujoco.MjData(fish.model)
+    for data in (compiled, fallback):
+        data.ctrl[:] = 0.2
+    hydro.advance([compiled], 8)
+    monkeypatch.setattr(hydrodynamics, "_LIBRARY", None)
+    hydro.advance([fallback, mujoco.MjData(fish.model)], 8, np.array([True, False]))
+    np.testing.assert_array_equal(compiled.qpos, fallback.qpos)
