@@ -50,6 +50,8 @@ class PhysicsPreset:
 
 
 PAPER_PHYSICS = PhysicsPreset()
+WATER_DENSITY = 1000.0
+"""kg/m^3: the fish are neutrally buoyant in fresh water."""
 INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                "euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
 ROOT_DOF = 6
@@ -78,6 +80,9 @@ class FishModel:
     """(3,) the caudal-fin base in the last bone's frame."""
     bones: tuple[dict, ...]
     """The bones of ``skeleton.json`` (centre and half-extents in the canonical frame)."""
+    fins: dict | None
+    """``skeleton.json``'s ``fins`` report (per fin: made, length_bl, height_bl, or the reason it was not);
+    ``None`` for an asset older than the fins."""
     mesh_path: Path
     preset: PhysicsPreset
 
@@ -97,17 +102,24 @@ class FishModel:
                           (data.xpos[tail] + data.xmat[tail].reshape(3, 3) @ self.tail_offset_m)[:2]])
 
 
-def effective_joint_inertia(model: mujoco.MjModel) -> np.ndarray:
-    """(nv,) inertia each dof feels in the free-floating body at the rest pose: 1 / (M^-1)_jj (kg m^2 for hinges)."""
+def effective_joint_inertia(model: mujoco.MjModel, added_mass: np.ndarray | None = None) -> np.ndarray:
+    """(nv,) inertia each dof feels in the free-floating body at the rest pose: 1 / (M^-1)_jj (kg m^2 for
+    hinges); ``added_mass`` (nv, nv): the water's added inertia in the same coordinates, if any."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     mass_matrix = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, mass_matrix)
+    if added_mass is not None:
+        mass_matrix += added_mass
     return 1.0 / np.diag(np.linalg.inv(mass_matrix))
 
 
-def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS) -> None:
-    """Set the integration options and the size-relative drives, armature and limits of ``model`` in place."""
+def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, added_mass: np.ndarray | None = None
+                 ) -> None:
+    """Set the integration options and the size-relative drives, armature and limits of ``model`` in place.
+
+    ``added_mass`` (nv, nv): a fluid model's added inertia at the rest pose; the drives are then tuned on
+    the joints' inertia in water, so their dynamics stay the same relative to what they move."""
     model.opt.timestep = preset.timestep_s
     model.opt.integrator = INTEGRATORS[preset.integrator]
     model.opt.gravity[:] = 0.0
@@ -115,8 +127,9 @@ def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS) -
     hinges = np.arange(ROOT_DOF, model.nv)
     model.dof_armature[hinges] = 0.0
     own = effective_joint_inertia(model)[hinges]
+    wet = own if added_mass is None else effective_joint_inertia(model, added_mass)[hinges]
     model.dof_armature[hinges] = preset.armature_fraction * own
-    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * own * (1 + preset.armature_fraction)
+    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * (wet + preset.armature_fraction * own)
     limit = np.radians(preset.joint_range_deg)
     model.jnt_range[1:] = (-limit, limit)
     dof_of_actuator = model.jnt_dofadr[model.actuator_trnid[:, 0]]
@@ -153,4 +166,4 @@ def load_fish_model(asset_dir: str | os.PathLike, preset: PhysicsPreset = PAPER_
         bone_body_ids=body_ids, lateral_actuators=actuators, lateral_dofs=model.jnt_dofadr[yaw], yaw_joint_ids=yaw,
         snout_offset_m=np.array([length / 2 - head[0], 0.0, 0.0]),
         tail_offset_m=np.array([-length / 2 - tail[0], 0.0, 0.0]),
-        bones=bones, mesh_path=asset_dir / MESH_STL, preset=preset)
+        bones=bones, fins=skeleton.get("fins"), mesh_path=asset_dir / MESH_STL, preset=preset)

@@ -40,6 +40,8 @@ class FishSimulator:
         self.model = self.fish.model
         self.preset = preset
         self.data = [mujoco.MjData(self.model) for _ in range(n_envs)]
+        self.guard_steps = np.zeros(n_envs, np.int64)
+        """(n_envs,) physics steps of the last control step at which the hydrodynamics' runaway guard bound."""
         for index in range(n_envs):
             self.reset(index)
         threads = min(n_envs, threads or os.cpu_count() or 1)
@@ -75,8 +77,9 @@ class FishSimulator:
             data = self.data[index]
             before[index] = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
             data.ctrl[:] = ctrl[index]
-        self.hydrodynamics.advance([self.data[index] for index in indices], self.preset.decimation,
-                                   active[list(indices)])
+        guarded = self.hydrodynamics.advance([self.data[index] for index in indices], self.preset.decimation,
+                                             active[list(indices)])
+        self.guard_steps[list(indices)] = guarded
         for index in chosen:
             data = self.data[index]
             after = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)

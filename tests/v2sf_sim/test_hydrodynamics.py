@@ -24,7 +24,7 @@ def _drag_on(asset, velocity):
     data = mujoco.MjData(fish.model)
     data.qvel[:3] = velocity
     mujoco.mj_step1(fish.model, data)
-    from v2sf_sim.hydrodynamics import _panel_drag
+    from v2sf_sim.hydrodynamics.panel import _panel_drag
 
     _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[fish.bone_body_ids[0]], data.qvel, hydro._body_ids,
                 hydro._mass, hydro._inertia, hydro.panels.bone, hydro.panels.centre_m, hydro.panels.normal,
@@ -122,7 +122,7 @@ def test_inactive_environments_are_left_alone(trout, name):
 
 @pytest.mark.parametrize("name", ["panel", "inertia_box"])
 def test_without_mujocos_library_advance_falls_back_to_python_steps(trout, name, monkeypatch):
-    import v2sf_sim.hydrodynamics as hydrodynamics
+    from v2sf_sim.hydrodynamics import library
 
     fish = load_fish_model(trout)
     hydro = make_hydrodynamics(name, fish)
@@ -130,6 +130,6 @@ def test_without_mujocos_library_advance_falls_back_to_python_steps(trout, name,
     for data in (compiled, fallback):
         data.ctrl[:] = 0.2
     hydro.advance([compiled], 8)
-    monkeypatch.setattr(hydrodynamics, "_LIBRARY", None)
+    monkeypatch.setattr(library, "LIBRARY", None)
     hydro.advance([fallback, mujoco.MjData(fish.model)], 8, np.array([True, False]))
     np.testing.assert_array_equal(compiled.qpos, fallback.qpos)

@@ -1,9 +1,8 @@
-"""Hydrodynamics: named, versioned fluid models that every method shares.
+"""``panel``: the paper's resistive panel model.
 
-``panel`` (default) is the paper's resistive panel model. The skin mesh is cut into
-panels (each triangle goes to the bone along whose length it lies; triangles are merged
-per bone by direction, ``sectors`` around the body axis x ``lean_bins`` of their angle to
-it, and by place, ``slices_per_bone`` along it). Every
+The skin mesh is cut into panels (each triangle goes to the bone along whose length it
+lies; triangles are merged per bone by direction, ``sectors`` around the body axis x
+``lean_bins`` of their angle to it, and by place, ``slices_per_bone`` along it). Every
 physics step each panel ``p`` with outward normal ``n``, area ``A`` and velocity ``v``
 feels quadratic drag
 
@@ -17,21 +16,14 @@ computed by a numba kernel between ``mj_step1`` and ``mj_step2``; :meth:`advance
 whole control step of a batch (MuJoCo's own C functions called from numba, through its
 shared library) in one compiled call that holds no GIL, so threads step in parallel.
 
-``inertia_box`` is MuJoCo's native fluid model (``opt.density`` = 1000: per-axis
-quadratic drag on each body's equivalent inertia box, the normal term of the panel model
-at each body's centre): the fast option, without the caps.
-
-Neither model has the added-mass reactive force that gives real fish most of their
-thrust; stride lengths come out far below real fish (``docs/simulation.md``).
+The model is resistive only: it has no added-mass reactive force, and its strides come
+out far below real fish (``docs/simulation.md``); ``reactive`` adds that force.
 """
 
 from __future__ import annotations
 
-import ctypes
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Protocol
 
 import mujoco
 import numba
@@ -39,10 +31,8 @@ import numpy as np
 import trimesh
 from numba.typed import List
 
-from v2sf_sim.physics import FishModel
-
-WATER_DENSITY = 1000.0
-"""kg/m^3."""
+from v2sf_sim.hydrodynamics import library
+from v2sf_sim.physics import WATER_DENSITY, FishModel
 
 
 @dataclass(frozen=True)
@@ -65,17 +55,6 @@ class PanelPreset:
 
 
 PAPER_PANELS = PanelPreset()
-
-
-class Hydrodynamics(Protocol):
-    """A fluid model bound to one fish: advances ``MjData`` of its model by physics steps."""
-
-    name: str
-    version: str
-
-    def physics_step(self, data: mujoco.MjData) -> None: ...
-
-    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -130,7 +109,8 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
                 panel_normal, panel_area, coefficients, caps, out):  # pragma: no cover - compiled
     """Drag wrench per bone into ``out`` (nbody, 6); caps the centre-of-mass speed through ``qvel``.
 
-    Scalar arithmetic only (no temporary arrays): this runs every physics step."""
+    Scalar arithmetic only (no temporary arrays): this runs every physics step. Returns 1 when the
+    speed cap bound, else 0."""
     density, c_n, c_t = coefficients[0], coefficients[1], coefficients[2]
     momentum_cap, max_speed, timestep = caps[0], caps[1], caps[2]
     n_bones = body_ids.shape[0]
@@ -149,7 +129,9 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
         total_mass += body_mass[i]
     cx, cy, cz = cx / total_mass, cy / total_mass, cz / total_mass
     speed = np.sqrt(cx * cx + cy * cy + cz * cz)
-    if speed > max_speed:  # a uniform translation of the whole body: the free joint's world-frame velocity
+    capped = 0
+    if speed > max_speed:
+        capped = 1  # a uniform translation of the whole body: the free joint's world-frame velocity
         shrink = 1.0 - max_speed / speed
         ex, ey, ez = cx * shrink, cy * shrink, cz * shrink
         qvel[0] -= ex
@@ -210,61 +192,34 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
         if magnitude > limit:
             for k in range(3, 6):
                 out[b, k] *= limit / magnitude
+    return capped
 
 
-def _mujoco_library() -> ctypes.CDLL | None:
-    """MuJoCo's own shared library (the one the Python bindings load), for stepping from numba."""
-    folder = Path(mujoco.__file__).parent
-    for candidate in sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")):
-        try:
-            return ctypes.CDLL(str(candidate))
-        except OSError:
-            continue
-    return None
-
-
-_LIBRARY = _mujoco_library()
-if _LIBRARY is not None:
-    _STEP1, _STEP2, _STEP = _LIBRARY.mj_step1, _LIBRARY.mj_step2, _LIBRARY.mj_step
-    for _function in (_STEP1, _STEP2, _STEP):
-        _function.argtypes, _function.restype = [ctypes.c_size_t, ctypes.c_size_t], None
+if library.LIBRARY is not None:
+    from v2sf_sim.hydrodynamics.library import STEP1, STEP2
 
     # Not cached on disk: the addresses of MuJoCo's functions differ from process to process.
     @numba.njit(nogil=True)
     def _panel_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, root, body_ids, body_mass,
-                     body_inertia, panel_bone, panel_centre, panel_normal, panel_area, coefficients,
-                     caps):  # pragma: no cover - compiled
+                     body_inertia, panel_bone, panel_centre, panel_normal, panel_area, coefficients, caps,
+                     guarded):  # pragma: no cover - compiled
         for _ in range(steps):
             for e in range(datas.shape[0]):
                 if not active[e]:
                     continue
-                _STEP1(model, datas[e])
-                _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass, body_inertia,
-                            panel_bone, panel_centre, panel_normal, panel_area, coefficients, caps, xfrc[e])
-                _STEP2(model, datas[e])
-
-    @numba.njit(nogil=True)
-    def _native_steps(model, datas, active, steps):  # pragma: no cover - compiled
-        for _ in range(steps):
-            for e in range(datas.shape[0]):
-                if active[e]:
-                    _STEP(model, datas[e])
+                STEP1(model, datas[e])
+                guarded[e] += _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass,
+                                          body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
+                                          coefficients, caps, xfrc[e])
+                STEP2(model, datas[e])
 
 
-def _addresses(data: Sequence[mujoco.MjData]) -> np.ndarray:
-    return np.array([d._address for d in data], dtype=np.uint64)
+def data_views(data: Sequence[mujoco.MjData], names: tuple[str, ...]) -> tuple:
+    """Typed lists of the ``names`` arrays of every ``MjData``, for a compiled loop over a batch."""
+    return tuple(List([getattr(item, name) for item in data]) for name in names)
 
 
-def _mask(active: np.ndarray | None, n: int) -> np.ndarray:
-    return np.ones(n, np.bool_) if active is None else np.ascontiguousarray(active, dtype=np.bool_)
-
-
-def _python_steps(model: Hydrodynamics, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray) -> None:
-    """The fallback of ``advance`` without MuJoCo's shared library: one ``physics_step`` at a time."""
-    for _ in range(steps):
-        for item, on in zip(data, active):
-            if on:
-                model.physics_step(item)
+_PANEL_ARRAYS = ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied")
 
 
 class PanelHydrodynamics:
@@ -287,61 +242,30 @@ class PanelHydrodynamics:
         self._root = int(fish.bone_body_ids[0])
         self._views: dict[int, tuple] = {}
 
-    def physics_step(self, data: mujoco.MjData) -> None:
-        """One physics step of one ``MjData`` (from Python; :meth:`advance` is the fast path)."""
+    def physics_step(self, data: mujoco.MjData) -> int:
+        """One physics step of one ``MjData`` (from Python; :meth:`advance` is the fast path); 1 if the
+        speed cap bound."""
         mujoco.mj_step1(self._model, data)
-        _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, self._body_ids,
+        capped = _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, self._body_ids,
                     self._mass, self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal,
                     self.panels.area_m2, self._coefficients, self._caps, data.xfrc_applied)
         mujoco.mj_step2(self._model, data)
+        return capped
 
-    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None:
+    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> np.ndarray:
         """``steps`` physics steps of the ``active`` ones (default: all) of ``data``, in one compiled call
-        that holds no GIL. Each thread passes its own fixed slice of the batch."""
-        active = _mask(active, len(data))
-        if _LIBRARY is None:
-            return _python_steps(self, data, steps, active)
+        that holds no GIL. Each thread passes its own fixed slice of the batch. Returns (n,) the physics
+        steps at which each one's speed cap bound."""
+        active = library.active_mask(active, len(data))
+        if not library.compiled():
+            return library.python_steps(self, data, steps, active)
         key = tuple(id(item) for item in data)
         views = self._views.get(key)
         if views is None:  # MjData buffers never move: their views are made once per slice
-            views = self._views[key] = (_addresses(data),) + tuple(
-                List([getattr(item, name) for item in data])
-                for name in ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied"))
+            views = self._views[key] = (library.addresses(data),) + data_views(data, _PANEL_ARRAYS)
         addresses, *arrays = views
+        guarded = np.zeros(len(data), np.int64)
         _panel_steps(self._model._address, addresses, active, steps, *arrays, self._root, self._body_ids, self._mass,
                      self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal, self.panels.area_m2,
-                     self._coefficients, self._caps)
-
-
-class InertiaBoxHydrodynamics:
-    """MuJoCo's native inertia-box fluid model (``opt.density``) on one fish."""
-
-    name = "inertia_box"
-    version = f"mujoco-{mujoco.__version__}"
-
-    def __init__(self, fish: FishModel, density: float = WATER_DENSITY) -> None:
-        fish.model.opt.density = density
-        self._model = fish.model
-
-    def physics_step(self, data: mujoco.MjData) -> None:
-        mujoco.mj_step(self._model, data)
-
-    def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> None:
-        """``steps`` physics steps of the ``active`` ones of ``data``, in one compiled call when MuJoCo's
-        library is at hand."""
-        active = _mask(active, len(data))
-        if _LIBRARY is None:
-            return _python_steps(self, data, steps, active)
-        _native_steps(self._model._address, _addresses(data), active, steps)
-
-
-HYDRODYNAMICS = {"panel": PanelHydrodynamics, "inertia_box": InertiaBoxHydrodynamics}
-"""The fluid models by name; ``panel`` is the default."""
-DEFAULT_HYDRODYNAMICS = "panel"
-
-
-def make_hydrodynamics(name: str, fish: FishModel) -> Hydrodynamics:
-    """The fluid model ``name`` (one of :data:`HYDRODYNAMICS`) bound to ``fish``."""
-    if name not in HYDRODYNAMICS:
-        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
-    return HYDRODYNAMICS[name](fish)
+                     self._coefficients, self._caps, guarded)
+        return guarded
