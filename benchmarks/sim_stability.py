@@ -1,12 +1,14 @@
 """Stability over the size range: uniform random actions on every fish (docs/simulation.md).
 
     python benchmarks/sim_stability.py --source data/dataset --steps 10000
+    python benchmarks/sim_stability.py --source data/dataset --steps 2000 --hydrodynamics reactive
 
 Every fish of a dataset (its assets) and of a 30-fish set made from the species' body
 plans at the reference release's sizes (1.6 cm to 31 cm, ``size_range_set``) gets
 ``--steps`` control steps of uniform random hinge targets (all 3 (n_bones - 1) hinges,
 a new target every control step) under each fluid model; blow-ups are counted by the
-simulator's guard (joint speed > 200 rad/s, a non-finite or reset state).
+simulator's guard (joint speed > 200 rad/s, a non-finite or reset state). The body-plan
+fish carry their plan's caudal fin (the reactive model needs its span).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
+from v2sf_sim.hydrodynamics import HYDRODYNAMICS
 from v2sf_sim.simulator import FishSimulator
 
 
@@ -43,11 +46,13 @@ def main() -> None:
     parser.add_argument("--source", default=None, help="dataset folder whose assets to shake too")
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--hydrodynamics", nargs="+", default=["panel", "inertia_box"], choices=sorted(HYDRODYNAMICS))
     args = parser.parse_args()
     fish: list[tuple[str, str, float, str]] = []
     with tempfile.TemporaryDirectory() as folder:
         for fish_id, species, length in size_range_set():
-            fish.append(("size-range set", fish_id, length, str(plan_asset(species, length, Path(folder) / fish_id, fish_id))))
+            asset = plan_asset(species, length, Path(folder) / fish_id, fish_id, caudal_fin=True)
+            fish.append(("size-range set", fish_id, length, str(asset)))
         if args.source:
             from loaders import list_fish
             from v2sf_sim.twin import load_twin
@@ -56,7 +61,7 @@ def main() -> None:
                 twin = load_twin(record.fish_id, args.source)
                 if twin.asset_dir is not None:
                     fish.append(("dataset", record.fish_id, record.body_length_m, str(twin.asset_dir)))
-        jobs = [(entry, hydrodynamics) for entry in fish for hydrodynamics in ("panel", "inertia_box")]
+        jobs = [(entry, hydrodynamics) for entry in fish for hydrodynamics in args.hydrodynamics]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(shake, [entry[3] for entry, _ in jobs], [h for _, h in jobs], [args.steps] * len(jobs)))
     print(f"| set | fish | BL (cm) | bones | hydrodynamics | blow-ups in {args.steps:,} steps | max joint speed (rad/s) |")
@@ -64,7 +69,7 @@ def main() -> None:
     for ((group, fish_id, length, _), hydrodynamics), (blowups, fastest, bones, _) in zip(jobs, results):
         print(f"| {group} | {fish_id} | {length * 100:.1f} | {bones} | {hydrodynamics} | {blowups} | {fastest:.0f} |")
     total = sum(result[0] for result in results)
-    print(f"\n{len(fish)} fish x 2 fluid models: {total} blow-ups in total; "
+    print(f"\n{len(fish)} fish x {len(args.hydrodynamics)} fluid models: {total} blow-ups in total; "
           f"median {np.median([result[3] for result in results]):,.0f} control steps/s per fish and core")
 
 

@@ -45,6 +45,11 @@ class PhysicsPreset:
     """kv / kp: the paper's 6 / 120."""
     armature_fraction: float = 0.1
     """Joint armature as a fraction of the joint's effective inertia."""
+    drive_on_downstream_inertia: bool = False
+    """Tune each drive on the inertia of what its joint moves with the rest held (M_jj) rather than on the
+    free body's 1 / (M^-1)_jj: under the reactive hydrodynamics the wave is then tracked (gain 0.94, lag
+    14 deg where the free-body tuning lags up to 170 deg), but uniform random actions diverge
+    (``docs/simulation.md``). Off by default."""
     blowup_joint_speed_rad_s: float = 200.0
     """A joint faster than this (or a non-finite state) ends the episode as a blow-up."""
 
@@ -102,16 +107,18 @@ class FishModel:
                           (data.xpos[tail] + data.xmat[tail].reshape(3, 3) @ self.tail_offset_m)[:2]])
 
 
-def effective_joint_inertia(model: mujoco.MjModel, added_mass: np.ndarray | None = None) -> np.ndarray:
-    """(nv,) inertia each dof feels in the free-floating body at the rest pose: 1 / (M^-1)_jj (kg m^2 for
-    hinges); ``added_mass`` (nv, nv): the water's added inertia in the same coordinates, if any."""
+def effective_joint_inertia(model: mujoco.MjModel, added_mass: np.ndarray | None = None,
+                            downstream: bool = False) -> np.ndarray:
+    """(nv,) inertia each dof feels at the rest pose (kg m^2 for hinges): in the free-floating body,
+    1 / (M^-1)_jj, or with ``downstream`` that of everything the dof moves with the rest held, M_jj.
+    ``added_mass`` (nv, nv): the water's added inertia in the same coordinates, if any."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     mass_matrix = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, mass_matrix)
     if added_mass is not None:
         mass_matrix += added_mass
-    return 1.0 / np.diag(np.linalg.inv(mass_matrix))
+    return np.diag(mass_matrix).copy() if downstream else 1.0 / np.diag(np.linalg.inv(mass_matrix))
 
 
 def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, added_mass: np.ndarray | None = None
@@ -127,7 +134,7 @@ def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, a
     hinges = np.arange(ROOT_DOF, model.nv)
     model.dof_armature[hinges] = 0.0
     own = effective_joint_inertia(model)[hinges]
-    wet = own if added_mass is None else effective_joint_inertia(model, added_mass)[hinges]
+    wet = effective_joint_inertia(model, added_mass, preset.drive_on_downstream_inertia)[hinges]
     model.dof_armature[hinges] = preset.armature_fraction * own
     kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * (wet + preset.armature_fraction * own)
     limit = np.radians(preset.joint_range_deg)

@@ -14,7 +14,7 @@ on import of ``v2sf_sim``::
 ``reset(seed=..., options={"episode": k})`` starts the fish's fixed episode ``k`` of the
 task (default: one drawn from ``seed``). Every step's ``info`` holds what the evaluator
 scores: ``curvature`` (20 stations, kappa*BL, by the video's estimator),
-``position_bl``, ``heading_rad``, ``phase_bl``, ``t_s``, ``blowup`` and ``completed``.
+``position_bl``, ``heading_rad``, ``phase_bl``, ``t_s``, ``speed_guard_steps``, ``blowup`` and ``completed``.
 """
 
 from __future__ import annotations

@@ -1,38 +1,45 @@
 """``reactive``: Lighthill's elongated-body theory on the fish's own cross-sections, plus drag.
 
-A slender fish moving sideways through still water carries with it the water's lateral
-momentum: per unit length ``p = m_y w_y e_y + m_z w_z e_z``, where ``w_y``, ``w_z`` are the
-section's velocity across its lateral axis ``e_y`` and vertical axis ``e_z`` and
-``m_y = beta pi/4 rho depth^2``, ``m_z = beta pi/4 rho width^2`` its added masses per
-unit length (:mod:`~v2sf_sim.hydrodynamics.sections`). In the large-amplitude form of the
-theory (Lighthill 1971), with arc length ``s`` running from the tail to the head and
-``tau`` the body's forward tangent, the water pushes each section by
+A slender fish moving across its own axis carries water with it: per unit length a
+momentum ``m V_perp``, where ``V_perp`` is a section's velocity across the body's
+tangent ``tau`` and ``m = beta pi/4 rho depth^2`` its added mass per unit length
+(:mod:`~v2sf_sim.hydrodynamics.sections`: the depth includes the dorsal fin and, behind
+the fin base, the caudal fin's span). Two things follow (Lighthill 1971, in its
+large-amplitude form):
 
-    f = -dp/dt + d/ds (u p - 1/2 (m_y w_y^2 + m_z w_z^2) tau),    u = V . tau,
+- The water's kinetic energy ``T = 1/2 sum ds m |V_perp|^2`` enters the fish's dynamics as
+  added inertia, with the forces that keep energy exact: on each section ``-d(m V_perp)/dt``
+  and the Munk moment ``ds m V_perp x V`` (the water's energy turning with the section).
+  Tested equal to Lagrange's equations of ``T`` (finite differences of the added mass).
+- At the caudal fin's trailing edge the water's momentum is shed into the wake: a force
+  ``-(u m V_perp - 1/2 m |V_perp|^2 tau)`` with ``u = V . tau``, applied while the water leaves
+  there (``u > 0``, the fish moving head first). Its ``1/2 m w^2`` is most of a real fish's
+  thrust, and its power, ``-1/2 u m |V_perp|^2``, is never positive: the wake only takes energy.
 
-whose integral over the body is the theory's total reactive force: minus the rate of
-change of the momentum held by the water, minus the momentum shed into the wake at the
-trailing edge (``u p``), plus the pressure term (``1/2 m w^2 tau``) that is most of a real
-fish's thrust.
+How it is computed, and why:
 
-Discretised on ``stations`` places from the snout to the caudal fin's trailing edge
-(each rigid with the bone it lies on), the flux term is exact: section ``k`` between
-stations ``k`` and ``k + 1`` gets ``Q_k - Q_{k+1}``, the snout's flux is zero and the
-trailing edge's is the momentum shed. The ``-dp/dt`` term depends on the sections'
-acceleration, and an added mass as large as the body's own (a deep-bodied fish's is
-several times it) cannot be applied explicitly from the last step's acceleration without
-feeding back. So it goes into the dynamics: between ``mj_step1`` and ``mj_step2`` the
-added inertia ``sum_k ds_k J_k^T A_k J_k`` (``A_k = m_y e_y e_y^T + m_z e_z e_z^T``) is
-added to MuJoCo's mass matrix by the composite-rigid-body recursion and the matrix is
-factorised again, so that the constraint solver and the implicit integrator solve with
-it; only the velocity-product part of ``dp/dt`` (the sections' bias acceleration and the
-turning of their axes) is an explicit force. The joints' drives are tuned on their
-inertia in water.
+- The acceleration part of ``-d(m V_perp)/dt`` cannot be applied from the last step's
+  acceleration: the added mass of a deep-bodied fish is several times its own, and such a
+  force feeds back and diverges. It goes into the dynamics instead: between ``mj_step1`` and
+  ``mj_step2`` the added inertia ``sum ds J^T m (I - tau tau^T) J`` is added to MuJoCo's mass
+  matrix by the composite-rigid-body recursion and the matrix is factorised again, so that
+  the constraint solver and the implicit integrator solve with it. Only the velocity
+  products (the sections' bias acceleration, the turning of their tangent, the Munk
+  moment) are explicit forces.
+- Sections lie on the bones' axes (the theory's forces act on the backbone line), about
+  three per bone from the snout to the trailing edge.
+- The added mass is taken the same across both cross-axes (the section's depth sets it
+  for vertical motion too, where a flat section's own width would give a smaller value):
+  with a small vertical added mass the velocity products couple the bones' light pitch
+  and roll hinges to the large sideways momentum of the tail fin, and the explicit step
+  diverged within a tenth of a second; fish swim in the horizontal plane, where the
+  model is exact.
+- The joints' drives are tuned on their inertia in water (``physics.apply_preset``).
 
 The resistive part is the panel model (skin friction along the body, crossflow drag), so
 gliding, turning and braking keep their drag. Its per-bone momentum caps apply to the
-drag alone; the reactive force is never capped. Its speed cap becomes a runaway guard
-at ``max_speed_bl_s`` (far above swimming), counted when it binds.
+drag alone; the reactive force is never capped. Its speed cap becomes a runaway guard at
+``max_speed_bl_s`` (far above swimming), counted when it binds.
 """
 
 from __future__ import annotations
@@ -53,13 +60,14 @@ from v2sf_sim.physics import WATER_DENSITY, FishModel, apply_preset
 
 @dataclass(frozen=True)
 class ReactivePreset:
-    """Elongated-body theory plus the resistive panels: one global set for every fish."""
+    """Elongated-body theory plus the resistive panels: one global set for every fish, from the literature."""
 
     added_mass_coefficient: float = 1.0
     """Lighthill's beta: added mass per length = beta pi/4 rho depth^2 (1: a flat plate of that span)."""
     density: float = WATER_DENSITY
+    """kg/m^3."""
     stations: int = 48
-    """Places from the snout to the trailing edge where the flux is evaluated (sections between them)."""
+    """Cross-sections from the snout to the trailing edge (the reactive sections lie between them)."""
     resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0))
     """The drag: the paper's panels, with the speed cap raised to a runaway guard (BL/s) far above swimming."""
 
@@ -69,56 +77,35 @@ REACTIVE = ReactivePreset()
 
 @dataclass(frozen=True)
 class Stations:
-    """Where the reactive force acts: points rigid with the bones, in each bone's frame (metres, kg/m)."""
+    """Where the reactive force acts: points on the bones' axes, in each bone's frame."""
 
     bone: np.ndarray
     """(n,) bone index."""
     offset_m: np.ndarray
-    """(n, 3) position relative to the bone's centre, on its axis."""
-    lateral_kg_m: np.ndarray
-    """(n,) added mass per length across the lateral axis (from the depth)."""
-    vertical_kg_m: np.ndarray
-    """(n,) added mass per length across the vertical axis (from the width)."""
+    """(n, 3) position relative to the bone's centre, along its axis."""
+    added_mass_kg_m: np.ndarray
+    """(n,) added mass per length of motion across the body (from the section's depth)."""
     length_m: np.ndarray
-    """(n,) length along the axis that each point stands for (sections; 0 for the flux stations)."""
+    """(n,) length of body each point stands for (0 for the trailing edge)."""
 
 
 def reactive_stations(sections: CrossSections, bones: tuple[dict, ...], preset: ReactivePreset = REACTIVE
                       ) -> tuple[Stations, Stations]:
-    """The flux stations (snout to trailing edge) and the sections between them."""
+    """The trailing edge (one point) and the sections between the cross-sections."""
     scale = preset.added_mass_coefficient * np.pi / 4 * preset.density
     centres = np.array([bone["centre_m"] for bone in bones])
 
-    def rigid(points, lateral, vertical, length):
-        # on each bone's axis: the theory's forces act on the backbone line. (Off the axis, a lateral force on a
-        # deep section would twist the bone about its roll hinge, whose inertia is tiny, and diverge.)
-        owner = bone_of_points(points[:, 0], bones)
-        offset = np.zeros((len(points), 3))
-        offset[:, 0] = points[:, 0] - centres[owner, 0]
-        return Stations(owner.astype(np.int64), offset, lateral, vertical, length)
+    def on_axis(x, added_mass, length):
+        owner = bone_of_points(x, bones)
+        offset = np.zeros((len(x), 3))
+        offset[:, 0] = x - centres[owner, 0]
+        return Stations(owner.astype(np.int64), offset, added_mass, length)
 
-    depth2, width2 = sections.depth_m ** 2, sections.width_m ** 2
-    flux = rigid(sections.centre_m, scale * depth2, scale * width2, np.zeros(len(depth2)))
-    middle = 0.5 * (sections.centre_m[1:] + sections.centre_m[:-1])
-    section = rigid(middle, scale * 0.5 * (depth2[1:] + depth2[:-1]), scale * 0.5 * (width2[1:] + width2[:-1]),
-                    np.abs(np.diff(sections.x_m)))
-    return flux, section
-
-
-@numba.njit(nogil=True, cache=True)
-def _point(b, offset, xipos, xmat, cvel, com):  # pragma: no cover - compiled
-    """World position, arm from the com-frame origin, axes (tau, e_y, e_z) and velocity of a point on body ``b``."""
-    r = xmat[b]
-    lx, ly, lz = offset[0], offset[1], offset[2]
-    px = xipos[b, 0] + r[0] * lx + r[1] * ly + r[2] * lz
-    py = xipos[b, 1] + r[3] * lx + r[4] * ly + r[5] * lz
-    pz = xipos[b, 2] + r[6] * lx + r[7] * ly + r[8] * lz
-    ax, ay, az = px - com[0], py - com[1], pz - com[2]
-    wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
-    vx = cvel[b, 3] + wy * az - wz * ay
-    vy = cvel[b, 4] + wz * ax - wx * az
-    vz = cvel[b, 5] + wx * ay - wy * ax
-    return (px, py, pz), (ax, ay, az), (r[0], r[3], r[6]), (r[1], r[4], r[7]), (r[2], r[5], r[8]), (vx, vy, vz)
+    depth2 = sections.depth_m ** 2
+    edge = on_axis(sections.x_m[-1:], scale * depth2[-1:], np.zeros(1))
+    section = on_axis(0.5 * (sections.x_m[1:] + sections.x_m[:-1]), scale * 0.5 * (depth2[1:] + depth2[:-1]),
+                      np.abs(np.diff(sections.x_m)))
+    return edge, section
 
 
 @numba.njit(nogil=True, cache=True)
@@ -132,11 +119,36 @@ def _dot(a, b):  # pragma: no cover - compiled
 
 
 @numba.njit(nogil=True, cache=True)
+def _point(b, offset, xipos, xmat, cvel, com):  # pragma: no cover - compiled
+    """A point on the axis of body ``b``: world position, arm from the com-frame origin, the body's axes
+    (forward tangent, lateral, vertical) and the point's velocity."""
+    r = xmat[b]
+    lx = offset[0]
+    p = (xipos[b, 0] + r[0] * lx, xipos[b, 1] + r[3] * lx, xipos[b, 2] + r[6] * lx)
+    arm = (p[0] - com[0], p[1] - com[1], p[2] - com[2])
+    turn = _cross((cvel[b, 0], cvel[b, 1], cvel[b, 2]), arm)
+    v = (cvel[b, 3] + turn[0], cvel[b, 4] + turn[1], cvel[b, 5] + turn[2])
+    return p, arm, (r[0], r[3], r[6]), (r[1], r[4], r[7]), (r[2], r[5], r[8]), v
+
+
+@numba.njit(nogil=True, cache=True)
+def _add_force(out, b, xipos, p, force, couple):  # pragma: no cover - compiled
+    """Add ``force`` acting at ``p`` and a ``couple`` to body ``b``'s wrench about its centre of mass."""
+    ox, oy, oz = p[0] - xipos[b, 0], p[1] - xipos[b, 1], p[2] - xipos[b, 2]
+    out[b, 0] += force[0]
+    out[b, 1] += force[1]
+    out[b, 2] += force[2]
+    out[b, 3] += oy * force[2] - oz * force[1] + couple[0]
+    out[b, 4] += oz * force[0] - ox * force[2] + couple[1]
+    out[b, 5] += ox * force[1] - oy * force[0] + couple[2]
+
+
+@numba.njit(nogil=True, cache=True)
 def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_ids, dof_bone, row_adr, row_nnz,
-              col_ind, flux_bone, flux_offset, flux_lateral, flux_vertical, sec_bone, sec_offset, sec_lateral,
-              sec_vertical, sec_length, out):  # pragma: no cover - compiled
-    """Add the reactive force of every section to ``out`` (nbody, 6) and the added inertia to ``mass_matrix``
-    (MuJoCo's sparse lower triangle, refactorised by the caller)."""
+              col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length,
+              out):  # pragma: no cover - compiled
+    """Add the reactive forces to ``out`` (nbody, 6) and the added inertia to ``mass_matrix`` (MuJoCo's sparse
+    lower triangle, refactorised by the caller)."""
     n_bones, nv = body_ids.shape[0], qvel.shape[0]
     # bias (zero joint acceleration) spatial acceleration of each bone, com-based [rot; lin]: the chain's sum
     bias = np.zeros((n_bones, 6))
@@ -146,52 +158,43 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
     for i in range(1, n_bones):
         for k in range(6):
             bias[i, k] += bias[i - 1, k]
-    # the water's momentum flux Q = u p - 1/2 (m_y w_y^2 + m_z w_z^2) tau at every station
-    n_flux = flux_bone.shape[0]
-    flux = np.empty((n_flux, 3))
-    for s in range(n_flux):
-        b = body_ids[flux_bone[s]]
-        _, _, tau, ey, ez, v = _point(b, flux_offset[s], xipos, xmat, cvel, com)
-        u, wy, wz = _dot(v, tau), _dot(v, ey), _dot(v, ez)
-        my, mz = flux_lateral[s], flux_vertical[s]
-        half_energy = 0.5 * (my * wy * wy + mz * wz * wz)
-        for k in range(3):
-            flux[s, k] = u * (my * wy * ey[k] + mz * wz * ez[k]) - half_energy * tau[k]
     composite = np.zeros((n_bones, 6, 6))
     for s in range(sec_bone.shape[0]):
         i = sec_bone[s]
         b = body_ids[i]
-        p, arm, tau, ey, ez, v = _point(b, sec_offset[s], xipos, xmat, cvel, com)
+        p, arm, tau, lateral, vertical, v = _point(b, sec_offset[s], xipos, xmat, cvel, com)
         w = (cvel[b, 0], cvel[b, 1], cvel[b, 2])
         turn = _cross((bias[i, 0], bias[i, 1], bias[i, 2]), arm)
         spin = _cross(w, v)
         acc = (bias[i, 3] + turn[0] + spin[0], bias[i, 4] + turn[1] + spin[1], bias[i, 5] + turn[2] + spin[2])
-        ds = sec_length[s]
-        force = np.zeros(3)
-        for axis in range(2):
-            e = ey if axis == 0 else ez
-            m = sec_lateral[s] if axis == 0 else sec_vertical[s]
-            e_dot = _cross(w, e)
-            we = _dot(v, e)
-            # -ds d(m w e)/dt without the joint-acceleration part (that one is in the mass matrix)
-            along = m * ds * (_dot(acc, e) + _dot(v, e_dot))
-            for k in range(3):
-                force[k] -= along * e[k] + m * ds * we * e_dot[k]
-            # added inertia of this section: ds m g g^T, g = [arm x e; e] (com-based [rot; lin])
+        m = sec_length[s] * sec_mass[s]
+        u, tau_dot = _dot(v, tau), _cross(w, tau)
+        acc_along, v_along_dot = _dot(acc, tau), _dot(tau_dot, v)
+        # -d(m V_perp)/dt without the joint-acceleration part (that one is in the mass matrix):
+        # V_perp = V - (V . tau) tau, so its rate is a_perp - u tau' - (tau' . V) tau
+        force = (-m * (acc[0] - acc_along * tau[0] - u * tau_dot[0] - v_along_dot * tau[0]),
+                 -m * (acc[1] - acc_along * tau[1] - u * tau_dot[1] - v_along_dot * tau[1]),
+                 -m * (acc[2] - acc_along * tau[2] - u * tau_dot[2] - v_along_dot * tau[2]))
+        across = (v[0] - u * tau[0], v[1] - u * tau[1], v[2] - u * tau[2])
+        munk = _cross(across, tau)  # m V_perp x V = m u V_perp x tau
+        _add_force(out, b, xipos, p, force, (m * u * munk[0], m * u * munk[1], m * u * munk[2]))
+        for e in (lateral, vertical):  # added inertia m (I - tau tau^T): m g g^T per cross-axis, g = [arm x e; e]
             g0 = _cross(arm, e)
             g = (g0[0], g0[1], g0[2], e[0], e[1], e[2])
             for row in range(6):
                 for col in range(6):
-                    composite[i, row, col] += ds * m * g[row] * g[col]
-        for k in range(3):
-            force[k] += flux[s, k] - flux[s + 1, k]
-        ox, oy, oz = p[0] - xipos[b, 0], p[1] - xipos[b, 1], p[2] - xipos[b, 2]
-        out[b, 0] += force[0]
-        out[b, 1] += force[1]
-        out[b, 2] += force[2]
-        out[b, 3] += oy * force[2] - oz * force[1]
-        out[b, 4] += oz * force[0] - ox * force[2]
-        out[b, 5] += ox * force[1] - oy * force[0]
+                    composite[i, row, col] += m * g[row] * g[col]
+    # the momentum shed at the trailing edge, while the water leaves there
+    b = body_ids[edge_bone[0]]
+    p, _, tau, _, _, v = _point(b, edge_offset[0], xipos, xmat, cvel, com)
+    u = _dot(v, tau)
+    if u > 0.0:
+        m = edge_mass[0]
+        across = (v[0] - u * tau[0], v[1] - u * tau[1], v[2] - u * tau[2])
+        half_energy = 0.5 * m * _dot(across, across)
+        shed = (-u * m * across[0] + half_energy * tau[0], -u * m * across[1] + half_energy * tau[1],
+                -u * m * across[2] + half_energy * tau[2])
+        _add_force(out, b, xipos, p, shed, (0.0, 0.0, 0.0))
     for i in range(n_bones - 2, -1, -1):  # the chain's subtrees: each bone and every bone behind it
         for row in range(6):
             for col in range(6):
@@ -216,9 +219,8 @@ if library.LIBRARY is not None:
     @numba.njit(nogil=True)
     def _reactive_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot, mass_matrix,
                         root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
-                        coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, flux_bone, flux_offset, flux_lateral,
-                        flux_vertical, sec_bone, sec_offset, sec_lateral, sec_vertical, sec_length,
-                        guarded):  # pragma: no cover - compiled
+                        coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass,
+                        sec_bone, sec_offset, sec_mass, sec_length, guarded):  # pragma: no cover - compiled
         for _ in range(steps):
             for e in range(datas.shape[0]):
                 if not active[e]:
@@ -228,8 +230,8 @@ if library.LIBRARY is not None:
                                           body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
                                           coefficients, caps, xfrc[e])
                 _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e], mass_matrix[e],
-                          body_ids, dof_bone, row_adr, row_nnz, col_ind, flux_bone, flux_offset, flux_lateral,
-                          flux_vertical, sec_bone, sec_offset, sec_lateral, sec_vertical, sec_length, xfrc[e])
+                          body_ids, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass, sec_bone,
+                          sec_offset, sec_mass, sec_length, xfrc[e])
                 FACTOR_M(model, datas[e])
                 STEP2(model, datas[e])
 
@@ -244,7 +246,7 @@ class ReactiveHydrodynamics:
         self.preset = preset
         mesh = trimesh.load_mesh(fish.mesh_path) if mesh is None else mesh
         self.sections = cross_sections(mesh, fish.body_length_m, fish.fins, fish.fish_id, preset.stations)
-        self.flux, self.section = reactive_stations(self.sections, fish.bones, preset)
+        self.trailing_edge, self.section = reactive_stations(self.sections, fish.bones, preset)
         self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
         model = self._model = fish.model
         ids = fish.bone_body_ids
@@ -258,20 +260,22 @@ class ReactiveHydrodynamics:
         self._views: dict[tuple, tuple] = {}
         apply_preset(model, fish.preset, self.added_mass_matrix())
 
-    @property
-    def fin_source(self) -> str:
-        """Where the trailing edge's span came from: ``measured`` or ``absent: <reason>``."""
-        return self.sections.fin_source
-
     def _geometry(self) -> tuple:
-        f, s = self.flux, self.section
-        return (self._dof_bone, *self._sparse, f.bone, f.offset_m, f.lateral_kg_m, f.vertical_kg_m, s.bone,
-                s.offset_m, s.lateral_kg_m, s.vertical_kg_m, s.length_m)
+        edge, section = self.trailing_edge, self.section
+        return (self._dof_bone, *self._sparse, edge.bone, edge.offset_m, edge.added_mass_kg_m, section.bone,
+                section.offset_m, section.added_mass_kg_m, section.length_m)
 
     def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray) -> None:
         r = self.resistive
         _reactive(data.xipos, data.xmat, data.cvel, data.subtree_com[r._root], data.qvel, data.cdof, data.cdof_dot,
                   mass_matrix, r._body_ids, *self._geometry(), out)
+
+    def reactive_wrench(self, data: mujoco.MjData) -> np.ndarray:
+        """(n_bones, 6) the reactive force and torque on each bone (about its centre of mass, world axes) at the
+        state of ``data`` with zero joint acceleration (the part applied as forces)."""
+        out = np.zeros_like(data.xfrc_applied)
+        self._add_reactive(data, np.zeros_like(data.M), out)
+        return out[self.resistive._body_ids]
 
     def added_mass_matrix(self, data: mujoco.MjData | None = None) -> np.ndarray:
         """(nv, nv) the water's added inertia in generalised coordinates at the state of ``data``

@@ -8,8 +8,9 @@ caudal and dorsal fins, measured from the canonical frame) by cutting it with pl
 ``x = const``. Behind the fin base the depth is the running maximum towards the
 trailing edge: a forked fin's lobes keep the span their tips reach, which is what the
 flow leaving the trailing edge sees. The trailing edge is the caudal fin's rear
-(``skeleton.json``'s measured fin length); an asset whose caudal fin was not made falls
-back to the fin base, with its peduncle's depth, and says so (``fin_source``).
+(``skeleton.json``'s measured fin length). An asset without a caudal fin is refused with
+the reason its fin was not made: its trailing edge's span sets the thrust, and there is
+no honest default for it.
 """
 
 from __future__ import annotations
@@ -32,8 +33,6 @@ class CrossSections:
     """(n,) horizontal extent of the section."""
     centre_m: np.ndarray
     """(n, 3) the section's centre (x, and the middle of its y and z extents)."""
-    fin_source: str
-    """``measured`` (the caudal fin of ``skeleton.json``) or ``absent: <reason>`` (trailing edge at the fin base)."""
 
     @property
     def trailing_edge_depth_m(self) -> float:
@@ -70,11 +69,12 @@ def cross_sections(mesh: trimesh.Trimesh, body_length_m: float, fins: dict | Non
                          f"the reactive hydrodynamics needs the caudal fin's span: remake the asset with "
                          f"`v2sf-data assets` or `v2sf-data build`")
     caudal = fins["caudal"]
+    if not caudal.get("made"):
+        raise ValueError(f"{fish_id}: skeleton.json's 'fins.caudal' was not made ({caudal.get('reason', 'no reason')}); "
+                         f"the reactive hydrodynamics needs the caudal fin's span: use hydrodynamics 'panel' "
+                         f"for this fish, or remake its asset from a recording where the fin shows")
     half = body_length_m / 2
-    if caudal.get("made"):
-        trailing_edge, fin_source = -half - float(caudal["length_bl"]) * body_length_m, "measured"
-    else:
-        trailing_edge, fin_source = -half, f"absent: {caudal.get('reason', 'no caudal fin was made')}"
+    trailing_edge = -half - float(caudal["length_bl"]) * body_length_m
     x = np.linspace(half, trailing_edge, stations)
     # cut just inside the ends: a plane through the snout's tip or the fin's rear edge cuts a point
     inset = 1e-4 * body_length_m
@@ -92,4 +92,4 @@ def cross_sections(mesh: trimesh.Trimesh, body_length_m: float, fins: dict | Non
         depth[first:] = np.maximum.accumulate(depth[first:])
     depth[0] = width[0] = 0.0  # the snout's tip: no added mass, no momentum flux into the head
     centre = np.column_stack([x, y_range.mean(axis=1), z_range.mean(axis=1)])
-    return CrossSections(x, depth, width, centre, fin_source)
+    return CrossSections(x, depth, width, centre)

@@ -1,0 +1,135 @@
+"""The reactive (elongated-body) model against ``panel`` and ``inertia_box``, in one run (docs/simulation.md).
+
+    python benchmarks/bench_reactive.py --source data/dataset
+
+Per fish of the dataset, under each fluid model:
+1. open-loop own gait (zero CPG action, 10 s from the fish's first Task 2 episode, the last 5 s measured):
+   speed (BL/s), stride (BL per beat of the fitted tail-beat frequency) against the fish's own (median
+   speed over its clean frames), and the Strouhal number f A / U with A the simulated peak-to-peak
+   lateral excursion of the caudal-fin base about the body's own line, per beat (median);
+2. blow-ups in ``--random-steps`` uniform-random control steps on all hinges (a blown-up episode is reset);
+3. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
+   bones, as a ratio to ``panel`` measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from loaders import list_fish
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, TRAJECTORY_FOLLOWING
+from v2sf_sim.envs.batch import FishBatch
+from v2sf_sim.envs.vector import FishVectorEnv
+from v2sf_sim.physics import PAPER_PHYSICS, PhysicsPreset, load_fish_model
+from v2sf_sim.simulator import FishSimulator
+from v2sf_sim.twin import load_twin
+
+DOWNSTREAM_DRIVES = replace(PAPER_PHYSICS, drive_on_downstream_inertia=True)
+MODELS = {"reactive": ("reactive", PAPER_PHYSICS), "reactive, downstream drives": ("reactive", DOWNSTREAM_DRIVES),
+          "panel": ("panel", PAPER_PHYSICS), "inertia_box": ("inertia_box", PAPER_PHYSICS)}
+"""Configurations compared: a fluid model and the physics preset it runs under."""
+
+
+def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
+    """(T,) signed distance of the caudal-fin base from the straight line fitted through each midline (BL)."""
+    out = np.empty(len(midlines))
+    for index, points in enumerate(midlines):
+        centre = points.mean(axis=0)
+        direction = np.linalg.svd(points - centre)[2][0]
+        out[index] = (points[-1] - centre) @ np.array([-direction[1], direction[0]])
+    return out / body_length_m
+
+
+def open_loop(fish_id: str, source, hydrodynamics: str, physics: PhysicsPreset, seconds: float
+              ) -> tuple[float, float, float]:
+    """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming."""
+    batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics, physics=physics)
+    batch.reset_env(0, 0)
+    steps = round(seconds / CONTROL_DT_S)
+    positions, midlines = [], []
+    for _ in range(steps):
+        batch.step(np.zeros((1, 3)))
+        positions.append(batch.state.position[0].copy())
+        midlines.append(batch.state.midline[0].copy())
+    frequency, length = batch.twin.cpg.frequency_hz, batch.fish.body_length_m
+    batch.close()
+    positions = np.array(positions[steps // 2:])
+    speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length
+    excursion = tail_excursion_bl(np.array(midlines[steps // 2:]), length)
+    beat = max(int(round(1 / frequency / CONTROL_DT_S)), 2)
+    amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
+    return speed, frequency, amplitude
+
+
+def random_blowups(asset_dir, hydrodynamics: str, physics: PhysicsPreset, steps: int, seed: int = 0) -> int:
+    sim = FishSimulator(asset_dir, n_envs=1, hydrodynamics=hydrodynamics, preset=physics, threads=1)
+    low, high = sim.model.actuator_ctrlrange.T
+    rng = np.random.default_rng(seed)
+    blowups = 0
+    for _ in range(steps):
+        if sim.step(rng.uniform(low, high)[None])[0]:
+            blowups += 1
+            sim.reset(0)
+    return blowups
+
+
+def batched_rate(fish_id: str, source, hydrodynamics: str, n_envs: int, steps: int) -> float:
+    env = FishVectorEnv(TRAJECTORY_FOLLOWING, n_envs, fish_id=fish_id, source=source, hydrodynamics=hydrodynamics)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    env.step(actions[0])
+    start = time.perf_counter()
+    for action in actions:
+        env.step(action)
+    elapsed = time.perf_counter() - start
+    env.close()
+    return steps * n_envs / elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--source", default=None, help="dataset folder or hub id (default: the embedded set)")
+    parser.add_argument("--swim-seconds", type=float, default=10.0)
+    parser.add_argument("--random-steps", type=int, default=10_000)
+    parser.add_argument("--batch", type=int, default=16)
+    parser.add_argument("--env-steps", type=int, default=300)
+    args = parser.parse_args()
+
+    fish = list_fish(source=args.source)
+    print("| fish | BL (cm) | f (Hz) | real stride | " + " | ".join(
+        f"{m} stride (ratio) | {m} St | {m} blow-ups" for m in MODELS) + " |")
+    print("|---|---|---|---|" + "---|---|---|" * len(MODELS))
+    ratios = {m: [] for m in MODELS}
+    for record in fish:
+        asset = load_twin(record.fish_id, args.source).asset_dir
+        cells = []
+        for model, (hydrodynamics, physics) in MODELS.items():
+            speed, frequency, amplitude = open_loop(record.fish_id, args.source, hydrodynamics, physics,
+                                                    args.swim_seconds)
+            ratio = speed / record.swim_speed_bl_s
+            ratios[model].append(ratio)
+            blowups = random_blowups(asset, hydrodynamics, physics, args.random_steps)
+            cells.append(f"{speed / frequency:.3f} ({ratio:.2f}) | {frequency * amplitude / max(speed, 1e-9):.2f} | {blowups}")
+        print(f"| {record.fish_id} | {record.body_length_m * 100:.1f} | {frequency:.2f} "
+              f"| {record.swim_speed_bl_s / frequency:.2f} | " + " | ".join(cells) + " |", flush=True)
+    for model in MODELS:
+        r = np.array(ratios[model])
+        print(f"\n{model}: stride / fish's stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
+              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
+
+    twins = {record.fish_id: load_twin(record.fish_id, args.source) for record in fish}
+    bones = {fish_id: load_fish_model(twin.asset_dir).n_bones for fish_id, twin in twins.items()}
+    timed = max(bones, key=bones.get)
+    rates = {model: batched_rate(timed, args.source, model, args.batch, args.env_steps) for model in ("reactive", "panel")}
+    print(f"\nbatched throughput on {timed} ({bones[timed]} bones, {args.batch} envs): "
+          + ", ".join(f"{model} {rate:,.0f} control steps/s" for model, rate in rates.items())
+          + f"; reactive / panel {rates['reactive'] / rates['panel']:.2f}x (target >= 0.7)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,187 @@
+"""The reactive (elongated-body) model: its added inertia against MuJoCo's Jacobians, its forces against
+Lagrange's equations and the theory's trailing-edge force, the cross-sections against the asset, the drives,
+the compiled path, the guard, and assets it cannot use."""
+
+import json
+from dataclasses import replace
+
+import mujoco
+import numpy as np
+import pytest
+
+from v2sf_sim.assets.synthetic import plan_asset, plan_profiles
+from v2sf_sim.hydrodynamics import ReactiveHydrodynamics, library, make_hydrodynamics
+from v2sf_sim.hydrodynamics.reactive import REACTIVE
+from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, effective_joint_inertia, load_fish_model
+from v2sf_sim.simulator import FishSimulator
+
+
+@pytest.fixture(scope="module")
+def bluegill(tmp_path_factory):
+    """A deep-bodied fish: its added mass is several times its own."""
+    return plan_asset("bluegill", 0.08, tmp_path_factory.mktemp("bluegill"), caudal_fin=True)
+
+
+def _moving(fish, seed=0):
+    data = mujoco.MjData(fish.model)
+    rng = np.random.default_rng(seed)
+    quaternion = rng.normal(size=4)
+    data.qpos[3:7] = quaternion / np.linalg.norm(quaternion)
+    data.qpos[7:] = rng.uniform(-0.4, 0.4, fish.model.nq - 7)
+    data.qvel[:] = rng.normal(0.0, 1.0, fish.model.nv)
+    data.qvel[:3] *= fish.body_length_m
+    mujoco.mj_forward(fish.model, data)
+    return data
+
+
+def test_added_inertia_is_the_sections_added_mass_through_mujocos_jacobians(bluegill):
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish)
+    data = _moving(fish)
+    expected = np.zeros((fish.model.nv, fish.model.nv))
+    sections = hydro.section
+    for bone, offset, mass, length in zip(sections.bone, sections.offset_m, sections.added_mass_kg_m,
+                                          sections.length_m):
+        body = fish.bone_body_ids[bone]
+        rotation = data.xmat[body].reshape(3, 3)
+        jacobian = np.zeros((3, fish.model.nv))
+        mujoco.mj_jac(fish.model, data, jacobian, None, data.xipos[body] + rotation @ offset, body)
+        across = np.eye(3) - np.outer(rotation[:, 0], rotation[:, 0])
+        expected += length * mass * jacobian.T @ across @ jacobian
+    np.testing.assert_allclose(hydro.added_mass_matrix(data), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
+    # the water moving sideways with a deep body outweighs the body itself
+    assert 1.5 * fish.mass_kg < (sections.added_mass_kg_m * sections.length_m).sum() < 10 * fish.mass_kg
+
+
+def test_the_forces_are_lagranges_equations_of_the_waters_kinetic_energy(bluegill):
+    """Q = -d/dt(M_a qdot) + dT/dq, T = 1/2 qdot^T M_a qdot, by finite differences of the added inertia, on the
+    hinges and the head's translation (the free joint's rotation uses angular velocity, not a coordinate rate)."""
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish)
+    hydro.trailing_edge.added_mass_kg_m[:] = 0.0  # the wake is not part of T
+    model, data = fish.model, _moving(fish, seed=3)
+
+    def added(qpos):
+        moved = mujoco.MjData(model)
+        moved.qpos[:], moved.qvel[:] = qpos, data.qvel
+        mujoco.mj_forward(model, moved)
+        return hydro.added_mass_matrix(moved)
+
+    wrench = hydro.reactive_wrench(data)
+    force = np.zeros(model.nv)
+    for bone, body in enumerate(fish.bone_body_ids):
+        mujoco.mj_applyFT(model, data, wrench[bone, :3], wrench[bone, 3:], data.xipos[body], body, force)
+    eps, qvel, rest = 1e-6, data.qvel.copy(), added(data.qpos)
+    ahead = data.qpos.copy()
+    mujoco.mj_integratePos(model, ahead, qvel, eps)
+    lagrange = -(added(ahead) - rest) @ qvel / eps
+    for dof in [*range(3), *range(ROOT_DOF, model.nv)]:
+        step = np.zeros(model.nv)
+        step[dof] = 1.0
+        moved = data.qpos.copy()
+        mujoco.mj_integratePos(model, moved, step, eps)
+        lagrange[dof] += 0.5 * qvel @ (added(moved) - rest) @ qvel / eps
+    checked = [*range(3), *range(ROOT_DOF, model.nv)]
+    np.testing.assert_allclose(force[checked], lagrange[checked], rtol=1e-4, atol=1e-4 * np.abs(lagrange).max())
+
+
+def test_a_straight_fish_gliding_head_first_feels_no_reactive_force(bluegill):
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish)
+    data = mujoco.MjData(fish.model)
+    data.qvel[0] = 1.0 * fish.body_length_m  # along its own axis: no section moves across it
+    mujoco.mj_forward(fish.model, data)
+    np.testing.assert_allclose(hydro.reactive_wrench(data), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("forward", [1.0, -1.0])
+def test_a_straight_fish_at_an_angle_of_attack_feels_the_trailing_edges_force(bluegill, forward):
+    """Steady translation: the water's momentum is constant, so the net force is what the trailing edge sheds,
+    -u m w e_y + 1/2 m w^2 tau, while the water leaves there (head first); swimming tail first, none."""
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish)
+    data = mujoco.MjData(fish.model)
+    u, w = forward * 0.8 * fish.body_length_m, 0.3 * fish.body_length_m
+    data.qvel[:2] = u, w
+    mujoco.mj_forward(fish.model, data)
+    force = hydro.reactive_wrench(data)[:, :3].sum(axis=0)
+    edge = hydro.trailing_edge.added_mass_kg_m[0]
+    expected = [0.5 * edge * w ** 2, -u * edge * w, 0.0] if forward > 0 else [0.0, 0.0, 0.0]
+    np.testing.assert_allclose(force, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_cross_sections_follow_the_asset_and_its_fin(bluegill):
+    fish = load_fish_model(bluegill)
+    sections, length = ReactiveHydrodynamics(fish).sections, fish.body_length_m
+    caudal = fish.fins["caudal"]
+    assert sections.x_m[0] == pytest.approx(length / 2)
+    assert sections.x_m[-1] == pytest.approx(-length / 2 - caudal["length_bl"] * length)
+    assert sections.depth_m[0] == 0.0
+    assert sections.trailing_edge_depth_m == pytest.approx(caudal["height_bl"] * length, rel=0.05)
+    body = np.abs(sections.x_m) <= length / 2
+    deepest = 2 * plan_profiles("bluegill", length).half_height_bl.max() * length
+    assert sections.depth_m[body].max() == pytest.approx(deepest, rel=0.05)
+
+
+@pytest.mark.parametrize("downstream", [False, True])
+def test_drives_are_tuned_on_the_joints_inertia_in_water(bluegill, downstream):
+    physics = replace(PAPER_PHYSICS, drive_on_downstream_inertia=downstream)
+    fish = load_fish_model(bluegill, physics)
+    dry = fish.model.actuator_gainprm[:, 0].copy()
+    hydro = ReactiveHydrodynamics(fish)
+    model = fish.model
+    dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    armature = model.dof_armature[dofs].copy()
+    model.dof_armature[:] = 0
+    wet = effective_joint_inertia(model, hydro.added_mass_matrix(), downstream)[dofs]
+    gains = model.actuator_gainprm[:, 0]
+    np.testing.assert_allclose(gains, (2 * np.pi * PAPER_PHYSICS.drive_natural_hz) ** 2 * (wet + armature), rtol=1e-9)
+    assert (gains >= dry * (1 - 1e-9)).all()  # roll hinges move no water: the sections lie on the bones' axes
+    assert (gains[fish.lateral_actuators] > 1.2 * dry[fish.lateral_actuators]).all()
+
+
+def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
+    fish = load_fish_model(bluegill)
+    hydro = make_hydrodynamics("reactive", fish)
+    rng = np.random.default_rng(4)
+    fast, slow, fallback = ([mujoco.MjData(fish.model) for _ in range(2)] for _ in range(3))
+    for _ in range(5):
+        ctrl = rng.uniform(-0.5, 0.5, (2, fish.model.nu))
+        for data, c in zip(fast + slow + fallback, np.vstack([ctrl, ctrl, ctrl])):
+            data.ctrl[:] = c
+        hydro.advance(fast, 4)
+        for data in slow:
+            for _ in range(4):
+                hydro.physics_step(data)
+        with monkeypatch.context() as patch:
+            patch.setattr(library, "LIBRARY", None)
+            hydro.advance(fallback, 4)
+    for a, b, c in zip(fast, slow, fallback):
+        np.testing.assert_array_equal(a.qpos, b.qpos)
+        np.testing.assert_array_equal(a.qvel, b.qvel)
+        np.testing.assert_array_equal(a.qvel, c.qvel)
+
+
+def test_the_runaway_guard_does_not_bind_fast_swimming_and_is_counted_when_it_does(bluegill):
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish)
+    data = mujoco.MjData(fish.model)
+    data.qvel[0] = 2.0 * fish.body_length_m  # faster than any synthetic fish cruises
+    assert hydro.physics_step(data) == 0
+    sim = FishSimulator(bluegill, n_envs=2, hydrodynamics="reactive")
+    sim.data[1].qvel[0] = 3 * REACTIVE.resistive.max_speed_bl_s * fish.body_length_m
+    sim.step(np.zeros((2, sim.model.nu)))
+    assert sim.guard_steps[0] == 0 and sim.guard_steps[1] >= 1
+
+
+def test_an_asset_without_its_caudal_fin_is_refused_with_the_fish_and_the_field(tmp_path):
+    no_fin = plan_asset("catfish", 0.2, tmp_path / "no-fin", "catfish_009")
+    with pytest.raises(ValueError, match=r"catfish_009: skeleton.json's 'fins.caudal' was not made"):
+        make_hydrodynamics("reactive", load_fish_model(no_fin))
+    old = plan_asset("catfish", 0.2, tmp_path / "old", "catfish_010", caudal_fin=True)
+    skeleton = json.loads((old / "skeleton.json").read_text())
+    del skeleton["fins"]
+    (old / "skeleton.json").write_text(json.dumps(skeleton))
+    with pytest.raises(ValueError, match=r"catfish_010: skeleton.json has no 'fins' report"):
+        make_hydrodynamics("reactive", load_fish_model(old))
+    make_hydrodynamics("panel", load_fish_model(old))  # the resistive models need no fin
