@@ -25,7 +25,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=None, help="first N episodes per fish (default: all)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
-        policy = save_cpg_baseline(Path(folder) / "cpg.pt")
+        policy = save_cpg_baseline(Path(folder) / "cpg.safetensors")
         rows = []
         for workers in args.workers:
             start = time.perf_counter()

@@ -166,7 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("real", type=Path, help="real swim, same layout")
     score.add_argument("--body-length", type=positive_float, required=True, help="the fish's body length in metres")
     submit = add_command(commands, "submit", _submit, "Evaluate a policy file on the benchmark and store its result.")
-    submit.add_argument("policy", type=Path, help="policy file (v2sf_eval.policy.save, or TorchScript with --trust-code)")
+    submit.add_argument("policy", type=Path, help="policy file: policy.safetensors (v2sf_eval.policy.save or an importer); "
+                        "a v1 policy.pt is converted in a child process; TorchScript only with --trust-code")
     submit.add_argument("--task", choices=("all", *TASKS), default="all", help="task(s) to run (default: all the policy was made for)")
     submit.add_argument("--fish", nargs="+", metavar="ID", help="only these benchmark fish")
     submit.add_argument("--episodes", type=positive_int, help="only the first N episodes of each fish (default: all 20)")
@@ -193,7 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")
-    baseline.add_argument("--out", type=Path, required=True, help="policy file to write")
+    baseline.add_argument("--out", type=Path, required=True, metavar="POLICY.safetensors", help="policy file to write")
     return parser
 
 

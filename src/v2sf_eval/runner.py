@@ -44,7 +44,7 @@ from v2sf_eval.metrics import PathProgress, Trajectory, episode_metrics
 from v2sf_eval.policy import Policy, PolicyError, load
 from v2sf_eval.results.aggregates import assemble_result
 from v2sf_eval.results.schema import STATUS_BLOWUP, STATUS_FAILED, STATUS_OK
-from v2sf_eval.results.store import write_result
+from v2sf_eval.results.store import result_path, write_result
 from v2sf_eval.rollout import Rollout
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
@@ -52,6 +52,8 @@ from v2sf_sim.twin import FishTwin, load_twin
 
 ROLLOUTS_DIR = "rollouts"
 """Roll-outs of a result ``<store>/<name>.json`` live in ``<store>/rollouts/<name>/``."""
+STAGING_PREFIX = ".staging-"
+"""A run's staging folder inside the results folder (hidden: never read as a result)."""
 
 
 @dataclass(frozen=True)
@@ -86,11 +88,12 @@ def _series(records: list[dict[str, Any]], key: str) -> np.ndarray:
     return np.array([record[key] for record in records])
 
 
-def run_fish(policy_path: str, trust_code: bool, task: str, fish_id: str, episodes: Sequence[int], source: str,
-             hydrodynamics: str, seed: int, rollout_dir: str | None) -> list[dict[str, Any]]:
-    """Every requested episode of one fish and task, as result records (roll-outs saved to ``rollout_dir``)."""
+def run_fish(policy_path: str, policy_sha256: str, trust_code: bool, task: str, fish_id: str, episodes: Sequence[int],
+             source: str, hydrodynamics: str, seed: int, rollout_dir: str | None) -> list[dict[str, Any]]:
+    """Every requested episode of one fish and task, as result records (roll-outs saved to ``rollout_dir``);
+    the policy file must still have the sha256 the parent took."""
     torch.manual_seed(seed)
-    policy = load(policy_path, trust_code)
+    policy = load(policy_path, trust_code, expected_sha256=policy_sha256)
     twin = load_twin(fish_id, source)
     if twin.asset_dir is None:
         return [_record(task, fish_id, twin.record.species, episode, STATUS_FAILED,
@@ -217,10 +220,32 @@ def _rollout(task: str, twin: FishTwin, episode: int, start: int, status: str, r
 def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = EvaluationRequest(),
              source: str | os.PathLike | None = None, results_dir: str | os.PathLike | None = None,
              workers: int = 1, trust_code: bool = False, progress: bool = True) -> tuple[dict[str, Any], Path]:
-    """Evaluate a policy file; returns the result and the path it was written to (never overwriting another)."""
-    policy: Policy = load(policy_path, trust_code)
+    """Evaluate a policy file; returns the result and the path it was written to (never overwriting another).
+
+    Everything is staged in a hidden folder inside the results folder (one file system, so the moves are
+    renames): a v1 file's conversion and the roll-outs. The roll-outs are moved into place first and the
+    result file is written last, so a result file always has its roll-outs; the staging folder is removed
+    on every exit path."""
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {sorted(HYDRODYNAMICS)}")
+    store = Path(results_dir or default_results_dir())
+    try:
+        store.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=store))
+    except OSError as exc:
+        raise ValueError(f"cannot write to the results folder {store}: {exc.strerror or exc}; "
+                         "pass --results with a writable folder") from None
+    try:
+        return _evaluate(policy_path, request, source, store, staging, workers, trust_code, progress)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source: str | os.PathLike | None,
+              store: Path, staging: Path, workers: int, trust_code: bool, progress: bool) -> tuple[dict[str, Any], Path]:
+    policy: Policy = load(policy_path, trust_code, convert_to=staging / "policy.safetensors")
+    worker_file = str(policy.worker_file or policy_path)
+    worker_sha = policy.worker_sha256 or policy.sha256
     root = dataset_root(source)
     started = time.perf_counter()  # the evaluation's own time, not the first-use build of the default data
     notes = list(policy.notes)
@@ -241,22 +266,23 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
             jobs.append((task, fish_id, batch_episodes))
     if not jobs:
         raise ValueError("nothing to evaluate: no benchmark fish match --fish for the requested tasks")
-    staging = Path(tempfile.mkdtemp(prefix="v2sf-rollouts-"))
+    staged_rollouts = staging / ROLLOUTS_DIR
+    staged_rollouts.mkdir()
     records: list[dict[str, Any]] = []
     total = sum(len(episodes) for *_, episodes in jobs)
     bar = tqdm(total=total, desc="evaluating", unit="episode", disable=not progress)
-    arguments = [(str(policy_path), trust_code, task, fish_id, episodes, str(root), request.hydrodynamics,
-                  request.seed, str(staging)) for task, fish_id, episodes in jobs]
+    arguments = [(worker_file, worker_sha, trust_code, task, fish_id, episodes, str(root), request.hydrodynamics,
+                  request.seed, str(staged_rollouts)) for task, fish_id, episodes in jobs]
     if workers <= 1:
         for argument in arguments:
             records += run_fish(*argument)
-            bar.update(len(argument[4]))
+            bar.update(len(argument[5]))
     else:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
             futures = {pool.submit(run_fish, *argument): argument for argument in arguments}
             for future in as_completed(futures):
                 records += future.result()
-                bar.update(len(futures[future][4]))
+                bar.update(len(futures[future][5]))
     bar.close()
     records.sort(key=lambda record: (record["task"], record["fish_id"], record["episode"]))
     revision, dataset_sha = dataset_identity(root)
@@ -277,14 +303,12 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
         episodes=records, notes=notes,
         timing={"wall_time_s": time.perf_counter() - started,
                 "finished_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})
-    path = write_result(results_dir or default_results_dir(), result)
-    rollouts = path.parent / ROLLOUTS_DIR / path.stem
-    if not rollouts.exists():
+    target = result_path(store, result)  # validated, not written yet
+    rollouts = rollouts_of(target)
+    if not rollouts.exists():  # the same result stored before keeps its roll-outs
         rollouts.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(staging, rollouts)
-    else:
-        shutil.rmtree(staging, ignore_errors=True)
-    return result, path
+        os.replace(staged_rollouts, rollouts)
+    return result, write_result(store, result)
 
 
 def _episodes(root: Path, task: str, fish_id: str, limit: int | None) -> list[int]:

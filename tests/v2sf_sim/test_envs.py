@@ -46,7 +46,7 @@ def test_reset_with_a_seed_is_deterministic(tiny_dataset, fish_id):
         trace = [observation]
         for _ in range(20):
             trace.append(env.step(env.action_space.sample())[0])
-        return np.array(trace), info["episode"]
+        return np.array(trace), info["episode_index"]
 
     first, episode = roll(3)
     again, same_episode = roll(3)

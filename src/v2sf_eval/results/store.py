@@ -60,6 +60,21 @@ def result_file_name(result: Mapping[str, Any]) -> str:
     return f"{policy}-{content_digest(result, include_timing=True)[:HASH_CHARS]}{RESULT_SUFFIX}"
 
 
+def result_path(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
+    """Where :func:`write_result` puts ``result`` in ``store_dir`` (nothing written).
+
+    Raises
+    ------
+    ValueError
+        If the result does not follow the schema (every reason listed).
+    """
+    result = to_json_value(result)
+    problems = validate_result(result)
+    if problems:
+        raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))
+    return Path(store_dir) / result_file_name(result)
+
+
 def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
     """Validate ``result`` and write it into ``store_dir`` atomically; return its path.
 
@@ -72,16 +87,12 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
     ValueError
         If the result does not follow the schema (every reason listed).
     """
+    path = result_path(store_dir, result)
     result = to_json_value(result)
-    problems = validate_result(result)
-    if problems:
-        raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))
-    store = Path(store_dir)
-    store.mkdir(parents=True, exist_ok=True)
-    path = store / result_file_name(result)
+    path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         return path
-    descriptor, temporary = tempfile.mkstemp(dir=store, prefix=f".{path.name}.", suffix=".partial")
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
     try:
         with os.fdopen(descriptor, "w", encoding="utf-8") as file:
             file.write(canonical_json(result))

@@ -286,4 +286,4 @@ class FishBatch:
         state = self.state
         return {"curvature": state.curvature.copy(), "position_bl": state.position / self._length,
                 "heading_rad": state.heading.copy(), "phase_bl": self.phase / self._length,
-                "t_s": self.steps * CONTROL_DT_S, "episode": self.episode.copy()}
+                "t_s": self.steps * CONTROL_DT_S, "episode_index": self.episode.copy()}
