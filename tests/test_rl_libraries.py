@@ -146,7 +146,7 @@ def test_sb3_sac_imports_exactly(tiny_dataset, fish_id, observations):
 
 
 # -- skrl -----------------------------------------------------------------------------------
-def skrl_ppo(env, scaler: bool):
+def skrl_ppo(env, scaler: bool, folder):
     env = wrap_env(env, wrapper="gymnasium")
     network = [{"name": "net", "input": "OBSERVATIONS", "layers": TINY, "activations": "elu"}]
     models = {"policy": gaussian_model(observation_space=env.observation_space, action_space=env.action_space,
@@ -154,7 +154,8 @@ def skrl_ppo(env, scaler: bool):
               "value": deterministic_model(observation_space=env.observation_space, action_space=env.action_space,
                                            device="cpu", network=network, output="ONE")}
     rollouts = STEPS // (4 * env.num_envs)  # four updates in the run
-    cfg = {"rollouts": rollouts, "learning_epochs": 1, "mini_batches": 1}
+    cfg = {"rollouts": rollouts, "learning_epochs": 1, "mini_batches": 1,
+           "experiment": {"directory": str(folder), "write_interval": 0, "checkpoint_interval": 0}}
     if scaler:
         cfg |= {"observation_preprocessor": RunningStandardScaler,
                 "observation_preprocessor_kwargs": {"size": env.observation_space, "device": "cpu"}}
@@ -174,17 +175,19 @@ def skrl_mean(policy, observations, preprocessor=None):
 
 
 @pytest.mark.parametrize("task, space", COMBINATIONS)
-def test_skrl_ppo_trains_on_every_environment_and_imports_exactly(tiny_dataset, fish_id, observations, task, space):
+def test_skrl_ppo_trains_on_every_environment_and_imports_exactly(tiny_dataset, fish_id, observations, task, space,
+                                                                  tmp_path):
     torch.manual_seed(0)
-    _, policy = skrl_ppo(make(task, space, tiny_dataset, fish_id), scaler=False)
+    _, policy = skrl_ppo(make(task, space, tiny_dataset, fish_id), scaler=False, folder=tmp_path)
     seen = observations[task, space]
     assert_same_actions(from_skrl(policy), skrl_mean(policy, seen), seen)
 
 
 @pytest.mark.parametrize("task", TASKS)
-def test_skrl_ppo_trains_on_the_native_vector_env_with_a_scaler(tiny_dataset, fish_id, observations, task):
+def test_skrl_ppo_trains_on_the_native_vector_env_with_a_scaler(tiny_dataset, fish_id, observations, task, tmp_path):
     torch.manual_seed(0)
-    agent, policy = skrl_ppo(FishVectorEnv(task, 8, fish_id=fish_id, source=tiny_dataset, threads=1), scaler=True)
+    agent, policy = skrl_ppo(FishVectorEnv(task, 8, fish_id=fish_id, source=tiny_dataset, threads=1), scaler=True,
+                             folder=tmp_path)
     scaler = agent._observation_preprocessor
     assert int(scaler.current_count) > STEPS // 2  # it was fitted to what the copies saw
     seen = observations[task, "blm"]

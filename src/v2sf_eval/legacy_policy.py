@@ -3,32 +3,40 @@
 A v1 file is a pickle. The evaluator never unpickles it: :func:`convert_legacy` runs
 ``python -I -m v2sf_eval.legacy_policy SRC DST``, a short-lived child that reads it with
 ``torch.load(weights_only=True)`` (torch >= :data:`TORCH_FLOOR`, the release that fixed the
-last known ``weights_only`` bypass), checks it as the v2 reader does, and writes its v2
-safetensors conversion to ``DST``; the parent reads only that. Whatever a hostile pickle
-manages inside the child dies with it, and the parent sees one error line.
+last known ``weights_only`` bypass) and writes its tensors and settings to ``DST`` as a v2
+safetensors file; the parent reads only that, with every check of a v2 file. Whatever a
+hostile pickle manages inside the child dies with it, and the parent sees one error line.
+The child imports nothing of video2swimfish but this module (torch, safetensors, json).
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from v2sf_eval.policy import (LEGACY_VERSION, POLICY_VERSION, Policy, PolicyError, PolicyLimits, _checked_header,
-                              _from_safetensors, _safetensors_table, policy_bytes, read_policy_file,
-                              write_policy_bytes)
+if TYPE_CHECKING:
+    from v2sf_eval.policy import Policy, PolicyLimits
 
 TORCH_FLOOR = "2.10"
 """The oldest torch whose ``weights_only`` unpickler the converter trusts (CVE-2025-32434, CVE-2026-24747)."""
 CONVERT_TIMEOUT_S = 120.0
 """Seconds the child may take before it is killed."""
+LEGACY_VERSION = 1
+CONVERTED_VERSION = 2
+HEADER_KEY = "video2swimfish.policy"
+"""As :data:`v2sf_eval.policy.HEADER_KEY` (the child does not import the policy module)."""
 
 
 def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: PolicyLimits) -> Policy:
     """The policy of the v1 file ``path`` (of sha256 ``sha``), converted in a child process to a v2 file at
     ``convert_to`` (kept for the workers; default: a temporary file, removed)."""
+    from v2sf_eval.policy import POLICY_VERSION, PolicyError, _from_safetensors, _safetensors_table, read_policy_file
+
     if convert_to is None:
         with tempfile.TemporaryDirectory(prefix="v2sf-policy-") as folder:
             policy = convert_legacy(path, sha, Path(folder) / "policy.safetensors", limits)
@@ -53,44 +61,51 @@ def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: 
     return policy
 
 
-def _convert(source: Path, target: Path, limits: PolicyLimits) -> None:  # runs in the child process
+class ConversionError(ValueError):
+    """Why the child refused a file (one line for the parent)."""
+
+
+def _convert(source: Path, target: Path) -> None:  # runs in the child process
     import torch
+    from safetensors.torch import save_file
 
     if torch.__version__ < TORCH_FLOOR:
-        raise PolicyError(f"{source}: v1 policy files (torch.save) are read only with torch >= {TORCH_FLOOR} "
-                          f"(this is {torch.__version__}); upgrade torch or save the policy as safetensors")
-    read_policy_file(source, limits)
+        raise ConversionError(f"{source}: v1 policy files (torch.save) are read only with torch >= {TORCH_FLOOR} "
+                              f"(this is {torch.__version__}); upgrade torch or save the policy as safetensors")
     try:
         payload = torch.load(source, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - whatever the unpickler says, it is one line for the parent
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise PolicyError(f"{source}: refused by torch.load(weights_only=True), so nothing of it ran: {first[:300]}. "
-                          f"Save policies with v2sf_eval.policy.save (safetensors)") from None
-    entries = _checked_header(payload, source, limits, version=LEGACY_VERSION)
+        raise ConversionError(f"{source}: refused by torch.load(weights_only=True), so nothing of it ran: "
+                              f"{first[:300]}. Save policies with v2sf_eval.policy.save (safetensors)") from None
+    networks = payload.get("networks") if isinstance(payload, dict) else None
+    if not isinstance(networks, dict) or not all(isinstance(entry, dict) for entry in networks.values()):
+        raise ConversionError(f"{source}: not a video2swimfish.policy file (no 'networks' mapping); "
+                              "save it with v2sf_eval.policy.save")
     tensors = {}
-    for key, (entry, shapes) in entries.items():
-        state = entry.get("state_dict")
-        if not isinstance(state, dict) or set(state) != set(shapes):
-            raise PolicyError(f"{source}: network {key!r} does not match its architecture (parameters "
-                              f"{sorted(state) if isinstance(state, dict) else state!r:.120})")
-        for name, shape in shapes.items():
-            tensor = state[name]
-            if not isinstance(tensor, torch.Tensor) or tuple(tensor.shape) != shape:
-                raise PolicyError(f"{source}: network {key!r} does not match its architecture: {name} is not a "
-                                  f"{list(shape)} tensor")
-            tensors[f"{key}/{name}"] = tensor
-    header = {key: payload[key] for key in ("format", "tasks", "action_space", "metadata")}
-    header["version"] = POLICY_VERSION
-    header["networks"] = {key: {"architecture": entry["architecture"], "observation_spec": entry.get("observation_spec")}
-                          for key, (entry, _) in entries.items()}
-    write_policy_bytes(target, policy_bytes(header, tensors))
+    for key, entry in networks.items():
+        state = entry.get("state_dict", {})
+        if not isinstance(state, dict) or not all(isinstance(value, torch.Tensor) for value in state.values()):
+            raise ConversionError(f"{source}: network {key!r}: its state_dict must hold tensors only")
+        tensors.update({f"{key}/{name}": (value if value.dtype == torch.float64 else value.float()).contiguous()
+                        for name, value in state.items()})
+    header = {name: value for name, value in payload.items() if name != "networks"}
+    if header.get("version") == LEGACY_VERSION:
+        header["version"] = CONVERTED_VERSION
+    header["networks"] = {key: {name: value for name, value in entry.items() if name != "state_dict"}
+                          for key, entry in networks.items()}
+    try:
+        text = json.dumps(header, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise ConversionError(f"{source}: the file's settings are not plain data: {exc}") from None
+    save_file(tensors, str(target), metadata={HEADER_KEY: text})
 
 
 def main(argv: list[str]) -> int:  # pragma: no cover - the child process
-    """``SRC DST``: convert the v1 file SRC to the v2 file DST; one error line on stderr and status 2 if refused."""
+    """``SRC DST``: convert the v1 file SRC to DST; one error line on stderr and status 2 if refused."""
     try:
-        _convert(Path(argv[0]), Path(argv[1]), PolicyLimits())
-    except PolicyError as exc:
+        _convert(Path(argv[0]), Path(argv[1]))
+    except ConversionError as exc:
         print(str(exc).replace("\n", " "), file=sys.stderr)
         return 2
     return 0

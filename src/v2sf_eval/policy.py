@@ -60,8 +60,6 @@ from v2sf_sim.controllers import ACTION_SPACES
 
 POLICY_FORMAT = "video2swimfish.policy"
 POLICY_VERSION = 2
-LEGACY_VERSION = 1
-"""``torch.save`` dicts: read through a child process only (:mod:`v2sf_eval.legacy_policy`)."""
 HEADER_KEY = POLICY_FORMAT
 """The safetensors metadata key holding the header JSON."""
 POLICY_SUFFIX = ".safetensors"
@@ -356,11 +354,12 @@ def program_kind(path: Path) -> str | None:
 
 def _safetensors_table(data: bytes, limits: PolicyLimits) -> dict[str, Any] | None:
     """The JSON header of safetensors ``data`` (None when it is not safetensors at all)."""
-    if len(data) < 8:
+    if len(data) < 9 or data[8:9] != b"{" or data[:2] == b"PK":  # pickles start with 0x80, zips with PK
         return None
     (size,) = struct.unpack("<Q", data[:8])
-    if size < 2 or size > len(data) - 8 or data[8:9] != b"{":
-        return None
+    if size > len(data) - 8:
+        raise PolicyError(f"a truncated safetensors file: its header claims {size:,} bytes, the file has "
+                          f"{len(data) - 8:,} after the length field; copy it again")
     if size > limits.max_header_bytes:
         raise PolicyError(f"safetensors header of {size:,} bytes, over the limit of {limits.max_header_bytes:,}")
     try:
@@ -439,7 +438,8 @@ def _from_safetensors(data: bytes, table: dict[str, Any], path: Path, sha: str, 
     for name, shape in wanted.items():
         entry = tensors_in_table[name]
         dtype = parameter_dtype(name.rsplit("/", 1)[-1])
-        if not isinstance(entry, dict) or entry.get("dtype") != dtype or tuple(entry.get("shape", ())) != shape:
+        allowed = {dtype, "F32"}  # a float64 buffer may come as float32 (v1 files), and is widened on loading
+        if not isinstance(entry, dict) or entry.get("dtype") not in allowed or tuple(entry.get("shape", ())) != shape:
             raise PolicyError(f"{path}: tensor {name!r} is {entry.get('dtype') if isinstance(entry, dict) else entry} "
                               f"{entry.get('shape') if isinstance(entry, dict) else ''}; its architecture needs {dtype} "
                               f"{list(shape)}")
@@ -456,13 +456,14 @@ def _from_safetensors(data: bytes, table: dict[str, Any], path: Path, sha: str, 
     return _policy(header, actors, sha, path, "safetensors")
 
 
-def _checked_header(header: Any, path: Path, limits: PolicyLimits,
-                    version: int = POLICY_VERSION) -> dict[str, tuple[dict[str, Any], dict[str, tuple[int, ...]]]]:
+def _checked_header(header: Any, path: Path,
+                    limits: PolicyLimits) -> dict[str, tuple[dict[str, Any], dict[str, tuple[int, ...]]]]:
     """Each network's header entry and parameter shapes, after checking everything the header says."""
     if not isinstance(header, dict) or header.get("format") != POLICY_FORMAT:
         raise PolicyError(f"{path}: not a {POLICY_FORMAT} file (no 'format' tag); save it with v2sf_eval.policy.save")
-    if header.get("version") != version:
-        raise PolicyError(f"{path}: policy format version {header.get('version')!r}; this code reads {version} here")
+    if header.get("version") != POLICY_VERSION:
+        raise PolicyError(f"{path}: policy format version {header.get('version')!r}; this code reads "
+                          f"{POLICY_VERSION} (and 1, converted)")
     for key in ("tasks", "action_space", "metadata", "networks"):
         if key not in header:
             raise PolicyError(f"{path}: missing {key!r}")

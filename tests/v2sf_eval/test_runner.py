@@ -1,6 +1,8 @@
 """The evaluation runner end to end on the tiny built dataset, with real policy files."""
 
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,7 +22,7 @@ META = PolicyMetadata(name="broken", method="test")
 @pytest.fixture(scope="module")
 def cpg_result(tiny_dataset, tmp_path_factory):
     folder = tmp_path_factory.mktemp("cpg")
-    policy = save_cpg_baseline(folder / "cpg.pt")
+    policy = save_cpg_baseline(folder / "cpg.safetensors")
     request = EvaluationRequest(episodes=2)
     return policy, evaluate(policy, request, source=tiny_dataset, results_dir=folder / "results", progress=False)
 
@@ -56,7 +58,7 @@ def test_the_same_policy_and_seed_give_the_same_result(cpg_result, tiny_dataset,
 
 
 def test_broken_policies_fail_their_episodes_with_reasons(tiny_dataset, tmp_path):
-    wrong_size = save(tmp_path / "wrong.pt", {ANY_FISH: MLPPolicy([3, 4])}, tasks=["free_swimming"],
+    wrong_size = save(tmp_path / "wrong.safetensors", {ANY_FISH: MLPPolicy([3, 4])}, tasks=["free_swimming"],
                       action_space="blm", metadata=META)
     result, _ = evaluate(wrong_size, EvaluationRequest(episodes=1), source=tiny_dataset, results_dir=tmp_path,
                          progress=False)
@@ -71,7 +73,7 @@ def test_broken_policies_fail_their_episodes_with_reasons(tiny_dataset, tmp_path
     nan = MLPPolicy([size, 4])
     with torch.no_grad():
         nan.mean[0].weight.fill_(float("nan"))
-    path = save(tmp_path / "nan.pt", {fish_id: nan}, tasks=["free_swimming"], action_space="blm", metadata=META)
+    path = save(tmp_path / "nan.safetensors", {fish_id: nan}, tasks=["free_swimming"], action_space="blm", metadata=META)
     result, _ = evaluate(path, EvaluationRequest(episodes=1, fish=(fish_id,)), source=tiny_dataset,
                          results_dir=tmp_path, progress=False)
     assert [e["reason"] for e in result["episodes"]] == ["NaN or infinite action at step 0"]
@@ -87,5 +89,64 @@ def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
     assert main(["submit", str(policy), "--source", str(tiny_dataset), "--results", str(tmp_path), "--episodes", "1",
                  "--task", "free_swimming", "--quiet"]) == 0
     assert "result:" in capsys.readouterr().out
-    assert main(["submit", str(tmp_path / "missing.pt"), "--source", str(tiny_dataset)]) != 0
+    assert main(["submit", str(tmp_path / "missing.safetensors"), "--source", str(tiny_dataset)]) != 0
     assert "no such policy file" in capsys.readouterr().err
+
+
+def _other_filesystem(tmp_path):
+    """A folder on another file system than the temp dir: /dev/shm, else a tmpfs mounted for the test."""
+    import os
+    import subprocess
+    import tempfile
+
+    temp_device = os.stat(tempfile.gettempdir()).st_dev
+    shm = Path("/dev/shm")
+    if shm.is_dir() and os.access(shm, os.W_OK) and os.stat(shm).st_dev != temp_device:
+        return Path(tempfile.mkdtemp(dir=shm, prefix="v2sf-results-")), None
+    mount = tmp_path / "tmpfs"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64m", "tmpfs", str(mount)], capture_output=True).returncode:
+        pytest.skip("no second file system: /dev/shm is missing and mounting a tmpfs is not allowed")
+    return mount, mount
+
+
+def test_results_on_another_file_system_than_the_temp_dir_and_a_v1_file(tiny_dataset, tmp_path):
+    import shutil
+    import subprocess
+    import tempfile
+
+    results, mounted = _other_filesystem(tmp_path)
+    legacy = tmp_path / "cpg_v1.pt"
+    torch.save({"format": "video2swimfish.policy", "version": 1, "tasks": ["free_swimming"], "action_space": "cpg",
+                "metadata": {"name": "v1 cpg"}, "networks": {ANY_FISH: {"architecture": {"name": "zero"},
+                                                                        "observation_spec": None, "state_dict": {}}}},
+               legacy)
+    try:
+        assert os.stat(results).st_dev != os.stat(tempfile.gettempdir()).st_dev
+        result, path = evaluate(legacy, EvaluationRequest(tasks=("free_swimming",), episodes=1), source=tiny_dataset,
+                                results_dir=results, progress=False)
+        assert path.parent == results and read_result(path) == json.loads(path.read_text())
+        assert any("v1 policy file" in note for note in result["notes"])
+        ran = [e for e in result["episodes"] if e["status"] == "ok"]
+        assert ran and len(list(rollouts_of(path).glob("*.npz"))) == len(result["episodes"])
+        assert not list(results.glob(".staging-*"))
+    finally:
+        if mounted is not None:
+            subprocess.run(["umount", str(mounted)], check=False)
+        else:
+            shutil.rmtree(results, ignore_errors=True)
+
+
+def test_the_staging_folder_is_removed_when_the_run_fails(cpg_result, tiny_dataset, tmp_path, monkeypatch):
+    from v2sf_eval import runner
+
+    policy, _ = cpg_result
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(runner, "write_result", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        evaluate(policy, EvaluationRequest(tasks=("free_swimming",), episodes=1), source=tiny_dataset,
+                 results_dir=tmp_path, progress=False)
+    assert not list(tmp_path.glob(".staging-*")) and not list(tmp_path.glob("*.json"))
