@@ -38,6 +38,9 @@ from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summ
 from v2sf_data.contracts import N_STATIONS
 from v2sf_data.files import load_npz, save_npz_atomic, write_text_atomic
 
+BLM_VERSION = "1"
+"""Bump when a change to the BLM fit changes what it writes (:mod:`v2sf_data.manifest`)."""
+
 OWN_BASIS = "own"
 POOLED_BASIS = "species_pooled"
 

@@ -2,7 +2,7 @@
 
 The YAML lists every config with its data files and features (from :mod:`v2sf_data.schema`)
 and a ``video2swimfish`` block (schema version, toolkit version, BLM modes, episode preset,
-provenance) that :mod:`loaders` checks. The text gives the counts per species, the columns
+provenance, the build manifest of :mod:`v2sf_data.manifest`) that :mod:`loaders` checks. The text gives the counts per species, the columns
 of each config with units, how the data were made, the licence and how to cite.
 """
 
@@ -86,6 +86,13 @@ def _config_section(config: Config) -> list[str]:
     return lines + [""]
 
 
+def _build_manifest_block() -> dict:
+    """The card's record of the code that built it (:mod:`v2sf_data.manifest`)."""
+    from v2sf_data.manifest import MANIFEST_KEY, build_manifest
+
+    return {MANIFEST_KEY: build_manifest()}
+
+
 def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Sequence[RecordingInfo],
               preset: BuildPreset, license: str, n_frames: int) -> str:
     """The whole ``README.md`` of a dataset folder."""
@@ -101,6 +108,7 @@ def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Seq
         "schema_version": SCHEMA_VERSION, "toolkit_version": package_version(),
         "blm_modes": preset.blm.n_modes, "episodes": asdict(preset.episodes),
         "synthetic": all(info.generator is not None for info in recordings),
+        **_build_manifest_block(),
     }
     body = [
         f"# {PRETTY_NAME}", "",

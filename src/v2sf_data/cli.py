@@ -170,6 +170,36 @@ def _push(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- v2sf-data cache ------------------------------------------------------------------
+def _cache(args: argparse.Namespace) -> int:
+    from v2sf_data.cache import cached_sets, clear
+    from v2sf_data.embedded import v2sf_home
+    from v2sf_data.manifest import build_manifest
+
+    entries = cached_sets()
+    manifest = build_manifest()
+    print(f"{v2sf_home()}: {len(entries)} cached set(s); this code: video2swimfish {manifest['toolkit_version']}, "
+          + ", ".join(f"{stage} {version}" for stage, version in manifest["stages"].items()))
+    for entry in entries:
+        print(f"  {entry.describe()}")
+    if args.clear is None:
+        return 0
+    chosen = entries if args.clear == "all" else [entry for entry in entries if not entry.current]
+    removed, kept = clear(chosen)
+    print(f"cleared {len(removed)} set(s), {sum(entry.size_bytes for entry in removed) / 1e6:.1f} MB")
+    for reason in kept:
+        print(f"  kept {reason}")
+    return 1 if kept else 0
+
+
+def _add_cache_command(commands: argparse._SubParsersAction) -> None:
+    cache = add_command(commands, "cache", _cache,
+                        "Show the cached data under $V2SF_HOME (embedded sets: size, current or stale) and clear it.")
+    cache.add_argument("--clear", choices=("stale", "all"), default=None,
+                       help="remove the stale sets (made by other code) or all of them; results are never removed")
+# -- end of v2sf-data cache -------------------------------------------------------------
+
+
 def _check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -238,6 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     push.add_argument("--private", action="store_true", help="create the repo private")
     push.add_argument("--message", metavar="TEXT", help="commit message")
     push.add_argument("--dry-run", action="store_true", help="list the files that would be committed, upload nothing")
+    _add_cache_command(commands)
     for plugin in entry_points(group=PLUGIN_GROUP):  # commands of packages that build on v2sf_data (assets)
         plugin.load()(commands)
     return parser

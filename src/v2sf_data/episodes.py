@@ -29,6 +29,9 @@ import numpy as np
 
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 
+EPISODES_VERSION = "1"
+"""Bump when a change to the episode draw changes the windows (:mod:`v2sf_data.manifest`)."""
+
 
 @dataclass(frozen=True)
 class EpisodePreset:

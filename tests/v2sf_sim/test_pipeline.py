@@ -23,7 +23,7 @@ def extraction(tiny_dataset, tmp_path):
     return folder
 
 
-def test_an_asset_is_made_once_and_remade_when_its_inputs_change(extraction, tmp_path):
+def test_an_asset_is_made_once_and_remade_when_its_inputs_or_code_change(extraction, tmp_path, monkeypatch):
     first = make_asset(extraction, tmp_path / "asset")
     assert not first.cached and first.passed and first.fish_id == "bluegill_001" and first.n_bones >= 5
     model = mujoco.MjModel.from_xml_path(str(tmp_path / "asset" / MJCF_FILE))
@@ -33,6 +33,11 @@ def test_an_asset_is_made_once_and_remade_when_its_inputs_change(extraction, tmp
     BodyProfiles(profiles.stations, profiles.half_width_bl * 1.1, profiles.half_height_bl, profiles.body_length_m).save(
         extraction / PROFILES_FILE)
     assert not make_asset(extraction, tmp_path / "asset").cached
+    from v2sf_sim.assets import pipeline
+
+    monkeypatch.setattr(pipeline, "ASSETS_VERSION", "upgraded")  # the asset code changed: made again, once
+    assert not make_asset(extraction, tmp_path / "asset").cached
+    assert make_asset(extraction, tmp_path / "asset").cached
 
 
 def test_an_extraction_without_profiles_is_named(extraction, tmp_path):

@@ -38,6 +38,10 @@ from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO
 from v2sf_data.synth.species import species_median_body_length
 from v2sf_data.video import video_info
 
+EXTRACTION_VERSION = "1"
+"""Bump when a change to the extraction changes what it writes: every cache built on it is rebuilt
+(:mod:`v2sf_data.manifest`)."""
+
 
 @dataclass(frozen=True)
 class BodyLengthPreset:

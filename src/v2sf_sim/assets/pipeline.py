@@ -4,8 +4,8 @@ The input is what extraction wrote (``summary.json`` for the fish id, ``profiles
 for its shape, ``canonical_mask.png`` for the silhouette check); the stages are the
 skeleton (template, actor/critic loop, completion, stage-1 checks), the silhouette IoU of
 the mesh against the canonical frame, and the export. A finished asset records the hash of its inputs and of
-the presets; asking again with the same inputs returns it without work, and changed
-inputs make it again.
+the presets and of the code (:data:`ASSETS_VERSION` and the toolkit's version); asking again with the
+same inputs returns it without work, and changed inputs or code make it again.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from pathlib import Path
 
 import cv2
 
+from v2sf_data.argparsing import package_version
 from v2sf_data.behavior.canonical import CROP_FILE, FAINT_MASK_FILE, MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
@@ -33,6 +34,10 @@ from v2sf_sim.assets.skeleton_loop import Actor, Critic, make_skeleton
 from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, calibrate
 from v2sf_sim.controllers.cpg import CPG_FILE, CPGParams, fit_cpg
 from v2sf_sim.physics import load_fish_model
+
+ASSETS_VERSION = "1"
+"""Bump when a change to the skeleton, mesh, MJCF export, calibration or CPG fit changes an asset; part
+of every asset's input hash and of the build manifest (:mod:`v2sf_data.manifest`)."""
 
 INPUT_HASH_FILE = "input_hash.txt"
 
@@ -63,7 +68,7 @@ class AssetReport:
 
 def _input_hash(extraction_dir: Path, skeleton: SkeletonPreset, export: ExportPreset, fins: FinPreset,
                 backend: MeshBackend) -> str:
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(f"assets {ASSETS_VERSION} video2swimfish {package_version()}\n".encode())  # the code
     for name in (PROFILES_FILE, SUMMARY_FILE, MASK_FILE, FAINT_MASK_FILE):
         if (extraction_dir / name).is_file():
             digest.update(name.encode() + (extraction_dir / name).read_bytes())
