@@ -2,8 +2,9 @@
 
 The YAML lists every config with its data files and features (from :mod:`v2sf_data.schema`)
 and a ``video2swimfish`` block (schema version, toolkit version, BLM modes, episode preset,
-provenance, the build manifest of :mod:`v2sf_data.manifest`) that :mod:`loaders` checks. The text gives the counts per species, the columns
-of each config with units, how the data were made, the licence and how to cite.
+provenance, the build manifest of :mod:`v2sf_data.manifest`) that :mod:`loaders` checks.
+The text gives the counts per species, the columns of each config with units, how the
+data were made, the licence and how to cite.
 """
 
 from __future__ import annotations

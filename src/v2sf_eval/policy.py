@@ -69,8 +69,6 @@ ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "leaky_relu": nn
 """Hidden-layer activations by name (each with its torch defaults)."""
 SQUASHES = ("none", "tanh")
 """What is applied to the last layer's output: nothing (PPO's mean) or tanh (SAC's squashed mean)."""
-
-
 FLOAT64_PARAMETERS = frozenset({"observation_mean", "observation_std"})
 """Parameters stored as float64 (safetensors ``F64``); every other one is float32 (``F32``)."""
 
