@@ -24,7 +24,6 @@ import time
 import warnings
 
 import gymnasium as gym
-import numpy as np
 import torch
 
 import v2sf_sim  # noqa: F401  (registers the environments)

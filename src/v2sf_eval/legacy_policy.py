@@ -35,7 +35,7 @@ HEADER_KEY = "video2swimfish.policy"
 def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: PolicyLimits) -> Policy:
     """The policy of the v1 file ``path`` (of sha256 ``sha``), converted in a child process to a v2 file at
     ``convert_to`` (kept for the workers; default: a temporary file, removed)."""
-    from v2sf_eval.policy import POLICY_VERSION, PolicyError, _from_safetensors, _safetensors_table, read_policy_file
+    from v2sf_eval.policy import POLICY_VERSION, PolicyError, read_policy_file, read_v2
 
     if convert_to is None:
         with tempfile.TemporaryDirectory(prefix="v2sf-policy-") as folder:
@@ -53,7 +53,7 @@ def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: 
         lines = [line for line in done.stderr.strip().splitlines() if line.strip()]
         raise PolicyError(lines[-1] if lines else f"{path}: the v1 converter exited with {done.returncode}")
     data = read_policy_file(target, limits)
-    policy = _from_safetensors(data, _safetensors_table(data, limits) or {}, path, sha, limits)
+    policy = read_v2(data, path, sha, limits)
     policy.format = "v1 (converted)"
     policy.worker_file, policy.worker_sha256 = target, hashlib.sha256(data).hexdigest()
     policy.notes.append(f"v1 policy file (torch.save) converted to safetensors; save it with "

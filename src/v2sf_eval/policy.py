@@ -27,8 +27,8 @@ Version 1 files (``torch.save`` dicts, ``policy.pt``) are still read, for compat
 only: :mod:`v2sf_eval.legacy_policy` converts them in a short-lived child process, so the
 evaluator never unpickles anything. TorchScript files and ``torch.export`` programs run
 arbitrary graphs: :func:`load` refuses them unless ``trust_code=True``, and then
-:class:`ScriptedPolicy` runs them in a separate process; their tasks and action space come
-from a ``<file>.json`` beside them.
+:mod:`v2sf_eval.program_policy` runs them in a separate process; their tasks and action
+space come from a ``<file>.json`` beside them.
 """
 
 from __future__ import annotations
@@ -37,11 +37,9 @@ import hashlib
 import io
 import json
 import math
-import multiprocessing
 import os
 import struct
 import warnings
-import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -309,7 +307,7 @@ def save(path: str | os.PathLike, networks: Mapping[str, nn.Module], *, tasks: S
     path = Path(path)
     if path.suffix != POLICY_SUFFIX:
         raise PolicyError(f"{path}: policy files are safetensors; name it {path.stem}{POLICY_SUFFIX}")
-    _check_header(list(tasks), action_space)
+    check_header(list(tasks), action_space)
     if not networks:
         raise PolicyError("a policy needs at least one network (keyed by fish id, or '*' for every fish)")
     entries, tensors = {}, {}
@@ -326,28 +324,13 @@ def save(path: str | os.PathLike, networks: Mapping[str, nn.Module], *, tasks: S
     return write_policy_bytes(path, policy_bytes(header, tensors))
 
 
-def _check_header(tasks: list[str], action_space: str) -> None:
+def check_header(tasks: list[str], action_space: str) -> None:
+    """``PolicyError`` unless ``tasks`` is a non-empty list of known tasks and ``action_space`` a known one."""
     unknown = [task for task in tasks if task not in TASKS]
     if not tasks or unknown:
         raise PolicyError(f"tasks must be a non-empty list of {', '.join(TASKS)}; got {tasks}")
     if action_space not in ACTION_SPACES:
         raise PolicyError(f"action_space must be one of {', '.join(ACTION_SPACES)}; got {action_space!r}")
-
-
-def program_kind(path: Path) -> str | None:
-    """``torchscript`` or ``exported`` (a ``torch.export`` program) for files that hold code, else None."""
-    if not zipfile.is_zipfile(path):
-        return None
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = [name.split("/", 1)[-1] for name in archive.namelist()]
-    except (zipfile.BadZipFile, OSError):
-        return None
-    if any(name.startswith("code/") for name in names):
-        return "torchscript"
-    if "archive_format" in names or any(name.startswith("models/") for name in names):
-        return "exported"
-    return None
 
 
 def _safetensors_table(data: bytes, limits: PolicyLimits) -> dict[str, Any] | None:
@@ -404,6 +387,8 @@ def load(path: str | os.PathLike, trust_code: bool = False, *, expected_sha256: 
         raise PolicyError(f"{path}: {exc}") from None
     if table is not None:
         return _from_safetensors(data, table, path, sha, limits)
+    from v2sf_eval.program_policy import program_kind, scripted_policy
+
     kind = program_kind(path)
     if kind is not None:
         label = "TorchScript" if kind == "torchscript" else "an exported program (torch.export)"
@@ -411,10 +396,21 @@ def load(path: str | os.PathLike, trust_code: bool = False, *, expected_sha256: 
             raise PolicyError(f"{path} is {label}, which runs arbitrary code; pass --trust-code to run it "
                               f"in a separate worker process, or save it in the safe format (v2sf_eval.policy.save)")
         warnings.warn(f"{path}: running {label} from the submission in a worker process", stacklevel=2)
-        return _scripted(path, sha, kind)
+        return scripted_policy(path, sha, kind)
     from v2sf_eval.legacy_policy import convert_legacy  # a child process unpickles, never this one
 
     return convert_legacy(path, sha, convert_to, limits)
+
+
+def read_v2(data: bytes, path: Path, sha: str, limits: PolicyLimits = LIMITS) -> Policy:
+    """The policy in the v2 file bytes ``data`` (read from ``path``, of sha256 ``sha``), with every check."""
+    try:
+        table = _safetensors_table(data, limits)
+    except PolicyError as exc:
+        raise PolicyError(f"{path}: {exc}") from None
+    if table is None:
+        raise PolicyError(f"{path}: not a safetensors file")
+    return _from_safetensors(data, table, path, sha, limits)
 
 
 def _from_safetensors(data: bytes, table: dict[str, Any], path: Path, sha: str, limits: PolicyLimits) -> Policy:
@@ -467,7 +463,7 @@ def _checked_header(header: Any, path: Path,
             raise PolicyError(f"{path}: missing {key!r}")
     if not isinstance(header["tasks"], list):
         raise PolicyError(f"{path}: tasks must be a list")
-    _check_header(list(header["tasks"]), header["action_space"])
+    check_header(list(header["tasks"]), header["action_space"])
     meta = header["metadata"]
     if not isinstance(meta, dict) or not meta.get("name"):
         raise PolicyError(f"{path}: metadata must give at least a name")
@@ -497,77 +493,6 @@ def _policy(header: Mapping[str, Any], actors: dict[str, Actor], sha: str, path:
     except (TypeError, ValueError) as exc:
         raise PolicyError(f"{path}: metadata: {exc}") from None
     return Policy(tuple(header["tasks"]), header["action_space"], metadata, actors, sha, path, format=kind)
-
-
-# -- TorchScript, run in a worker process ---------------------------------------------------
-def _scripted_worker(path: str, kind: str, connection) -> None:  # pragma: no cover - runs in the worker process
-    try:
-        if kind == "torchscript":
-            module = torch.jit.load(path, map_location="cpu")
-            extra = getattr(module, "v2sf_header", None)
-            header = extra() if callable(extra) else None
-        else:
-            module, header = torch.export.load(path).module(), None
-        connection.send(("ok", header))
-    except Exception as exc:  # noqa: BLE001 - reported to the parent
-        connection.send(("error", f"{type(exc).__name__}: {exc}"))
-        return
-    while True:
-        observation = connection.recv()
-        if observation is None:
-            return
-        try:
-            with torch.no_grad():
-                connection.send(("ok", module(torch.as_tensor(observation)).numpy()))
-        except Exception as exc:  # noqa: BLE001
-            connection.send(("error", f"{type(exc).__name__}: {exc}"))
-
-
-class ScriptedPolicy:
-    """A TorchScript module in its own process: observations go in through a pipe, actions come back."""
-
-    def __init__(self, path: Path, kind: str = "torchscript") -> None:
-        context = multiprocessing.get_context("spawn")
-        self._connection, child = context.Pipe()
-        self._process = context.Process(target=_scripted_worker, args=(str(path), kind, child), daemon=True)
-        self._process.start()
-        status, value = self._connection.recv()
-        if status != "ok":
-            self.close()
-            raise PolicyError(f"{path}: the {kind} program did not load: {value}")
-        self.header = value
-        self.observation_spec = None
-
-    def act(self, observation: np.ndarray, action_size: int) -> np.ndarray:
-        self._connection.send(np.asarray(observation, dtype=np.float32))
-        status, value = self._connection.recv()
-        if status != "ok":
-            raise RuntimeError(value)
-        return np.asarray(value, dtype=float)
-
-    def close(self) -> None:
-        if self._process.is_alive():
-            try:
-                self._connection.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-            self._process.join(timeout=5)
-            if self._process.is_alive():
-                self._process.kill()
-
-
-def _scripted(path: Path, sha: str, kind: str) -> Policy:
-    """A program policy; its header (``tasks``, ``action_space``, ``name``, ``method``) comes from a
-    ``<file>.json`` beside it, else from a TorchScript ``v2sf_header()`` method, else the defaults
-    (every task, ``blm``)."""
-    sidecar = path.with_name(path.name + ".json")
-    scripted = ScriptedPolicy(path, kind)
-    header = json.loads(sidecar.read_text()) if sidecar.is_file() else (scripted.header or {})
-    tasks, action_space = list(header.get("tasks", TASKS)), header.get("action_space", "blm")
-    _check_header(tasks, action_space)
-    metadata = PolicyMetadata(name=str(header.get("name", path.stem)), method=str(header.get("method", "torchscript")))
-    return Policy(tuple(tasks), action_space, metadata, {ANY_FISH: scripted}, sha, path, format=kind,
-                  notes=[f"{kind} policy run with --trust-code in a worker process"])
 
 
 def describe(policy: Policy) -> str:
