@@ -387,6 +387,9 @@ def load(path: str | os.PathLike, trust_code: bool = False, *, expected_sha256: 
         raise PolicyError(f"{path}: {exc}") from None
     if table is not None:
         return _from_safetensors(data, table, path, sha, limits)
+    if path.suffix == POLICY_SUFFIX:  # named as a v2 file but not one: read no further
+        raise PolicyError(f"{path} is not a safetensors file (its first bytes are no safetensors header); "
+                          "write policies with v2sf_eval.policy.save")
     from v2sf_eval.program_policy import program_kind, scripted_policy
 
     kind = program_kind(path)

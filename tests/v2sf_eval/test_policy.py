@@ -140,7 +140,9 @@ def test_pickles_that_would_run_code_are_refused_and_nothing_runs(tmp_path, wrap
     else:
         path = tmp_path / "evil.safetensors"
         path.write_bytes(pickle.dumps(_Payload(marker)))
-    with pytest.raises(PolicyError, match="refused by torch.load\\(weights_only=True\\), so nothing of it ran") as error:
+    refusal = "is not a safetensors file" if path.suffix == ".safetensors" else \
+        "refused by torch.load\\(weights_only=True\\), so nothing of it ran"
+    with pytest.raises(PolicyError, match=refusal) as error:
         load(path)
     assert "\n" not in str(error.value)
     assert not marker.exists()
