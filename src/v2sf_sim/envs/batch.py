@@ -288,4 +288,4 @@ class FishBatch:
         state = self.state
         return {"speed_guard_steps": self.sim.guard_steps.copy(), "curvature": state.curvature.copy(), "position_bl": state.position / self._length,
                 "heading_rad": state.heading.copy(), "phase_bl": self.phase / self._length,
-                "t_s": self.steps * CONTROL_DT_S, "episode": self.episode.copy()}
+                "t_s": self.steps * CONTROL_DT_S, "episode_index": self.episode.copy()}
