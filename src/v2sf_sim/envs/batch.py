@@ -286,6 +286,7 @@ class FishBatch:
         ``speed_guard_steps``: physics steps of the last control step at which the fluid model's runaway
         guard bound (0 in normal swimming)."""
         state = self.state
-        return {"speed_guard_steps": self.sim.guard_steps.copy(), "curvature": state.curvature.copy(), "position_bl": state.position / self._length,
+        return {"speed_guard_steps": self.sim.guard_steps.copy(), "curvature": state.curvature.copy(),
+                "position_bl": state.position / self._length,
                 "heading_rad": state.heading.copy(), "phase_bl": self.phase / self._length,
                 "t_s": self.steps * CONTROL_DT_S, "episode_index": self.episode.copy()}

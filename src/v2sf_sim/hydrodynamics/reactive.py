@@ -68,6 +68,9 @@ class ReactivePreset:
     """kg/m^3."""
     stations: int = 48
     """Cross-sections from the snout to the trailing edge (the reactive sections lie between them)."""
+    substeps: int = 2
+    """MuJoCo steps per physics step of the preset: the explicit velocity products of a large added mass
+    need a finer step than the drag (at 1/120 s uniform random actions diverged on most body plans)."""
     resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0))
     """The drag: the paper's panels, with the speed cap raised to a runaway guard (BL/s) far above swimming."""
 
@@ -247,8 +250,8 @@ class ReactiveHydrodynamics:
         mesh = trimesh.load_mesh(fish.mesh_path) if mesh is None else mesh
         self.sections = cross_sections(mesh, fish.body_length_m, fish.fins, fish.fish_id, preset.stations)
         self.trailing_edge, self.section = reactive_stations(self.sections, fish.bones, preset)
-        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
         model = self._model = fish.model
+        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
         ids = fish.bone_body_ids
         if (model.body_parentid[ids[1:]] != ids[:-1]).any() or model.dof_simplenum.any():
             raise ValueError(f"{fish.fish_id}: the reactive model needs the bones as one chain, head first")
@@ -259,6 +262,8 @@ class ReactiveHydrodynamics:
                         model.M_colind.astype(np.int64))
         self._views: dict[tuple, tuple] = {}
         apply_preset(model, fish.preset, self.added_mass_matrix())
+        model.opt.timestep = fish.preset.timestep_s / preset.substeps
+        self.resistive._caps[2] = model.opt.timestep  # the drag's caps are per MuJoCo step
 
     def _geometry(self) -> tuple:
         edge, section = self.trailing_edge, self.section
@@ -290,21 +295,23 @@ class ReactiveHydrodynamics:
         return dense + np.tril(dense, -1).T
 
     def physics_step(self, data: mujoco.MjData) -> int:
-        """One physics step of one ``MjData`` (from Python; :meth:`advance` is the fast path); 1 if the
-        runaway guard bound."""
+        """One physics step of one ``MjData`` (``substeps`` MuJoCo steps, from Python; :meth:`advance` is the
+        fast path); the number of MuJoCo steps at which the runaway guard bound."""
         r = self.resistive
-        mujoco.mj_step1(self._model, data)
-        guarded = _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[r._root], data.qvel, r._body_ids,
-                              r._mass, r._inertia, r.panels.bone, r.panels.centre_m, r.panels.normal,
-                              r.panels.area_m2, r._coefficients, r._caps, data.xfrc_applied)
-        self._add_reactive(data, data.M, data.xfrc_applied)
-        mujoco.mj_factorM(self._model, data)
-        mujoco.mj_step2(self._model, data)
+        guarded = 0
+        for _ in range(self.preset.substeps):
+            mujoco.mj_step1(self._model, data)
+            guarded += _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[r._root], data.qvel,
+                                   r._body_ids, r._mass, r._inertia, r.panels.bone, r.panels.centre_m,
+                                   r.panels.normal, r.panels.area_m2, r._coefficients, r._caps, data.xfrc_applied)
+            self._add_reactive(data, data.M, data.xfrc_applied)
+            mujoco.mj_factorM(self._model, data)
+            mujoco.mj_step2(self._model, data)
         return guarded
 
     def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> np.ndarray:
         """``steps`` physics steps of the ``active`` ones (default: all) of ``data``, in one compiled call
-        that holds no GIL. Returns (n,) the physics steps at which each one's runaway guard bound."""
+        that holds no GIL. Returns (n,) the MuJoCo steps at which each one's runaway guard bound."""
         active = library.active_mask(active, len(data))
         if not library.compiled():
             return library.python_steps(self, data, steps, active)
@@ -315,7 +322,7 @@ class ReactiveHydrodynamics:
         addresses, *arrays = views
         r = self.resistive
         guarded = np.zeros(len(data), np.int64)
-        _reactive_steps(self._model._address, addresses, active, steps, *arrays, r._root, r._body_ids, r._mass,
+        _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays, r._root, r._body_ids, r._mass,
                         r._inertia, r.panels.bone, r.panels.centre_m, r.panels.normal, r.panels.area_m2,
                         r._coefficients, r._caps, *self._geometry(), guarded)
         return guarded
