@@ -69,6 +69,10 @@ def fake_episodes(rng, fish_ids, episodes_per_fish: int, tasks=("trajectory_foll
                         names.BLOWUP: float(status == "blowup"),
                     }
                     metrics[names.DOMINANT_FREQ_ERROR_HZ] = abs(metrics[names.DOMINANT_FREQ_HZ] - 2.0)
+                    # the tail beat errs half as much as the published estimator (no extra draw: same streams)
+                    metrics[names.TAILBEAT_FREQ_HZ] = 2.0 + (metrics[names.DOMINANT_FREQ_HZ] - 2.0) / 2
+                    metrics[names.REAL_TAILBEAT_FREQ_HZ] = 2.0
+                    metrics[names.TAILBEAT_FREQ_ERROR_HZ] = abs(metrics[names.TAILBEAT_FREQ_HZ] - 2.0)
                     metrics[names.SWIM_SPEED_ERROR] = abs(metrics[names.SWIM_SPEED_BL_S] - 1.0)
                     if task == "trajectory_following":
                         metrics[names.COMPLETED] = float(status == "ok" and rng.random() < skill)

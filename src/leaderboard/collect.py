@@ -19,7 +19,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from v2sf_eval.results import aggregate_episodes, list_results, validate_result
+from v2sf_eval.results import aggregate_episodes, list_results, migrate_result, validate_result
 
 SUBMISSION_ID_CHARS = 12
 """Hex digits of the policy hash that name a submission (its page, its rows)."""
@@ -125,6 +125,7 @@ def collect(files: Mapping[str, Any]) -> Collection:
         if isinstance(content, Unreadable):
             rejected.append(Rejected(name, (content.reason,)))
             continue
+        content = migrate_result(content)  # an older layout is shown in the current one
         try:
             reasons = validate_result(content) or aggregate_mismatches(content)
         except ValueError as exc:  # the episodes cannot be aggregated

@@ -39,15 +39,19 @@ COMPLETION = Column(n.COMPLETION_RATE, "completion", True, "share of episodes th
 FRECHET = Column(n.FRECHET_DIST_BL, "Fréchet (BL)", False, "discrete Fréchet distance between simulated and real paths, each in its own start frame, in body lengths")
 W1 = Column(n.WASSERSTEIN_CURVATURE, "W1(κ)", False, "1-Wasserstein distance of kappa*BL per station, mean over the 20 stations")
 DELTA_F = Column(n.DOMINANT_FREQ_ERROR_HZ, "Δf (Hz)", False, "absolute error of the dominant tail-beat frequency, per episode")
+DELTA_F_TAIL = Column(n.TAILBEAT_FREQ_ERROR_HZ, "Δf tail beat (Hz)", False, "absolute error of the tail-beat frequency, which the slow turning rhythm cannot capture, per episode (not in the paper)")
 DELTA_V = Column(n.SWIM_SPEED_ERROR, "Δv (BL/s)", False, "absolute error of the mean swim speed, per episode")
 HEADING = Column(n.HEADING_STABILITY, "heading stability", True, "1 / (1 + std of the turning rate); the real fish's own value is the target, higher is steadier")
 BLOWUPS = Column(n.BLOWUP_RATE, "blow-up rate", False, "share of episodes whose simulation became unstable")
 
 TASK_COLUMNS: Mapping[str, tuple[Column, ...]] = {
-    TRAJECTORY_FOLLOWING: (COMPLETION, FRECHET, W1, DELTA_F, DELTA_V),
-    FREE_SWIMMING: (FRECHET, DELTA_V, HEADING, W1, DELTA_F),
+    TRAJECTORY_FOLLOWING: (COMPLETION, FRECHET, W1, DELTA_F, DELTA_F_TAIL, DELTA_V),
+    FREE_SWIMMING: (FRECHET, DELTA_V, HEADING, W1, DELTA_F, DELTA_F_TAIL),
 }
-"""Each task's columns in the paper's order (Table 1 and Table 2)."""
+"""Each task's columns in the paper's order (Table 1 and Table 2), with the unpublished ones beside
+the published column they refine."""
+UNPUBLISHED: tuple[Column, ...] = (DELTA_F_TAIL,)
+"""Columns the paper's tables do not have (their reference rows show ``—``)."""
 BREAKDOWN_EXTRA: tuple[Column, ...] = (BLOWUPS,)
 """Columns added to the per-fish and per-species breakdowns."""
 TASK_TITLES: Mapping[str, str] = {

@@ -82,9 +82,11 @@ def _recordings(paths: list[Path]) -> list[Path]:
 
 def _summary_line(summary) -> str:
     frequency = "n/a" if summary.dominant_freq_hz is None else f"{summary.dominant_freq_hz:.2f} Hz"
+    tail_beat = "n/a" if summary.tailbeat_freq_hz is None else f"{summary.tailbeat_freq_hz:.2f} Hz"
     speed = "n/a" if summary.swim_speed_bl_s is None else f"{summary.swim_speed_bl_s:.2f} BL/s"
     text = (f"{summary.fish_id}: BL {summary.body_length_m * 100:.2f} cm ({summary.size_source}), "
-            f"{summary.n_clean}/{summary.n_frames} frames clean, tail beat {frequency}, speed {speed}")
+            f"{summary.n_clean}/{summary.n_frames} frames clean, tail beat {tail_beat} "
+            f"(dominant frequency {frequency}), speed {speed}")
     return "\n".join([text] + [f"  warning: {warning}" for warning in summary.warnings])
 
 

@@ -1,14 +1,22 @@
-"""Locomotion signals summarised: tail-beat frequency of the body wave, mean swim speed.
+"""Locomotion signals summarised: frequency of the body wave, mean swim speed.
 
-One definition shared by the extractor's per-fish summary and the benchmark's metrics
-(``v2sf_eval.metrics`` re-exports both).
+One definition shared by the extractor's per-fish summary, the CPG fit of the simulator
+and the benchmark's metrics (``v2sf_eval.metrics`` re-exports them):
+``dominant_frequency`` (the published estimator), ``tail_beat_frequency`` (the same
+spectral peak on the tail's beat alone, which the slow turning bend cannot capture) and
+``swim_speed``.
 """
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import dataclass
+
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 from v2sf_data import array_checks as _checks
+from v2sf_data.contracts import N_STATIONS, STATIONS
 
 _MIN_FFT_LENGTH = 8192
 """Zero-padded FFT length floor: 30 Hz / 8192 = 0.004 Hz bin spacing before interpolation."""
@@ -46,12 +54,100 @@ def dominant_frequency(kappa: np.ndarray, dt: float) -> float:
     2.5
     """
     dt = _checks.positive("dt", dt)
-    samples = _checks.station_matrix("kappa", kappa, min_rows=2)
+    return _spectral_peak(_trimmed(_checks.station_matrix("kappa", kappa, min_rows=2)), dt)
+
+
+@dataclass(frozen=True)
+class TailBeatPreset:
+    """How ``tail_beat_frequency`` separates the tail's beat from the body's slow turning bend."""
+
+    posterior_xi: float = 0.5
+    """Only stations at xi >= this (the posterior half of the body, where the beat is largest) count."""
+    cutoff_fraction: float = 0.5
+    """High-pass cut-off as a fraction of the fish's own beat (-): an octave below it, far
+    above the ~0.2 Hz turning rhythm for tail beats of 1-6 Hz."""
+    filter_order: int = 2
+    """Order of the Butterworth high-pass, run forward and backward (zero phase, 4th-order roll-off)."""
+
+
+TAIL_BEAT = TailBeatPreset()
+
+
+def tail_beat_frequency(kappa: np.ndarray, dt: float, preset: TailBeatPreset = TAIL_BEAT) -> float:
+    """Tail-beat frequency (Hz) of a curvature time series: the body wave's, never the turning rhythm's.
+
+    1. Remove the slow bend: subtract the body's mean curvature from every station, frame
+       by frame (a turning fish bends as a whole; its tail beat is a wave along the body).
+    2. Keep the posterior stations (``xi >= preset.posterior_xi``); their published
+       ``dominant_frequency`` is the fish's own beat ``f1``.
+    3. High-pass those stations at ``preset.cutoff_fraction * f1`` (zero-phase Butterworth)
+       and take ``dominant_frequency`` again, with the same zero-padding, DC removal,
+       parabolic peak refinement and variance-weighted median over stations.
+
+    Parameters
+    ----------
+    kappa : (T, 20) float
+        kappa*BL at the contract stations, one row every ``dt`` seconds. NaN frames are
+        dropped as in ``dominant_frequency`` (bridged linearly for the filter only, then
+        dropped again); leading and trailing NaN rows are trimmed.
+    dt : float
+        Sampling interval (s), finite and > 0.
+    preset : TailBeatPreset
+        Posterior stations, cut-off fraction and filter order.
+
+    Returns
+    -------
+    float
+        Frequency in Hz; 0.0 if the posterior body does not move relative to its mean bend.
+
+    >>> t = np.arange(150)[:, None] / 30
+    >>> beat = np.sin(2 * np.pi * (2.5 * t - STATIONS))
+    >>> turning = 3 * np.sin(2 * np.pi * 0.2 * t)
+    >>> round(dominant_frequency(beat + turning, 1 / 30), 1), round(tail_beat_frequency(beat + turning, 1 / 30), 1)
+    (0.2, 2.5)
+    """
+    dt = _checks.positive("dt", dt)
+    samples = _trimmed(_checks.station_matrix("kappa", kappa, min_rows=2))
+    if samples.shape[1] != N_STATIONS:
+        raise ValueError(f"kappa must have one column per contract station, shape (T, {N_STATIONS}), "
+                         f"got {samples.shape}; the posterior stations are found by position")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN frame keeps a NaN mean bend
+        mean_bend = np.nanmean(samples, axis=1, keepdims=True)
+    posterior = (samples - mean_bend)[:, STATIONS >= preset.posterior_xi]
+    own_beat_hz = _spectral_peak(posterior, dt)
+    if own_beat_hz <= 0.0:
+        return 0.0
+    return _spectral_peak(_high_pass(posterior, preset.cutoff_fraction * own_beat_hz, dt, preset.filter_order), dt)
+
+
+def _high_pass(samples: np.ndarray, cutoff_hz: float, dt: float, order: int) -> np.ndarray:
+    """Zero-phase Butterworth high-pass of each column of ``samples (T, S)``; NaN entries are bridged
+    linearly for the filter and NaN again in the output."""
+    missing = np.isnan(samples)
+    filled = samples.copy()
+    if missing.any():
+        rows = np.arange(len(samples))
+        for column in np.flatnonzero(missing.any(axis=0)):
+            valid = ~missing[:, column]
+            filled[missing[:, column], column] = np.interp(rows[~valid], rows[valid], samples[valid, column])
+    sos = butter(order, cutoff_hz, btype="highpass", fs=1.0 / dt, output="sos")
+    filtered = sosfiltfilt(sos, filled, axis=0, padlen=min(3 * (2 * len(sos) + 1), len(samples) - 1))
+    filtered[missing] = np.nan
+    return filtered
+
+
+def _trimmed(samples: np.ndarray) -> np.ndarray:
+    """``samples (T, S)`` without its leading and trailing all-NaN rows; at least 2 rows must remain."""
     valid_rows = np.flatnonzero(~np.isnan(samples).all(axis=1))
     samples = samples[valid_rows[0] : valid_rows[-1] + 1]
     if len(samples) < 2:
         raise ValueError(f"kappa needs at least 2 frames with data, got {len(samples)}")
+    return samples
 
+
+def _spectral_peak(samples: np.ndarray, dt: float) -> float:
+    """The published estimator on checked, trimmed ``samples (T, S)`` sampled every ``dt`` s (Hz)."""
     missing = np.isnan(samples)
     mean = np.nanmean(samples, axis=0)
     centred = samples - mean

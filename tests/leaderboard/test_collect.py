@@ -5,8 +5,14 @@ import json
 
 import pytest
 
+from pathlib import Path
+
 from leaderboard.collect import Unreadable, collect, read_folder
-from v2sf_eval.results import write_result
+from leaderboard.tables import DELTA_F, DELTA_F_TAIL, format_cell, task_table
+from v2sf_data.contracts import FREE_SWIMMING
+from v2sf_eval.results import RESULT_SCHEMA_VERSION, write_result
+
+VERSION_1_FILE = Path(__file__).parents[1] / "v2sf_eval" / "results" / "fixtures" / "result_schema_v1.json"
 
 
 @pytest.fixture
@@ -21,8 +27,20 @@ def test_valid_results_are_all_shown(three):
     assert collection.dataset_sha256 == three[0]["dataset"]["sha256"]
 
 
+def test_a_version_1_result_is_shown_beside_current_ones(three):
+    old = json.loads(VERSION_1_FILE.read_text())
+    collection = collect({"old.json": old, **{f"r{i}.json": r for i, r in enumerate(three)}})
+    assert collection.rejected == () and len(collection.submissions) == 4
+    shown = next(s for s in collection.submissions if s.file == "old.json")
+    assert shown.result["schema_version"] == RESULT_SCHEMA_VERSION
+    rows = {row.name: row for row in task_table(FREE_SWIMMING, collection.submissions).rows}
+    assert format_cell(rows["v1-era policy"].cells[DELTA_F_TAIL.metric]) == "—"  # not measured then
+    assert rows["v1-era policy"].cells[DELTA_F.metric].mean is not None
+    assert all(rows[r["policy"]["name"]].cells[DELTA_F_TAIL.metric].mean is not None for r in three)
+
+
 def test_bad_files_are_rejected_with_their_reason(three, make_result):
-    unknown = copy.deepcopy(three[0]) | {"schema_version": 2}
+    unknown = copy.deepcopy(three[0]) | {"schema_version": 3}
     missing = copy.deepcopy(three[1])
     del missing["dataset"]["revision"]
     tampered = copy.deepcopy(three[2])
@@ -34,7 +52,7 @@ def test_bad_files_are_rejected_with_their_reason(three, make_result):
     collection = collect(files)
     reasons = {r.file: " ".join(r.reasons) for r in collection.rejected}
     assert sorted(reasons) == ["a.json", "b.json", "c.json", "d.json", "e.json"]
-    assert "unknown schema version 2" in reasons["a.json"]
+    assert "unknown schema version 3" in reasons["a.json"]
     assert "dataset.revision: missing" in reasons["b.json"]
     assert "aggregates.free_swimming.overall.frechet_dist_bl.mean: stored" in reasons["c.json"]
     assert "recomputed from the episodes" in reasons["c.json"]

@@ -5,13 +5,19 @@ import pytest
 
 from leaderboard.collect import collect
 from leaderboard.reference import paper_tables
-from leaderboard.tables import PAPER_TABLE_KEYS, RANK_COLUMN, TASK_COLUMNS, best_row, task_table, task_tables
+from leaderboard.tables import (DELTA_F, DELTA_F_TAIL, PAPER_TABLE_KEYS, RANK_COLUMN, TASK_COLUMNS, UNPUBLISHED, best_row,
+                                task_table, task_tables)
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 
 
 def test_columns_follow_the_paper_tables():
     for task, key in PAPER_TABLE_KEYS.items():
-        assert [c.metric for c in TASK_COLUMNS[task]] == paper_tables()[key]["columns"]
+        assert [c.metric for c in TASK_COLUMNS[task] if c not in UNPUBLISHED] == paper_tables()[key]["columns"]
+
+
+def test_tail_beat_column_stands_beside_the_published_frequency():
+    for columns in TASK_COLUMNS.values():
+        assert columns[columns.index(DELTA_F) + 1] == DELTA_F_TAIL
 
 
 @pytest.mark.parametrize("seed", range(20))

@@ -1,4 +1,4 @@
-"""Dominant frequency of a curvature time series."""
+"""Dominant frequency and tail-beat frequency of a curvature time series."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2sf_data.contracts import CONTROL_DT_S, STATIONS
-from v2sf_eval.metrics import dominant_frequency
+from v2sf_eval.metrics import dominant_frequency, tail_beat_frequency
 
 FIVE_SECONDS = int(5 / CONTROL_DT_S)
 
@@ -79,3 +79,59 @@ def test_flat_signal_has_no_frequency():
 def test_bad_input(kappa, dt, message):
     with pytest.raises(ValueError, match=message):
         dominant_frequency(kappa, dt)
+
+
+def turning_bend(rhythm_hz, amplitude, phase, n_frames=FIVE_SECONDS):
+    """A slow turning bend as the synthetic fish makes it: strongest at the tail (0.7 to 1.3 of its mean)."""
+    t = np.arange(n_frames)[:, None] * CONTROL_DT_S
+    return amplitude * np.sin(2 * np.pi * rhythm_hz * t + phase) * (0.7 + 0.6 * STATIONS)
+
+
+@settings(max_examples=150, derandomize=True)
+@given(st.floats(0.8, 6.0), st.floats(0, 2 * np.pi), st.floats(0.5, 3.0),
+       st.floats(0.1, 0.3), st.floats(0.0, 3.0), st.floats(0, 2 * np.pi))
+def test_tail_beat_is_not_fooled_by_the_turning_rhythm(freq_hz, phase, wavelength_bl, rhythm_hz, bend, bend_phase):
+    kappa = travelling_wave(freq_hz, phase, wavelength_bl, noise=0.05) + turning_bend(rhythm_hz, bend, bend_phase)
+    assert abs(tail_beat_frequency(kappa, CONTROL_DT_S) - freq_hz) < 0.05
+
+
+def test_where_the_two_estimators_differ():
+    kappa = travelling_wave(1.3, 0.0, 1.0) + turning_bend(0.2, 2.0, 0.5)
+    assert dominant_frequency(kappa, CONTROL_DT_S) < 0.5  # the published one takes the turning rhythm
+    assert tail_beat_frequency(kappa, CONTROL_DT_S) == pytest.approx(1.3, abs=0.05)
+    wave = travelling_wave(1.3, 0.0, 1.0)  # without turning both find the beat
+    assert tail_beat_frequency(wave, CONTROL_DT_S) == pytest.approx(dominant_frequency(wave, CONTROL_DT_S), abs=0.02)
+
+
+@settings(max_examples=60, derandomize=True)
+@given(st.floats(0.4, 6.0), st.floats(0, 2 * np.pi), st.floats(0.5, 3.0))
+def test_tail_beat_of_a_pure_wave_within_0_05_hz(freq_hz, phase, wavelength_bl):
+    assert abs(tail_beat_frequency(travelling_wave(freq_hz, phase, wavelength_bl), CONTROL_DT_S) - freq_hz) < 0.05
+
+
+def test_tail_beat_drops_missing_frames():
+    kappa = travelling_wave(2.3, 0.4, 1.0, n_frames=300) + turning_bend(0.2, 2.0, 0.0, n_frames=300)
+    kappa[np.random.default_rng(0).choice(300, 40, replace=False)] = np.nan
+    kappa[:5] = np.nan
+    kappa[100:110] = np.nan  # a gap inside
+    assert tail_beat_frequency(kappa, CONTROL_DT_S) == pytest.approx(2.3, abs=0.05)
+
+
+def test_a_body_bent_but_not_beating_has_no_tail_beat():
+    assert tail_beat_frequency(np.full((30, 20), 0.7), CONTROL_DT_S) == 0.0
+    growing_uniform_bend = np.linspace(0, 1, FIVE_SECONDS)[:, None] * np.ones(20)
+    assert tail_beat_frequency(growing_uniform_bend, CONTROL_DT_S) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("kappa", "dt", "message"),
+    [
+        (np.zeros((150, 20)), 0.0, "dt must be a finite number > 0"),
+        (np.zeros((150, 8)), CONTROL_DT_S, r"kappa must have one column per contract station, shape \(T, 20\), got \(150, 8\)"),
+        (np.zeros(150), CONTROL_DT_S, r"got \(150, 1\)"),
+        (np.vstack([np.zeros((1, 20)), np.full((4, 20), np.nan)]), CONTROL_DT_S, "at least 2 frames with data"),
+    ],
+)
+def test_tail_beat_bad_input(kappa, dt, message):
+    with pytest.raises(ValueError, match=message):
+        tail_beat_frequency(kappa, dt)

@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2sf_data.contracts import CONTROL_DT_S, STATIONS
+from v2sf_data.locomotion import tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, curvature_of_chains
 from v2sf_sim.assets.synthetic import plan_asset
 from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, analytic_phi, calibrate, joint_decoder
@@ -95,6 +96,15 @@ def test_slow_turning_does_not_pass_for_the_tail_beat():
     assert dominant_frequency((kappa + turning)[:150], CONTROL_DT_S) < 0.5  # the published estimator is fooled
     params = fit_cpg(kappa + turning, np.ones(len(kappa), bool))
     assert params.frequency_hz == pytest.approx(1.2, abs=0.05)
+
+
+def test_the_cpg_fit_measures_frequency_as_the_benchmark_does():
+    _, kappa = _wave(1.7)
+    clean = np.ones(len(kappa), bool)
+    clean[::100] = False  # no fully clean 5 s window: one fit over every clean frame
+    params = fit_cpg(kappa, clean)
+    assert params.n_windows == 0
+    assert params.frequency_hz == tail_beat_frequency(kappa[clean], CONTROL_DT_S)
 
 
 def test_zero_action_replays_the_fitted_wave():

@@ -32,7 +32,7 @@ from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summ
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
-from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, midline_heading
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
@@ -195,16 +195,19 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
     clean = behavior.clean
     if clean.sum() >= 2:
         kappa_clean = np.where(clean[:, None], behavior.kappa_bl, np.nan)
-        frequency = dominant_frequency(kappa_clean, CONTROL_DT_S) if clean.sum() >= MIN_FRAMES_FOR_FREQUENCY else float("nan")
+        enough = clean.sum() >= MIN_FRAMES_FOR_FREQUENCY
+        frequency = dominant_frequency(kappa_clean, CONTROL_DT_S) if enough else float("nan")
+        tail_beat = tail_beat_frequency(kappa_clean, CONTROL_DT_S) if enough else float("nan")
         path = np.where(clean[:, None], behavior.xy_m, np.nan)
         speed = swim_speed(path, CONTROL_DT_S, body_length) if _has_consecutive(clean) else float("nan")
     else:
-        frequency = speed = float("nan")
+        frequency = tail_beat = speed = float("nan")
         warnings.append("fewer than 2 clean frames: no tail-beat frequency or swim speed")
     summary = Summary(
         fish_id=fish_id, species=species, body_length_m=float(body_length), size_source=size_source,
         n_frames=behavior.n_frames, n_clean=int(clean.sum()),
         dominant_freq_hz=_json_number(frequency), swim_speed_bl_s=_json_number(speed),
+        tailbeat_freq_hz=_json_number(tail_beat),
         body_length_front_m=front_length, body_length_top_m=top_length,
         quality_counts=quality_counts(behavior.quality),
         video={"frames_expected": top.n_frames_expected, "frames_decoded": len(top.t_s),

@@ -124,6 +124,9 @@ class Summary:
     """``locomotion.dominant_frequency`` of the clean curvature."""
     swim_speed_bl_s: float
     """``locomotion.swim_speed`` of the path over consecutive clean frames."""
+    tailbeat_freq_hz: float | None = None
+    """``locomotion.tail_beat_frequency`` of the clean curvature (never the turning rhythm);
+    None where it could not be measured, or in a summary older than the field."""
     body_length_front_m: float | None = None
     body_length_top_m: float | None = None
     quality_counts: dict[str, int] = field(default_factory=dict)

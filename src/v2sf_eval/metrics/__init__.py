@@ -24,7 +24,7 @@ from v2sf_eval.metrics.episode import (
     completion,
     episode_metrics,
 )
-from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity
 from v2sf_eval.metrics.paths import frechet_distance, to_start_frame
 
@@ -45,6 +45,7 @@ __all__ = [
     "names",
     "phase_monotonicity",
     "swim_speed",
+    "tail_beat_frequency",
     "to_start_frame",
     "wasserstein_curvature",
 ]

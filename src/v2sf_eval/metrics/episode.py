@@ -12,7 +12,7 @@ from v2sf_data.contracts import N_STATIONS
 from v2sf_data import array_checks as _checks
 from v2sf_eval.metrics import names as n
 from v2sf_eval.metrics.curvature import wasserstein_curvature
-from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_eval.metrics.kinematics import heading_stability, phase_monotonicity
 from v2sf_eval.metrics.paths import frechet_distance, to_start_frame
 
@@ -150,15 +150,18 @@ def episode_metrics(
     -------
     dict[str, float]
         ``frechet_dist_bl`` (both paths in their own start frame), ``wasserstein_curvature``
-        and ``wasserstein_station_<i>``, ``dominant_freq_hz`` and ``swim_speed_bl_s`` of
-        the roll-out with the real values and the absolute errors
-        ``dominant_freq_error_hz`` and ``swim_speed_error`` (BL/s), ``heading_stability``,
+        and ``wasserstein_station_<i>``, ``dominant_freq_hz``, ``tailbeat_freq_hz`` and
+        ``swim_speed_bl_s`` of the roll-out with the real values and the absolute errors
+        ``dominant_freq_error_hz``, ``tailbeat_freq_error_hz`` (Hz) and ``swim_speed_error``
+        (BL/s), ``heading_stability``,
         ``blowup`` (0/1) and, for Task 1, ``completed`` (0/1) and ``phase_monotonicity``.
     """
     body_length = _checks.positive("body_length", body_length)
     w1_mean, w1_stations = wasserstein_curvature(sim.curvature, real.curvature)
     freq_sim = dominant_frequency(sim.curvature, sim.dt)
     freq_real = dominant_frequency(real.curvature, real.dt)
+    beat_sim = tail_beat_frequency(sim.curvature, sim.dt)
+    beat_real = tail_beat_frequency(real.curvature, real.dt)
     speed_sim = swim_speed(sim.xy, sim.dt, body_length)
     speed_real = swim_speed(real.xy, real.dt, body_length)
     metrics: EpisodeMetrics = {
@@ -168,6 +171,9 @@ def episode_metrics(
         n.DOMINANT_FREQ_HZ: freq_sim,
         n.REAL_DOMINANT_FREQ_HZ: freq_real,
         n.DOMINANT_FREQ_ERROR_HZ: abs(freq_sim - freq_real),
+        n.TAILBEAT_FREQ_HZ: beat_sim,
+        n.REAL_TAILBEAT_FREQ_HZ: beat_real,
+        n.TAILBEAT_FREQ_ERROR_HZ: abs(beat_sim - beat_real),
         n.SWIM_SPEED_BL_S: speed_sim,
         n.REAL_SWIM_SPEED_BL_S: speed_real,
         n.SWIM_SPEED_ERROR: abs(speed_sim - speed_real),
@@ -204,6 +210,7 @@ def aggregate(episodes: Sequence[Mapping[str, float]]) -> dict[str, float]:
             result[name] = _mean([episode[name] for episode in stable if name in episode])
     for error, sim, real in (
         (n.DOMINANT_FREQ_ERROR_HZ, n.DOMINANT_FREQ_HZ, n.REAL_DOMINANT_FREQ_HZ),
+        (n.TAILBEAT_FREQ_ERROR_HZ, n.TAILBEAT_FREQ_HZ, n.REAL_TAILBEAT_FREQ_HZ),
         (n.SWIM_SPEED_ERROR, n.SWIM_SPEED_BL_S, n.REAL_SWIM_SPEED_BL_S),
     ):
         pairs = [(episode[sim], episode[real]) for episode in stable if sim in episode and real in episode]

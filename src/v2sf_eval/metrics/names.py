@@ -13,6 +13,9 @@ FRECHET_DIST_BL = "frechet_dist_bl"
 WASSERSTEIN_CURVATURE = "wasserstein_curvature"
 DOMINANT_FREQ_HZ = "dominant_freq_hz"
 DOMINANT_FREQ_ERROR_HZ = "dominant_freq_error_hz"
+TAILBEAT_FREQ_HZ = "tailbeat_freq_hz"
+"""Not published: ``tail_beat_frequency``, the dominant frequency the turning rhythm cannot capture."""
+TAILBEAT_FREQ_ERROR_HZ = "tailbeat_freq_error_hz"
 SWIM_SPEED_BL_S = "swim_speed_bl_s"
 SWIM_SPEED_ERROR = "swim_speed_error"
 PHASE_MONOTONICITY = "phase_monotonicity"
@@ -27,6 +30,7 @@ the published numbers (which were computed that way)."""
 COMPLETED = "completed"
 BLOWUP = "blowup"
 REAL_DOMINANT_FREQ_HZ = "real_dominant_freq_hz"
+REAL_TAILBEAT_FREQ_HZ = "real_tailbeat_freq_hz"
 REAL_SWIM_SPEED_BL_S = "real_swim_speed_bl_s"
 N_EPISODES = "n_episodes"
 N_FISH = "n_fish"
@@ -47,6 +51,8 @@ FIDELITY_METRICS: tuple[str, ...] = (
     *WASSERSTEIN_STATIONS,
     DOMINANT_FREQ_HZ,
     DOMINANT_FREQ_ERROR_HZ,
+    TAILBEAT_FREQ_HZ,
+    TAILBEAT_FREQ_ERROR_HZ,
     SWIM_SPEED_BL_S,
     SWIM_SPEED_ERROR,
     HEADING_STABILITY,

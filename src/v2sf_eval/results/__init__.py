@@ -16,7 +16,9 @@ from v2sf_eval.results.schema import (
     STATUS_FAILED,
     STATUS_OK,
     SUMMARY_METRICS,
+    READABLE_SCHEMA_VERSIONS,
     field_paths,
+    migrate_result,
     validate_result,
 )
 from v2sf_eval.results.store import (
@@ -43,8 +45,10 @@ __all__ = [
     "canonical_json",
     "content_digest",
     "episode_value",
+    "READABLE_SCHEMA_VERSIONS",
     "field_paths",
     "list_results",
+    "migrate_result",
     "read_result",
     "result_file_name",
     "to_json_value",

@@ -27,7 +27,8 @@ import numpy as np
 from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
 from v2sf_eval import statistics
 from v2sf_eval.metrics import names as n
-from v2sf_eval.results.schema import EPISODE_STATUSES, RESULT_SCHEMA_VERSION, STATUS_BLOWUP, STATUS_OK, SUMMARY_METRICS
+from v2sf_eval.results.schema import (EPISODE_STATUSES, RESULT_SCHEMA_VERSION, STATUS_BLOWUP, STATUS_OK, SUMMARY_METRICS,
+                                      empty_statistic)
 from v2sf_eval.results.store import to_json_value
 
 TASK_METRICS: Mapping[str, tuple[str, ...]] = {
@@ -56,7 +57,7 @@ def episode_value(episode: Episode, metric: str) -> float | None:
 def summarize_fish(values: Sequence[float], confidence: float, n_resamples: int, seed: int) -> Statistic:
     """Mean, bootstrap interval and counts of one fish's episode values."""
     if not values:
-        return _empty(0)
+        return empty_statistic(0)
     low, high = statistics.bootstrap_ci(values, confidence, n_resamples, seed)
     return {"mean": float(np.mean(values)), "ci_low": low, "ci_high": high, "n": len(values), "n_fish": 1}
 
@@ -65,7 +66,7 @@ def summarize_group(groups: Sequence[Sequence[float]], confidence: float, n_resa
     """Mean of fish means, two-stage bootstrap interval and counts over several fish."""
     groups = [group for group in groups if group]
     if not groups:
-        return _empty(0)
+        return empty_statistic(0)
     low, high = statistics.nested_bootstrap_ci(groups, confidence, n_resamples, seed)
     return {
         "mean": float(np.mean([np.mean(group) for group in groups])),
@@ -75,9 +76,6 @@ def summarize_group(groups: Sequence[Sequence[float]], confidence: float, n_resa
         "n_fish": len(groups),
     }
 
-
-def _empty(count: int) -> Statistic:
-    return {"mean": None, "ci_low": None, "ci_high": None, "n": count, "n_fish": 0}
 
 
 def aggregate_episodes(

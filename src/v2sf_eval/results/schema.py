@@ -6,11 +6,12 @@ A result is plain JSON (``dict``/``list``/``str``/numbers/``null``): NaN is stor
 and seed.
 
 >>> validate_result({"schema_version": 99})
-['schema_version: unknown schema version 99 (this toolkit reads version 1); upgrade video2swimfish or re-run the evaluation']
+['schema_version: unknown schema version 99 (this toolkit reads versions 1 and 2); upgrade video2swimfish or re-run the evaluation']
 """
 
 from __future__ import annotations
 
+import copy
 import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -19,8 +20,19 @@ from typing import Any
 from v2sf_data.contracts import TASKS, parse_fish_id
 from v2sf_eval.metrics import names as n
 
-RESULT_SCHEMA_VERSION = 1
-"""Version of the layout below; a change to any field is a new version."""
+RESULT_SCHEMA_VERSION = 2
+"""Version of the layout below; a change to any field is a new version.
+
+Version history (docs/results.md, "Versions and migration"):
+
+- 2: adds ``tailbeat_freq_hz``, ``real_tailbeat_freq_hz`` and ``tailbeat_freq_error_hz`` to
+  every episode and the tail-beat frequency and its error to every aggregate.
+- 1: the first layout. Read by :func:`migrate_result`: the new metrics are absent (they
+  cannot be recomputed without the roll-outs), everything else is unchanged.
+"""
+
+READABLE_SCHEMA_VERSIONS: tuple[int, ...] = (1, RESULT_SCHEMA_VERSION)
+"""Versions :func:`migrate_result` brings to the current layout."""
 
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
@@ -34,6 +46,7 @@ EPISODE_METRICS: tuple[str, ...] = (
     n.BLOWUP,
     *n.FIDELITY_METRICS,
     n.REAL_DOMINANT_FREQ_HZ,
+    n.REAL_TAILBEAT_FREQ_HZ,
     n.REAL_SWIM_SPEED_BL_S,
 )
 """Every per-episode key ``v2sf_eval.metrics.episode_metrics`` returns (``completed`` and
@@ -214,19 +227,65 @@ RESULT = Record(
 """The whole result file."""
 
 
+ADDED_METRICS: Mapping[int, tuple[str, ...]] = {2: (n.TAILBEAT_FREQ_HZ, n.TAILBEAT_FREQ_ERROR_HZ)}
+"""The aggregated metrics each version added; an older file gets them as empty statistics."""
+
+
+def empty_statistic(count: int = 0) -> dict[str, Any]:
+    """The statistic of a metric no episode counts towards (``count`` episodes ran)."""
+    return {"mean": None, "ci_low": None, "ci_high": None, "n": count, "n_fish": 0}
+
+
+def migrate_result(obj: Json) -> Json:
+    """``obj`` in the current layout, as a new object (the input is never modified).
+
+    A result of an older readable version gets ``schema_version`` raised and, in every
+    table of its aggregates, each metric added since as an empty statistic (``mean``
+    ``null``, ``n`` 0; IQM ``null``), which is what the aggregation gives for episodes
+    without the metric: the values cannot be recomputed without the roll-outs. Anything
+    else is returned as it is, for :func:`validate_result` to judge.
+
+    >>> migrate_result({"schema_version": 1, "notes": []})
+    {'schema_version': 2, 'notes': []}
+    """
+    version = obj.get("schema_version") if isinstance(obj, dict) else None
+    if isinstance(version, bool) or version not in READABLE_SCHEMA_VERSIONS[:-1]:
+        return obj
+    migrated = copy.deepcopy(obj)
+    added = [metric for since, metrics in ADDED_METRICS.items() if since > version for metric in metrics]
+    for task in _objects(migrated.get("aggregates")):
+        for table in [task.get("overall"), *_objects(task.get("per_species")), *_objects(task.get("per_fish"))]:
+            if isinstance(table, dict):
+                for metric in added:
+                    table.setdefault(metric, empty_statistic())
+        if isinstance(task.get("iqm_across_fish"), dict):
+            for metric in added:
+                task["iqm_across_fish"].setdefault(metric, None)
+    migrated["schema_version"] = RESULT_SCHEMA_VERSION
+    return migrated
+
+
+def _objects(value: Json) -> list[dict[str, Any]]:
+    """The JSON objects among the values of ``value`` (none if it is not an object)."""
+    return [item for item in value.values() if isinstance(item, dict)] if isinstance(value, dict) else []
+
+
 def validate_result(obj: Json) -> list[str]:
     """Reasons why ``obj`` is not a valid result (empty if it is), each ``path: problem``.
 
     An unknown ``schema_version`` is reported alone (the rest of the layout is unknown).
+    An older readable version is checked as :func:`migrate_result` makes it.
     """
     if not isinstance(obj, dict):
         return [f"(top level): expected a JSON object, got {type(obj).__name__}"]
-    version = obj.get("schema_version")
     if "schema_version" not in obj:
         return ["schema_version: missing; not a video2swimfish result file"]
+    obj = migrate_result(obj)
+    version = obj["schema_version"]
     if version != RESULT_SCHEMA_VERSION or isinstance(version, bool):
-        return [f"schema_version: unknown schema version {version!r} (this toolkit reads version "
-                f"{RESULT_SCHEMA_VERSION}); upgrade video2swimfish or re-run the evaluation"]
+        readable = " and ".join(str(v) for v in READABLE_SCHEMA_VERSIONS)
+        return [f"schema_version: unknown schema version {version!r} (this toolkit reads versions "
+                f"{readable}); upgrade video2swimfish or re-run the evaluation"]
     problems = list(_check(obj, RESULT, ""))
     if not problems:
         problems += _check_consistency(obj)

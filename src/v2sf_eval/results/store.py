@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from v2sf_eval.results.schema import validate_result
+from v2sf_eval.results.schema import migrate_result, validate_result
 
 RESULT_SUFFIX = ".json"
 HASH_CHARS = 16
@@ -93,7 +93,9 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
 
 
 def read_result(path: str | os.PathLike) -> dict[str, Any]:
-    """The result stored at ``path``; ``ValueError`` naming the file and every problem."""
+    """The result stored at ``path`` in the current layout (an older version migrated,
+    ``schema.migrate_result``; the file is left as it is); ``ValueError`` naming the file
+    and every problem."""
     path = Path(path)
     try:
         result = json.loads(path.read_text(encoding="utf-8"))
@@ -104,7 +106,7 @@ def read_result(path: str | os.PathLike) -> dict[str, Any]:
     problems = validate_result(result)
     if problems:
         raise ValueError(f"{path}: not a valid result: " + "; ".join(problems))
-    return result
+    return migrate_result(result)
 
 
 def list_results(store_dir: str | os.PathLike) -> list[Path]:

@@ -19,11 +19,10 @@ import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, EPISODE_FRAMES, N_STATIONS
 from v2sf_data.files import write_text_atomic
-from v2sf_data.locomotion import dominant_frequency
+from v2sf_data.locomotion import tail_beat_frequency
 
 
 @dataclass(frozen=True)
@@ -36,10 +35,6 @@ class CPGPreset:
     """The bounds of s, f and b over the windows."""
     step_fraction: float = 1 / 30
     """A full action moves a parameter by this fraction of its range per control step (the whole range in 1 s)."""
-    min_tail_beat_hz: float = 0.5
-    """The wave's frequency is the dominant one above this: tail beats run at 1-6 Hz
-    (docs/synthetic_tank.md), and the published estimator on its own often returns the
-    ~0.2 Hz turning rhythm instead (docs/extraction.md)."""
 
 
 PAPER_CPG = CPGPreset()
@@ -94,13 +89,6 @@ def _wave_fit(kappa: np.ndarray, frequency_hz: float) -> tuple[np.ndarray, np.nd
     return amplitude, np.angle(np.exp(1j * (phase - phase[reference]))), bias
 
 
-def tail_beat_frequency(kappa: np.ndarray, preset: CPGPreset = PAPER_CPG) -> float:
-    """The published dominant frequency (Hz) of ``kappa (T, 20)`` after a zero-phase high-pass at
-    ``preset.min_tail_beat_hz`` (2nd-order Butterworth), so slow turning bends do not win."""
-    b, a = butter(2, preset.min_tail_beat_hz, btype="highpass", fs=CONTROL_RATE_HZ)
-    return dominant_frequency(filtfilt(b, a, kappa, axis=0), CONTROL_DT_S)
-
-
 def fit_cpg(kappa: np.ndarray, clean: np.ndarray, preset: CPGPreset = PAPER_CPG) -> CPGParams:
     """Fit the generator to a fish's 30 Hz curvature ``kappa (T, 20)`` over its ``clean (T,)`` frames."""
     kappa, clean = np.asarray(kappa, float), np.asarray(clean, bool)
@@ -114,12 +102,12 @@ def fit_cpg(kappa: np.ndarray, clean: np.ndarray, preset: CPGPreset = PAPER_CPG)
     fits = []
     for start in starts:
         window = kappa[start:start + length]
-        frequency = tail_beat_frequency(window, preset)
+        frequency = tail_beat_frequency(window, CONTROL_DT_S)
         if frequency > 0:
             fits.append((frequency, *_wave_fit(window, frequency)))
     n_windows = len(fits)
     if not fits:  # no fully clean window: one fit over every clean frame (as if contiguous)
-        frequency = tail_beat_frequency(kappa[clean], preset)
+        frequency = tail_beat_frequency(kappa[clean], CONTROL_DT_S)
         fits = [(frequency, *_wave_fit(kappa[clean], frequency))]
     frequencies = np.array([fit[0] for fit in fits])
     amplitudes = np.array([fit[1] for fit in fits])

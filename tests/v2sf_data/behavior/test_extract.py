@@ -14,7 +14,7 @@ from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_data.behavior.table import BEHAVIOR_SCHEMA, Behavior, Summary
 from v2sf_data.blm import BLM, load_coefficients
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, STATIONS
-from v2sf_data.locomotion import dominant_frequency, swim_speed
+from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.synth import SynthRequest, Truth, synthesize
 from v2sf_data.video import VideoWriter
@@ -56,6 +56,7 @@ def test_extraction_meets_the_accuracy_targets(recording, extraction):
     assert abs(summary.body_length_top_m / truth.body_length_m - 1) <= 0.05
     frequency_true = dominant_frequency(kappa_true, CONTROL_DT_S)
     assert abs(summary.dominant_freq_hz - frequency_true) <= 0.05
+    assert abs(summary.tailbeat_freq_hz - tail_beat_frequency(kappa_true, CONTROL_DT_S)) <= 0.05
     path_true = np.where(clean[:, None], truth_on(behavior, truth, truth.centroid_m[:, :2]), np.nan)
     speed_true = swim_speed(path_true, CONTROL_DT_S, truth.body_length_m)
     assert abs(summary.swim_speed_bl_s / speed_true - 1) <= 0.05

@@ -26,6 +26,9 @@ COMMON_KEYS = {
     "dominant_freq_hz",
     "real_dominant_freq_hz",
     "dominant_freq_error_hz",
+    "tailbeat_freq_hz",
+    "real_tailbeat_freq_hz",
+    "tailbeat_freq_error_hz",
     "swim_speed_bl_s",
     "real_swim_speed_bl_s",
     "swim_speed_error",
@@ -54,6 +57,8 @@ def test_published_names_are_pinned():
         names.BLOWUP_RATE: "blowup_rate",
     }
     assert published == {value: value for value in published.values()}
+    assert (names.TAILBEAT_FREQ_HZ, names.TAILBEAT_FREQ_ERROR_HZ, names.REAL_TAILBEAT_FREQ_HZ) == (
+        "tailbeat_freq_hz", "tailbeat_freq_error_hz", "real_tailbeat_freq_hz")
     with pytest.raises(ValueError, match="station index must be in 0..19"):
         names.wasserstein_station(20)
 
@@ -62,9 +67,11 @@ def test_episode_against_itself_is_perfect():
     fish = swim()
     metrics = episode_metrics(fish, fish, BODY_LENGTH)
     assert set(metrics) == COMMON_KEYS
-    for key in ("frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz", "swim_speed_error", "blowup"):
+    for key in ("frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz", "tailbeat_freq_error_hz",
+                "swim_speed_error", "blowup"):
         assert metrics[key] == 0.0
     assert metrics["dominant_freq_hz"] == pytest.approx(REFERENCE_FISH.tail_beat_hz, abs=0.05)
+    assert metrics["tailbeat_freq_hz"] == pytest.approx(REFERENCE_FISH.tail_beat_hz, abs=0.05)
     assert metrics["swim_speed_bl_s"] == pytest.approx(REFERENCE_FISH.speed_bl_s, rel=0.01)
 
 

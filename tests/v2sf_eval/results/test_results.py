@@ -17,17 +17,21 @@ from v2sf_eval.results import (
     canonical_json,
     content_digest,
     field_paths,
+    migrate_result,
     read_result,
     validate_result,
     write_result,
 )
 
 DOCS = Path(__file__).parents[3] / "docs" / "results.md"
+VERSION_1_FILE = Path(__file__).parent / "fixtures" / "result_schema_v1.json"
+"""A result written by the version-1 code (before the tail-beat metrics), kept as it was written."""
 
 
 def test_a_made_result_is_valid(make_result):
     result = make_result(1)
-    assert result["schema_version"] == RESULT_SCHEMA_VERSION == 1
+    assert result["schema_version"] == RESULT_SCHEMA_VERSION == 2
+    assert all(names.TAILBEAT_FREQ_ERROR_HZ in block["overall"] for block in result["aggregates"].values())
     assert validate_result(result) == []
     json.loads(canonical_json(result))  # strict JSON: no NaN
 
@@ -35,7 +39,8 @@ def test_a_made_result_is_valid(make_result):
 @pytest.mark.parametrize(
     "change, reason",
     [
-        (lambda r: r.update(schema_version=2), r"schema_version: unknown schema version 2"),
+        (lambda r: r.update(schema_version=3), r"schema_version: unknown schema version 3 \(this toolkit reads versions 1 and 2\)"),
+        (lambda r: r.update(schema_version=True), r"schema_version: unknown schema version True"),
         (lambda r: r.pop("schema_version"), r"schema_version: missing"),
         (lambda r: r["policy"].pop("sha256"), r"^policy\.sha256: missing$"),
         (lambda r: r["dataset"].update(sha256="abc"), r"^dataset\.sha256: 'abc' does not look like"),
@@ -98,6 +103,31 @@ def test_an_invalid_result_is_not_written(make_result, tmp_path):
     with pytest.raises(ValueError, match=r"policy\.name: missing"):
         write_result(tmp_path, result)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_version_1_file_is_still_read():
+    text = VERSION_1_FILE.read_text()
+    old = json.loads(text)
+    assert old["schema_version"] == 1 and validate_result(old) == []
+    result = read_result(VERSION_1_FILE)
+    assert VERSION_1_FILE.read_text() == text  # the file itself is left as it was
+    assert result["schema_version"] == RESULT_SCHEMA_VERSION
+    assert result["episodes"] == old["episodes"]  # nothing it had is lost or changed
+    for task, block in result["aggregates"].items():
+        before = old["aggregates"][task]
+        assert {name: block["overall"][name] for name in before["overall"]} == before["overall"]
+        assert {name: block["iqm_across_fish"][name] for name in before["iqm_across_fish"]} == before["iqm_across_fish"]
+        assert block["overall"][names.DOMINANT_FREQ_ERROR_HZ]["mean"] is not None
+        for table in (block["overall"], *block["per_species"].values(), *block["per_fish"].values()):
+            for name in (names.TAILBEAT_FREQ_HZ, names.TAILBEAT_FREQ_ERROR_HZ):
+                assert table[name] == {"mean": None, "ci_low": None, "ci_high": None, "n": 0, "n_fish": 0}
+        assert block["iqm_across_fish"][names.TAILBEAT_FREQ_ERROR_HZ] is None
+    # what the v2 aggregation gives for those episodes, so the leaderboard's check accepts it
+    settings = old["evaluation"]
+    assert result["aggregates"] == aggregate_episodes(result["episodes"], confidence=settings["confidence"],
+                                                      n_resamples=settings["n_resamples"], seed=settings["bootstrap_seed"])
+    assert migrate_result(result) == result  # a current result passes through
+    assert json.loads(text) == old  # migrating copies
 
 
 def test_read_result_names_the_file(tmp_path):
