@@ -63,9 +63,13 @@ class TailBeatPreset:
 
     posterior_xi: float = 0.5
     """Only stations at xi >= this (the posterior half of the body, where the beat is largest) count."""
-    cutoff_fraction: float = 0.5
-    """High-pass cut-off as a fraction of the fish's own beat (-): an octave below it, far
-    above the ~0.2 Hz turning rhythm for tail beats of 1-6 Hz."""
+    beat_weight_power: float = 1.0
+    """The fish's own beat is the peak of f^p times the power spectrum (p, -): p = 1 lets a beat at
+    f outweigh a bend at f_turn of the same amplitude f / f_turn-fold (~10x for 2 Hz against
+    0.2 Hz) without letting a short 6 Hz burst outweigh a 2 Hz cruise (p = 2 did)."""
+    cutoff_fraction: float = 0.35
+    """High-pass cut-off as a fraction of the fish's own beat (-): 0.98 Hz for a 2.8 Hz beat, 0.28 Hz
+    for a 0.8 Hz one, above the ~0.2 Hz turning rhythm in both."""
     filter_order: int = 2
     """Order of the Butterworth high-pass, run forward and backward (zero phase, 4th-order roll-off)."""
 
@@ -77,12 +81,15 @@ def tail_beat_frequency(kappa: np.ndarray, dt: float, preset: TailBeatPreset = T
     """Tail-beat frequency (Hz) of a curvature time series: the body wave's, never the turning rhythm's.
 
     1. Remove the slow bend: subtract the body's mean curvature from every station, frame
-       by frame (a turning fish bends as a whole; its tail beat is a wave along the body).
-    2. Keep the posterior stations (``xi >= preset.posterior_xi``); their published
-       ``dominant_frequency`` is the fish's own beat ``f1``.
-    3. High-pass those stations at ``preset.cutoff_fraction * f1`` (zero-phase Butterworth)
-       and take ``dominant_frequency`` again, with the same zero-padding, DC removal,
-       parabolic peak refinement and variance-weighted median over stations.
+       by frame (a turning fish bends as a whole; its tail beat is a wave along the body),
+       and keep the posterior stations (``xi >= preset.posterior_xi``).
+    2. The fish's own beat ``f1``: the published estimator with each power spectrum
+       weighted by f^p (``preset.beat_weight_power``), so a beat of a few Hz outweighs a
+       bend of a few tenths of a Hz even where the bend is the larger (a bend that is not
+       uniform along the body survives step 1). No absolute frequency enters.
+    3. High-pass the posterior curvature at ``preset.cutoff_fraction * f1`` (zero-phase
+       Butterworth) and take ``dominant_frequency`` of it, with the same zero-padding,
+       DC removal, parabolic peak refinement and variance-weighted median over stations.
 
     Parameters
     ----------
@@ -93,7 +100,7 @@ def tail_beat_frequency(kappa: np.ndarray, dt: float, preset: TailBeatPreset = T
     dt : float
         Sampling interval (s), finite and > 0.
     preset : TailBeatPreset
-        Posterior stations, cut-off fraction and filter order.
+        Posterior stations, spectral weighting of step 2, cut-off fraction and filter order.
 
     Returns
     -------
@@ -115,26 +122,30 @@ def tail_beat_frequency(kappa: np.ndarray, dt: float, preset: TailBeatPreset = T
         warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN frame keeps a NaN mean bend
         mean_bend = np.nanmean(samples, axis=1, keepdims=True)
     posterior = (samples - mean_bend)[:, STATIONS >= preset.posterior_xi]
-    own_beat_hz = _spectral_peak(posterior, dt)
+    missing = np.isnan(posterior)
+    bridged = _bridged(posterior, missing)
+    own_beat_hz = _spectral_peak(bridged, dt, weight_power=preset.beat_weight_power)
     if own_beat_hz <= 0.0:
         return 0.0
-    return _spectral_peak(_high_pass(posterior, preset.cutoff_fraction * own_beat_hz, dt, preset.filter_order), dt)
+    filtered = _high_pass(bridged, preset.cutoff_fraction * own_beat_hz, dt, preset.filter_order)
+    filtered[missing] = np.nan
+    return _spectral_peak(filtered, dt)
+
+
+def _bridged(samples: np.ndarray, missing: np.ndarray) -> np.ndarray:
+    """``samples (T, S)`` with its ``missing`` entries filled by linear interpolation in time, per column."""
+    filled = samples.copy()
+    rows = np.arange(len(samples))
+    for column in np.flatnonzero(missing.any(axis=0)):
+        valid = ~missing[:, column]
+        filled[~valid, column] = np.interp(rows[~valid], rows[valid], samples[valid, column])
+    return filled
 
 
 def _high_pass(samples: np.ndarray, cutoff_hz: float, dt: float, order: int) -> np.ndarray:
-    """Zero-phase Butterworth high-pass of each column of ``samples (T, S)``; NaN entries are bridged
-    linearly for the filter and NaN again in the output."""
-    missing = np.isnan(samples)
-    filled = samples.copy()
-    if missing.any():
-        rows = np.arange(len(samples))
-        for column in np.flatnonzero(missing.any(axis=0)):
-            valid = ~missing[:, column]
-            filled[missing[:, column], column] = np.interp(rows[~valid], rows[valid], samples[valid, column])
+    """Zero-phase Butterworth high-pass (cut-off in Hz) of each column of finite ``samples (T, S)``."""
     sos = butter(order, cutoff_hz, btype="highpass", fs=1.0 / dt, output="sos")
-    filtered = sosfiltfilt(sos, filled, axis=0, padlen=min(3 * (2 * len(sos) + 1), len(samples) - 1))
-    filtered[missing] = np.nan
-    return filtered
+    return sosfiltfilt(sos, samples, axis=0, padlen=min(3 * (2 * len(sos) + 1), len(samples) - 1))
 
 
 def _trimmed(samples: np.ndarray) -> np.ndarray:
@@ -146,8 +157,9 @@ def _trimmed(samples: np.ndarray) -> np.ndarray:
     return samples
 
 
-def _spectral_peak(samples: np.ndarray, dt: float) -> float:
-    """The published estimator on checked, trimmed ``samples (T, S)`` sampled every ``dt`` s (Hz)."""
+def _spectral_peak(samples: np.ndarray, dt: float, weight_power: float = 0.0) -> float:
+    """The published estimator on checked, trimmed ``samples (T, S)`` sampled every ``dt`` s (Hz); with
+    ``weight_power`` p > 0 each station's peak is that of f^p times its power spectrum."""
     missing = np.isnan(samples)
     mean = np.nanmean(samples, axis=0)
     centred = samples - mean
@@ -161,6 +173,8 @@ def _spectral_peak(samples: np.ndarray, dt: float) -> float:
     n_fft = max(_MIN_FFT_LENGTH, 1 << int(np.ceil(np.log2(4 * n))))
     power = np.abs(np.fft.rfft(centred * np.hanning(n)[:, None], n=n_fft, axis=0)) ** 2
     power[0] = 0.0
+    if weight_power:
+        power *= np.arange(len(power))[:, None] ** weight_power
     peaks_hz = _interpolated_peaks(power) / (n_fft * dt)
     return _weighted_median(peaks_hz, variance)
 
