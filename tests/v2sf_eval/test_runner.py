@@ -37,8 +37,8 @@ def test_the_cpg_baseline_gives_a_valid_complete_result(cpg_result, tiny_dataset
     ran = [e for e in result["episodes"] if e["status"] == "ok"]
     assert ran
     task1 = [e for e in ran if e["task"] == "trajectory_following"]
-    assert all({"completed", "frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz"} <= set(e["metrics"])
-               for e in task1)
+    assert all({"completed", "frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz",
+                "tailbeat_freq_error_hz"} <= set(e["metrics"]) for e in task1)
     assert result["aggregates"]["trajectory_following"]["counts"]["ok"] == len(task1)
     rollouts = sorted(rollouts_of(path).glob("*.npz"))
     assert len(rollouts) == len(ran)
@@ -84,6 +84,7 @@ def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
     assert main(["show", str(path)]) == 0
     shown = capsys.readouterr().out
     assert "trajectory_following" in shown and "completion_rate" in shown
+    assert "dominant_freq_error_hz" in shown and "tailbeat_freq_error_hz" in shown
     assert main(["submit", str(policy), "--source", str(tiny_dataset), "--results", str(tmp_path), "--episodes", "1",
                  "--task", "free_swimming", "--quiet"]) == 0
     assert "result:" in capsys.readouterr().out

@@ -205,3 +205,12 @@ def test_an_interrupted_write_leaves_nothing_behind(make_result, tmp_path, monke
     with pytest.raises(KeyboardInterrupt):
         write_result(tmp_path, make_result(9))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_show_prints_a_version_1_file(capsys):
+    from v2sf_eval.cli import main
+
+    assert main(["show", str(VERSION_1_FILE)]) == 0
+    shown = capsys.readouterr().out
+    assert re.search(r"tailbeat_freq_error_hz\s+n/a", shown)  # not measured by version 1
+    assert re.search(r"dominant_freq_error_hz\s+\d", shown)
