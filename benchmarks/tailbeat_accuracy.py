@@ -22,8 +22,11 @@ Sets:
 - a 30-fish set over the reference release's size range (``size_range_set``: 5 fish per
   species, 1.6 cm to 31 cm), kinematics only (no video), 20 s each, seeded per fish.
 
-With ``--result`` the CPG baseline's (or any) result file is summarised too: per task, the
-mean per-episode error under both estimators, with 95% intervals.
+With ``--result`` a result file is summarised too: per task, the mean per-episode error under
+both estimators, with 95% intervals. For the open-loop CPG baseline (``v2sf-eval baseline
+cpg``), whose every roll-out beats at its fish's fitted CPG frequency by construction, each
+kept roll-out's simulated curvature (its first 5 s, as scored) is also checked against that
+frequency: the same fraction within 0.05 Hz, on simulated curvature.
 """
 
 from __future__ import annotations
@@ -48,11 +51,16 @@ from v2sf_data.synth.generate import EXPOSURE_SAMPLES, FPS, SUBSTEPS
 from v2sf_data.synth.species import BODY_PLANS
 from v2sf_eval.metrics import names
 from v2sf_eval.results import read_result
+from v2sf_eval.rollout import Rollout
+from v2sf_eval.runner import rollouts_of
 from v2sf_sim.assets.synthetic import size_range_set
+from v2sf_sim.twin import load_twin
 
 ESTIMATORS = {"published": dominant_frequency, "tail_beat": tail_beat_frequency}
 SIZE_RANGE_SEED = 19
 SIZE_RANGE_SECONDS = 20.0
+OPEN_LOOP_CPG = "cpg_open_loop"
+"""``policy.method`` of the open-loop CPG baseline (``v2sf_eval.baselines``)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,11 +181,11 @@ def print_table(title: str, rows_by_fish: dict[tuple[str, str], list[dict[str, f
         n_fish = sum(1 for (s, _) in rows_by_fish if s == species)
         within = {name: np.mean([row[name] <= FREQUENCY_TOLERANCE_HZ for row in rows]) for name in ESTIMATORS}
         median = {name: np.median([row[name] for row in rows]) for name in ESTIMATORS}
-        instantaneous = {name: np.mean([row[name + "_vs_instantaneous"] <= FREQUENCY_TOLERANCE_HZ for row in rows])
-                         for name in ESTIMATORS}
+        instantaneous = {name: f"{np.mean([row[name + '_vs_instantaneous'] <= FREQUENCY_TOLERANCE_HZ for row in rows]):.3f}"
+                         if name + "_vs_instantaneous" in rows[0] else "n/a" for name in ESTIMATORS}
         print(f"| {species} | {n_fish} | {len(rows)} | {within['published']:.3f} | {within['tail_beat']:.3f} | "
               f"{median['published']:.3f} | {median['tail_beat']:.3f} | "
-              f"{instantaneous['published']:.3f} | {instantaneous['tail_beat']:.3f} |")
+              f"{instantaneous['published']} | {instantaneous['tail_beat']} |")
     every = [row for fish_rows in rows_by_fish.values() for row in fish_rows]
     print(f"\nall {len(every)} windows: published {np.mean([r['published'] <= FREQUENCY_TOLERANCE_HZ for r in every]):.3f}, "
           f"tail_beat {np.mean([r['tail_beat'] <= FREQUENCY_TOLERANCE_HZ for r in every]):.3f} within "
@@ -196,6 +204,22 @@ def print_result(path: Path) -> None:
             value = block["overall"][metric]
             cells.append("n/a" if value["mean"] is None else f"{value['mean']:.3f} [{value['ci_low']:.3f}, {value['ci_high']:.3f}]")
         print(f"| {task} | {block['counts']['ok']} | {cells[0]} | {cells[1]} |")
+
+
+def simulated_rows(path: Path) -> dict[tuple[str, str], list[dict[str, float]]]:
+    """Per fish, the open-loop CPG roll-outs' scored 5 s of simulated curvature against the fish's CPG frequency."""
+    result = read_result(path)
+    source = None if result["dataset"]["source"] == "embedded" else result["dataset"]["source"]
+    rows: dict[tuple[str, str], list[dict[str, float]]] = {}
+    for file in sorted(rollouts_of(path).glob("*.npz")):
+        rollout = Rollout.load(file)
+        if rollout.status != "ok":
+            continue
+        true_hz = float(load_twin(rollout.fish_id, source).cpg.base()[1])  # a zero action keeps the base gait
+        curvature = rollout.sim_curvature[:EPISODE_FRAMES]
+        rows.setdefault((rollout.species, rollout.fish_id), []).append(
+            {name: abs(estimator(curvature, CONTROL_DT_S) - true_hz) for name, estimator in ESTIMATORS.items()})
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -221,6 +245,9 @@ def main(argv: list[str] | None = None) -> int:
                 {(s.species, s.fish_id): extracted_rows(s, recording, extractions) for s, recording in mini})
     if args.result:
         print_result(args.result)
+        if read_result(args.result)["policy"]["method"] == OPEN_LOOP_CPG:
+            print_table("Open-loop CPG roll-outs, simulated curvature against the fish's CPG frequency (both tasks)",
+                        simulated_rows(args.result))
     return 0
 
 
