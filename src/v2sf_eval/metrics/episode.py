@@ -153,8 +153,8 @@ def episode_metrics(
         and ``wasserstein_station_<i>``, ``dominant_freq_hz``, ``tailbeat_freq_hz`` and
         ``swim_speed_bl_s`` of the roll-out with the real values and the absolute errors
         ``dominant_freq_error_hz``, ``tailbeat_freq_error_hz`` (Hz) and ``swim_speed_error``
-        (BL/s), ``heading_stability``,
-        ``blowup`` (0/1) and, for Task 1, ``completed`` (0/1) and ``phase_monotonicity``.
+        (BL/s), ``heading_stability``, ``blowup`` (0/1) and, for Task 1, ``completed`` (0/1)
+        and ``phase_monotonicity``.
     """
     body_length = _checks.positive("body_length", body_length)
     w1_mean, w1_stations = wasserstein_curvature(sim.curvature, real.curvature)

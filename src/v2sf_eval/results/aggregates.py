@@ -77,7 +77,6 @@ def summarize_group(groups: Sequence[Sequence[float]], confidence: float, n_resa
     }
 
 
-
 def aggregate_episodes(
     episodes: Iterable[Episode],
     *,

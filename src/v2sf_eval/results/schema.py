@@ -27,8 +27,9 @@ Version history (docs/results.md, "Versions and migration"):
 
 - 2: adds ``tailbeat_freq_hz``, ``real_tailbeat_freq_hz`` and ``tailbeat_freq_error_hz`` to
   every episode and the tail-beat frequency and its error to every aggregate.
-- 1: the first layout. Read by :func:`migrate_result`: the new metrics are absent (they
-  cannot be recomputed without the roll-outs), everything else is unchanged.
+- 1: the first layout. Still read, through :func:`migrate_result`: the tail-beat metrics
+  become empty statistics (they cannot be recomputed without the roll-outs), everything
+  else is unchanged.
 """
 
 READABLE_SCHEMA_VERSIONS: tuple[int, ...] = (1, RESULT_SCHEMA_VERSION)

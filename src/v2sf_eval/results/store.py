@@ -61,7 +61,8 @@ def result_file_name(result: Mapping[str, Any]) -> str:
 
 
 def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
-    """Validate ``result`` and write it into ``store_dir`` atomically; return its path.
+    """Validate ``result`` and write it into ``store_dir`` atomically, in the current layout (an
+    older version is migrated first, ``schema.migrate_result``); return its path.
 
     The text goes to a unique hidden temporary file in the same folder and is renamed into
     place with ``os.replace``. The name is derived from the content, so an existing file
@@ -72,7 +73,7 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
     ValueError
         If the result does not follow the schema (every reason listed).
     """
-    result = to_json_value(result)
+    result = migrate_result(to_json_value(result))
     problems = validate_result(result)
     if problems:
         raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))

@@ -105,7 +105,7 @@ def test_an_invalid_result_is_not_written(make_result, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_version_1_file_is_still_read():
+def test_a_version_1_file_is_still_read(tmp_path):
     text = VERSION_1_FILE.read_text()
     old = json.loads(text)
     assert old["schema_version"] == 1 and validate_result(old) == []
@@ -127,6 +127,7 @@ def test_a_version_1_file_is_still_read():
     assert result["aggregates"] == aggregate_episodes(result["episodes"], confidence=settings["confidence"],
                                                       n_resamples=settings["n_resamples"], seed=settings["bootstrap_seed"])
     assert migrate_result(result) == result  # a current result passes through
+    assert json.loads(write_result(tmp_path, old).read_text()) == result  # written again, it is written as version 2
     assert json.loads(text) == old  # migrating copies
 
 
