@@ -25,7 +25,9 @@ from v2sf_eval.results import (
 
 DOCS = Path(__file__).parents[3] / "docs" / "results.md"
 VERSION_1_FILE = Path(__file__).parent / "fixtures" / "result_schema_v1.json"
-"""A result written by the version-1 code (before the tail-beat metrics), kept as it was written."""
+"""A result written by the version-1 code (main at dd6e33a: ``write_result`` of
+``fake_result(3, name="v1-era policy", fish_ids=("bluegill_001", "catfish_001"), episodes_per_fish=1,
+n_resamples=200)``), before the tail-beat metrics; kept byte for byte as it was written."""
 
 
 def test_a_made_result_is_valid(make_result):
