@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from v2sf_eval.results.schema import validate_result
+from v2sf_eval.results.schema import migrate_result, validate_result
 
 RESULT_SUFFIX = ".json"
 HASH_CHARS = 16
@@ -68,7 +68,7 @@ def result_path(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path
     ValueError
         If the result does not follow the schema (every reason listed).
     """
-    result = to_json_value(result)
+    result = migrate_result(to_json_value(result))
     problems = validate_result(result)
     if problems:
         raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))
@@ -76,7 +76,8 @@ def result_path(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path
 
 
 def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
-    """Validate ``result`` and write it into ``store_dir`` atomically; return its path.
+    """Validate ``result`` and write it into ``store_dir`` atomically, in the current layout (an
+    older version is migrated first, ``schema.migrate_result``); return its path.
 
     The text goes to a unique hidden temporary file in the same folder and is renamed into
     place with ``os.replace``. The name is derived from the content, so an existing file
@@ -88,7 +89,7 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
         If the result does not follow the schema (every reason listed).
     """
     path = result_path(store_dir, result)
-    result = to_json_value(result)
+    result = migrate_result(to_json_value(result))
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         return path
@@ -104,7 +105,9 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
 
 
 def read_result(path: str | os.PathLike) -> dict[str, Any]:
-    """The result stored at ``path``; ``ValueError`` naming the file and every problem."""
+    """The result stored at ``path`` in the current layout (an older version migrated,
+    ``schema.migrate_result``; the file is left as it is); ``ValueError`` naming the file
+    and every problem."""
     path = Path(path)
     try:
         result = json.loads(path.read_text(encoding="utf-8"))
@@ -115,7 +118,7 @@ def read_result(path: str | os.PathLike) -> dict[str, Any]:
     problems = validate_result(result)
     if problems:
         raise ValueError(f"{path}: not a valid result: " + "; ".join(problems))
-    return result
+    return migrate_result(result)
 
 
 def list_results(store_dir: str | os.PathLike) -> list[Path]:
