@@ -1,6 +1,6 @@
 """The reactive (elongated-body) model against ``panel`` and ``inertia_box``, in one run (docs/simulation.md).
 
-    python benchmarks/bench_reactive.py --source data/dataset
+    python benchmarks/bench_reactive.py --source data/dataset --recordings data/recordings
 
 Per fish of the dataset, under each fluid model:
 1. open-loop own gait (zero CPG action, 10 s from the fish's first Task 2 episode, the last 5 s measured):
@@ -8,7 +8,9 @@ Per fish of the dataset, under each fluid model:
    speed over its clean frames), and the Strouhal number f A / U with A the simulated peak-to-peak
    lateral excursion of the caudal-fin base about the body's own line, per beat (median);
 2. blow-ups in ``--random-steps`` uniform-random control steps on all hinges (a blown-up episode is reset);
-3. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
+3. with ``--recordings``, the synthetic fish's own Strouhal number (the same excursion measured on the
+   truth's midlines, its frequency and speed);
+4. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 import argparse
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -98,7 +101,24 @@ def main() -> None:
     parser.add_argument("--random-steps", type=int, default=10_000)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--env-steps", type=int, default=300)
+    parser.add_argument("--recordings", default=None, help="the synthetic recordings (with truth.npz) of the dataset")
+    parser.add_argument("--skip-simulation", action="store_true", help="only the truth's Strouhal numbers")
     args = parser.parse_args()
+    if args.recordings:
+        print("| fish | truth: tail-fin excursion (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
+        for path in sorted(Path(args.recordings).glob("*/*/truth.npz")):
+            truth = np.load(path)
+            length = float(truth["body_length_m"])
+            frequency = float(np.median(truth["tail_beat_hz"]))
+            speed = float(np.median(truth["speed_m_s"])) / length
+            dt = float(truth["t_s"][1] - truth["t_s"][0])
+            excursion = tail_excursion_bl(truth["midline_m"][:, ::5, :2], length)
+            beat = max(int(round(1 / frequency / dt)), 2)
+            amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
+            print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f} |")
+        print()
+    if args.skip_simulation:
+        return
 
     fish = list_fish(source=args.source)
     print("| fish | BL (cm) | f (Hz) | real stride | " + " | ".join(

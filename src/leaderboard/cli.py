@@ -22,7 +22,7 @@ def _build(args: argparse.Namespace) -> None:
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"{args.out}: exists and is not a folder; pass a folder for the site")
     formats = tuple(dict.fromkeys(args.format)) if args.format else FORMATS
-    collection, written = build(args.results, args.out, formats)
+    collection, written = build(args.results, args.out, formats, args.physics)
     print(f"{len(collection.submissions)} submission(s) shown, {len(collection.rejected)} file(s) rejected, "
           f"{len(collection.superseded)} superseded; wrote {len(written)} file(s) under {args.out} ({', '.join(formats)})")
     for rejected in collection.rejected:
@@ -40,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                       "files that fail validation are listed as rejected, with the reason)")
     command.add_argument("results", type=Path, metavar="RESULTS_DIR", help="folder of result JSON files (one per submission run)")
     command.add_argument("--out", type=Path, required=True, metavar="SITE_DIR", help="folder to write into (created if missing)")
+    command.add_argument("--physics", metavar="'NAME VERSION'",
+                         help="the hydrodynamics to rank, e.g. 'panel 1.0' (default: that of most results; results "
+                              "of other physics are listed as rejected, never ranked with these)")
     command.add_argument("--format", action="append", choices=FORMATS, metavar="FORMAT",
                        help="md, html, csv or json; repeat for several (default: all four). html = index.html, "
                             "submissions/*.html and plots/*.svg; md = leaderboard.md; csv = leaderboard.csv; json = leaderboard.json")

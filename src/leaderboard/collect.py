@@ -2,9 +2,11 @@
 
 :func:`collect` is pure (parsed files in, decisions out): a file is **rejected** with its
 reasons when it does not follow the result schema, when its stored aggregates differ
-from those recomputed from its episodes, or when its dataset hash differs from the
-majority's; of several accepted results of one policy hash only the latest (by
-``timing.finished_utc``) is shown, the others are listed as **superseded**.
+from those recomputed from its episodes, when its dataset hash differs from the
+majority's, or when it was evaluated under other physics (hydrodynamics name and version)
+than the board ranks: results of different simulators are never ranked together. Of
+several accepted results of one policy hash only the latest (by ``timing.finished_utc``)
+is shown, the others are listed as **superseded**.
 :func:`read_folder` is the I/O edge.
 """
 
@@ -79,6 +81,14 @@ class Collection:
     rejected: tuple[Rejected, ...]
     superseded: tuple[Superseded, ...]
     dataset_sha256: str | None
+    physics: str | None = None
+    """The hydrodynamics (``name version``) every shown result was evaluated under."""
+
+
+def physics_of(result: Mapping[str, Any]) -> str:
+    """``name version`` of the hydrodynamics a result was evaluated under, e.g. ``panel 1.0``."""
+    hydrodynamics = result["simulator"]["hydrodynamics"]
+    return f"{hydrodynamics['name']} {hydrodynamics['version']}"
 
 
 def read_folder(results_dir: str | Path) -> dict[str, Any]:
@@ -116,8 +126,9 @@ def _differences(stored: Any, expected: Any, path: str) -> Iterator[str]:
         yield f"{path}: stored {stored!r} differs from {expected!r} recomputed from the episodes"
 
 
-def collect(files: Mapping[str, Any]) -> Collection:
-    """Decide which of ``files`` (file name -> parsed JSON or :class:`Unreadable`) are shown."""
+def collect(files: Mapping[str, Any], physics: str | None = None) -> Collection:
+    """Decide which of ``files`` (file name -> parsed JSON or :class:`Unreadable`) are shown. ``physics``
+    (``name version``): the hydrodynamics the board ranks (default: that of most files, ties by name)."""
     rejected: list[Rejected] = []
     valid: dict[str, Mapping[str, Any]] = {}
     for name in sorted(files):
@@ -144,6 +155,17 @@ def collect(files: Mapping[str, Any]) -> Collection:
                 f"({counts[majority]} of {len(valid)} valid files); re-run the evaluation on that dataset",
             )))
             del valid[name]
+    under = Counter(physics_of(result) for result in valid.values())
+    if physics is None:
+        physics = min(under, key=lambda label: (-under[label], label)) if under else None
+    for name, result in list(valid.items()):
+        if physics_of(result) != physics:
+            rejected.append(Rejected(name, (
+                f"evaluated under hydrodynamics {physics_of(result)}; this board ranks {physics}: results of "
+                f"different physics are never ranked together (build its own board with --physics "
+                f"'{physics_of(result)}')",
+            )))
+            del valid[name]
     latest: dict[str, str] = {}
     for name, result in valid.items():
         sha = result["policy"]["sha256"]
@@ -156,7 +178,7 @@ def collect(files: Mapping[str, Any]) -> Collection:
     submissions = tuple(sorted(
         (Submission(sha[:SUBMISSION_ID_CHARS], name, valid[name]) for sha, name in latest.items()), key=lambda s: s.id
     ))
-    return Collection(submissions, tuple(sorted(rejected, key=lambda r: r.file)), superseded, majority)
+    return Collection(submissions, tuple(sorted(rejected, key=lambda r: r.file)), superseded, majority, physics)
 
 
 def _order(name: str, result: Mapping[str, Any]) -> tuple[datetime, str]:

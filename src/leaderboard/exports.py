@@ -32,6 +32,7 @@ def board_json(collection: Collection, tables: Sequence[TaskTable]) -> dict[str,
         "leaderboard_format_version": LEADERBOARD_FORMAT_VERSION,
         "result_schema_version": RESULT_SCHEMA_VERSION,
         "dataset_sha256": collection.dataset_sha256,
+        "physics": collection.physics,
         "tasks": {
             table.task: {
                 "title": table.title,

@@ -171,6 +171,7 @@ def index_page(collection: Collection, tables: Sequence[TaskTable], figures: Map
     if collection.dataset_sha256:
         links = ", ".join(f'<a href="{escape(path)}">{escape(label)}</a>' for label, path in (data_files or {}).items())
         body.append(f'<p class="note">Dataset sha256 <code>{collection.dataset_sha256}</code>; '
+                    f'hydrodynamics {escape(str(collection.physics))}; '
                     f"{len(collection.submissions)} submission(s)." + (f" Data: {links}." if links else "") + "</p>")
     body += [task_section(table, figures.get(table.task, ())) for table in tables]
     if collection.rejected:

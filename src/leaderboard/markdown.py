@@ -81,7 +81,8 @@ def render_markdown(collection: Collection, tables: Sequence[TaskTable]) -> str:
     """The whole leaderboard: tables per task, breakdowns per submission, rejected and superseded files."""
     lines = ["# video2swimfish leaderboard", "", INTRO, ""]
     if collection.dataset_sha256:
-        lines += [f"Dataset sha256 `{collection.dataset_sha256}`; {len(collection.submissions)} submission(s).", ""]
+        lines += [f"Dataset sha256 `{collection.dataset_sha256}`; hydrodynamics {collection.physics}; "
+                  f"{len(collection.submissions)} submission(s).", ""]
     for table in tables:
         lines += task_section(table)
     if collection.submissions:

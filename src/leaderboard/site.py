@@ -76,10 +76,12 @@ def render(collection: Collection, formats: Iterable[str] = FORMATS) -> dict[str
     return files
 
 
-def build(results_dir: str | os.PathLike, out_dir: str | os.PathLike, formats: Iterable[str] = FORMATS) -> tuple[Collection, list[Path]]:
+def build(results_dir: str | os.PathLike, out_dir: str | os.PathLike, formats: Iterable[str] = FORMATS,
+          physics: str | None = None) -> tuple[Collection, list[Path]]:
     """Read ``results_dir``, write the leaderboard into ``out_dir``; return what was
-    collected and the written paths (sorted)."""
-    collection = collect(read_folder(results_dir))
+    collected and the written paths (sorted). ``physics``: the hydrodynamics to rank (``name version``;
+    default: that of most results)."""
+    collection = collect(read_folder(results_dir), physics)
     files = render(collection, formats)
     out = Path(out_dir)
     written = []

@@ -176,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     submit.add_argument("--rerun", type=Path, metavar="OUT.rrd", help="also write a rerun recording of every episode")
     submit.add_argument("--workers", type=positive_int, default=1, help="processes (default: 1)")
     submit.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
-    submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default) or inertia_box")
+    submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default), reactive (elongated-body "
+                        "thrust, experimental) or inertia_box; see docs/simulation.md")
     submit.add_argument("--trust-code", action="store_true", help="allow TorchScript (runs the file's code in a worker process)")
     submit.add_argument("--quiet", action="store_true", help="no progress bar")
 

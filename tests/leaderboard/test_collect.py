@@ -88,3 +88,25 @@ def test_read_folder_parses_every_result(make_result, tmp_path):
     assert sorted(parsed) == sorted([p.name for p in paths] + ["junk.json"])
     assert parsed[paths[0].name] == json.loads(paths[0].read_text())
     assert isinstance(parsed["junk.json"], Unreadable)
+
+
+def _under(result, name, version):
+    result = copy.deepcopy(result)
+    result["simulator"]["hydrodynamics"] = {"name": name, "version": version}
+    return result
+
+
+def test_results_of_other_physics_are_never_ranked_with_the_boards(three, make_result):
+    files = {f"r{i}.json": r for i, r in enumerate(three)}
+    files["reactive.json"] = _under(make_result(7, name="policy-7"), "reactive", "1.0")
+    files["old-panel.json"] = _under(make_result(8, name="policy-8"), three[0]["simulator"]["hydrodynamics"]["name"], "0.9")
+    collection = collect(files)
+    board = f"{three[0]['simulator']['hydrodynamics']['name']} {three[0]['simulator']['hydrodynamics']['version']}"
+    assert collection.physics == board
+    assert sorted(s.file for s in collection.submissions) == ["r0.json", "r1.json", "r2.json"]
+    reasons = {r.file: r.reasons[0] for r in collection.rejected}
+    assert reasons["reactive.json"].startswith(f"evaluated under hydrodynamics reactive 1.0; this board ranks {board}")
+    assert "old-panel.json" in reasons  # another version of the same model is other physics too
+    # the other physics gets a board of its own, where the first three are the outsiders
+    own = collect(files, physics="reactive 1.0")
+    assert [s.file for s in own.submissions] == ["reactive.json"] and len(own.rejected) == 4
