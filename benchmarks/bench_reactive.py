@@ -17,16 +17,15 @@ Per fish of the dataset, under each fluid model:
 from __future__ import annotations
 
 import argparse
-import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from bench_sim import env_rate  # the same timing as the simulator's benchmark (this folder is on the path)
 from loaders import list_fish
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.envs.vector import FishVectorEnv
 from v2sf_sim.physics import PAPER_PHYSICS, PhysicsPreset, load_fish_model
 from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
@@ -80,20 +79,6 @@ def random_blowups(asset_dir, hydrodynamics: str, physics: PhysicsPreset, steps:
     return blowups
 
 
-def batched_rate(fish_id: str, source, hydrodynamics: str, n_envs: int, steps: int) -> float:
-    env = FishVectorEnv(TRAJECTORY_FOLLOWING, n_envs, fish_id=fish_id, source=source, hydrodynamics=hydrodynamics)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(steps)]
-    env.step(actions[0])
-    start = time.perf_counter()
-    for action in actions:
-        env.step(action)
-    elapsed = time.perf_counter() - start
-    env.close()
-    return steps * n_envs / elapsed
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--source", default=None, help="dataset folder or hub id (default: the embedded set)")
@@ -145,7 +130,7 @@ def main() -> None:
     twins = {record.fish_id: load_twin(record.fish_id, args.source) for record in fish}
     bones = {fish_id: load_fish_model(twin.asset_dir).n_bones for fish_id, twin in twins.items()}
     timed = max(bones, key=bones.get)
-    rates = {model: batched_rate(timed, args.source, model, args.batch, args.env_steps) for model in ("reactive", "panel")}
+    rates = {model: env_rate(timed, args.source, model, args.batch, args.env_steps) for model in ("reactive", "panel")}
     print(f"\nbatched throughput on {timed} ({bones[timed]} bones, {args.batch} envs): "
           + ", ".join(f"{model} {rate:,.0f} control steps/s" for model, rate in rates.items())
           + f"; reactive / panel {rates['reactive'] / rates['panel']:.2f}x (target >= 0.7)")
