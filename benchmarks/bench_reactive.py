@@ -17,7 +17,6 @@ Per fish of the dataset, under each fluid model:
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,14 +25,11 @@ from bench_sim import env_rate  # the same timing as the simulator's benchmark (
 from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.physics import PAPER_PHYSICS, PhysicsPreset, load_fish_model
+from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
-DOWNSTREAM_DRIVES = replace(PAPER_PHYSICS, drive_on_downstream_inertia=True)
-MODELS = {"reactive": ("reactive", PAPER_PHYSICS), "reactive, downstream drives": ("reactive", DOWNSTREAM_DRIVES),
-          "panel": ("panel", PAPER_PHYSICS), "inertia_box": ("inertia_box", PAPER_PHYSICS)}
-"""Configurations compared: a fluid model and the physics preset it runs under."""
+MODELS = ("reactive", "panel", "inertia_box")
 
 
 def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
@@ -46,10 +42,9 @@ def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
     return out / body_length_m
 
 
-def open_loop(fish_id: str, source, hydrodynamics: str, physics: PhysicsPreset, seconds: float
-              ) -> tuple[float, float, float]:
+def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float) -> tuple[float, float, float]:
     """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming."""
-    batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics, physics=physics)
+    batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics)
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []
@@ -67,8 +62,8 @@ def open_loop(fish_id: str, source, hydrodynamics: str, physics: PhysicsPreset, 
     return speed, frequency, amplitude
 
 
-def random_blowups(asset_dir, hydrodynamics: str, physics: PhysicsPreset, steps: int, seed: int = 0) -> int:
-    sim = FishSimulator(asset_dir, n_envs=1, hydrodynamics=hydrodynamics, preset=physics, threads=1)
+def random_blowups(asset_dir, hydrodynamics: str, steps: int, seed: int = 0) -> int:
+    sim = FishSimulator(asset_dir, n_envs=1, hydrodynamics=hydrodynamics, threads=1)
     low, high = sim.model.actuator_ctrlrange.T
     rng = np.random.default_rng(seed)
     blowups = 0
@@ -113,12 +108,11 @@ def main() -> None:
     for record in fish:
         asset = load_twin(record.fish_id, args.source).asset_dir
         cells = []
-        for model, (hydrodynamics, physics) in MODELS.items():
-            speed, frequency, amplitude = open_loop(record.fish_id, args.source, hydrodynamics, physics,
-                                                    args.swim_seconds)
+        for model in MODELS:
+            speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds)
             ratio = speed / record.swim_speed_bl_s
             ratios[model].append(ratio)
-            blowups = random_blowups(asset, hydrodynamics, physics, args.random_steps)
+            blowups = random_blowups(asset, model, args.random_steps)
             cells.append(f"{speed / frequency:.3f} ({ratio:.2f}) | {frequency * amplitude / max(speed, 1e-9):.2f} | {blowups}")
         print(f"| {record.fish_id} | {record.body_length_m * 100:.1f} | {frequency:.2f} "
               f"| {record.swim_speed_bl_s / frequency:.2f} | " + " | ".join(cells) + " |", flush=True)

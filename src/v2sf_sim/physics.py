@@ -45,11 +45,10 @@ class PhysicsPreset:
     """kv / kp: the paper's 6 / 120."""
     armature_fraction: float = 0.1
     """Joint armature as a fraction of the joint's effective inertia."""
-    drive_on_downstream_inertia: bool = False
-    """Tune each drive on the inertia of what its joint moves with the rest held (M_jj) rather than on the
-    free body's 1 / (M^-1)_jj: under the reactive hydrodynamics the wave is then tracked (gain 0.94, lag
-    14 deg where the free-body tuning lags up to 170 deg), but uniform random actions diverge
-    (``docs/simulation.md``). Off by default."""
+    wet_armature_fraction: float = 0.1
+    """In water (a fluid model with added mass): every hinge of a joint gets at least this fraction of the
+    largest inertia its hinges move, so that a roll hinge, which moves no water, is not left light beside
+    a yaw drive tuned on the water it moves."""
     blowup_joint_speed_rad_s: float = 200.0
     """A joint faster than this (or a non-finite state) ends the episode as a blow-up."""
 
@@ -125,8 +124,11 @@ def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, a
                  ) -> None:
     """Set the integration options and the size-relative drives, armature and limits of ``model`` in place.
 
-    ``added_mass`` (nv, nv): a fluid model's added inertia at the rest pose; the drives are then tuned on
-    the joints' inertia in water, so their dynamics stay the same relative to what they move."""
+    ``added_mass`` (nv, nv): a fluid model's added inertia at the rest pose. In water each drive is tuned on
+    what its joint actually swings, body and water behind it with the rest held (``M_jj``), not on the free
+    body's ``1 / (M^-1)_jj``: against a large added mass the free-body tuning lags the wave by up to 170
+    degrees (``docs/simulation.md``); every hinge of a joint then gets ``wet_armature_fraction`` of the
+    largest of its hinges' inertias as armature at least."""
     model.opt.timestep = preset.timestep_s
     model.opt.integrator = INTEGRATORS[preset.integrator]
     model.opt.gravity[:] = 0.0
@@ -134,9 +136,14 @@ def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, a
     hinges = np.arange(ROOT_DOF, model.nv)
     model.dof_armature[hinges] = 0.0
     own = effective_joint_inertia(model)[hinges]
-    wet = effective_joint_inertia(model, added_mass, preset.drive_on_downstream_inertia)[hinges]
-    model.dof_armature[hinges] = preset.armature_fraction * own
-    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * (wet + preset.armature_fraction * own)
+    moved, armature = own, preset.armature_fraction * own
+    if added_mass is not None:
+        moved = effective_joint_inertia(model, added_mass, downstream=True)[hinges]
+        joint = model.dof_bodyid[hinges]  # a joint's three hinges hang from one body
+        largest = np.array([moved[joint == body].max() for body in joint])
+        armature = np.maximum(armature, preset.wet_armature_fraction * largest)
+    model.dof_armature[hinges] = armature
+    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * (moved + preset.armature_fraction * own)
     limit = np.radians(preset.joint_range_deg)
     model.jnt_range[1:] = (-limit, limit)
     dof_of_actuator = model.jnt_dofadr[model.actuator_trnid[:, 0]]

@@ -3,8 +3,6 @@ Lagrange's equations and the theory's trailing-edge force, the cross-sections ag
 the compiled path, the guard, and assets it cannot use."""
 
 import json
-from dataclasses import replace
-
 import mujoco
 import numpy as np
 import pytest
@@ -123,21 +121,38 @@ def test_cross_sections_follow_the_asset_and_its_fin(bluegill):
     assert sections.depth_m[body].max() == pytest.approx(deepest, rel=0.05)
 
 
-@pytest.mark.parametrize("downstream", [False, True])
-def test_drives_are_tuned_on_the_joints_inertia_in_water(bluegill, downstream):
-    physics = replace(PAPER_PHYSICS, drive_on_downstream_inertia=downstream)
-    fish = load_fish_model(bluegill, physics)
-    dry = fish.model.actuator_gainprm[:, 0].copy()
+def test_drives_are_tuned_on_what_each_joint_swings_in_water(bluegill):
+    fish = load_fish_model(bluegill)
+    dry_gains, dry_armature = fish.model.actuator_gainprm[:, 0].copy(), fish.model.dof_armature.copy()
     hydro = ReactiveHydrodynamics(fish)
     model = fish.model
-    dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
-    armature = model.dof_armature[dofs].copy()
+    hinges = np.arange(ROOT_DOF, model.nv)
+    armature = model.dof_armature.copy()
     model.dof_armature[:] = 0
-    wet = effective_joint_inertia(model, hydro.added_mass_matrix(), downstream)[dofs]
+    moved = effective_joint_inertia(model, hydro.added_mass_matrix(), downstream=True)
+    model.dof_armature[:] = armature
+    dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
     gains = model.actuator_gainprm[:, 0]
-    np.testing.assert_allclose(gains, (2 * np.pi * PAPER_PHYSICS.drive_natural_hz) ** 2 * (wet + armature), rtol=1e-9)
-    assert (gains >= dry * (1 - 1e-9)).all()  # roll hinges move no water: the sections lie on the bones' axes
-    assert (gains[fish.lateral_actuators] > 1.2 * dry[fish.lateral_actuators]).all()
+    expected = (2 * np.pi * PAPER_PHYSICS.drive_natural_hz) ** 2 * (moved[dofs] + dry_armature[dofs])
+    np.testing.assert_allclose(gains, expected, rtol=1e-9)
+    assert (gains[fish.lateral_actuators] > 2 * dry_gains[fish.lateral_actuators]).all()
+    # every hinge of a joint carries a tenth of the largest inertia its hinges swing: roll hinges are not left light
+    for body in np.unique(model.dof_bodyid[hinges]):
+        joint = hinges[model.dof_bodyid[hinges] == body]
+        np.testing.assert_allclose(armature[joint].min(), PAPER_PHYSICS.wet_armature_fraction * moved[joint].max(),
+                                   rtol=1e-9)
+    assert (armature[hinges] >= dry_armature[hinges]).all()
+
+
+def test_a_thousand_random_steps_without_a_blowup_on_a_deep_and_a_long_body(tmp_path):
+    """Uniform random targets on every hinge: the deep bluegill and the eel-like sturgeon (whose body plans
+    diverged before the second MuJoCo step and the armature rule)."""
+    for species, length in (("bluegill", 0.08), ("lake_sturgeon", 0.145)):
+        sim = FishSimulator(plan_asset(species, length, tmp_path / species, caudal_fin=True), hydrodynamics="reactive")
+        low, high = sim.model.actuator_ctrlrange.T
+        rng = np.random.default_rng(0)
+        blowups = sum(bool(sim.step(rng.uniform(low, high)[None])[0]) for _ in range(1_000))
+        assert blowups == 0, species
 
 
 def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
