@@ -34,7 +34,10 @@ How it is computed, and why:
   and roll hinges to the large sideways momentum of the tail fin, and the explicit step
   diverged within a tenth of a second; fish swim in the horizontal plane, where the
   model is exact.
-- The joints' drives are tuned on their inertia in water (``physics.apply_preset``).
+- The joints' drives are tuned on what each joint swings in water, body and water behind
+  it, and every hinge of a joint carries a tenth of the largest as armature
+  (``physics.apply_preset`` with the added mass): tuned on the free body's inertia, the
+  drives lagged the wave by up to 170 degrees against the water.
 
 The resistive part is the panel model (skin friction along the body, crossflow drag), so
 gliding, turning and braking keep their drag. Its per-bone momentum caps apply to the
