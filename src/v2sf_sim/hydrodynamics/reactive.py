@@ -38,6 +38,8 @@ How it is computed, and why:
   it, and every hinge of a joint carries a tenth of the largest as armature
   (``physics.apply_preset`` with the added mass): tuned on the free body's inertia, the
   drives lagged the wave by up to 170 degrees against the water.
+- Two MuJoCo steps per physics step (``substeps``): with one, uniform random actions still
+  diverged on some body plans.
 
 The resistive part is the panel model (skin friction along the body, crossflow drag), so
 gliding, turning and braking keep their drag. Its per-bone momentum caps apply to the
