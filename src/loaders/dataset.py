@@ -22,7 +22,7 @@ from pathlib import Path
 import datasets
 import pyarrow.parquet as pq
 
-from loaders.hub import DEFAULT_REPO_ID, RAW_RELEASE_VIDEOS, HubError, pull
+from loaders.hub import DEFAULT_REPO_ID, RAW_RELEASE_VIDEOS, HubError, pull, pull_release
 from loaders.records import FishRecord
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import TASKS
@@ -41,8 +41,8 @@ def dataset_root(source: str | os.PathLike | None = None) -> Path:
         from v2sf_data.embedded import embedded_dataset  # heavy (synthesis, extraction): only when needed
 
         return embedded_dataset()
-    if str(source) == HUB:
-        return pull(DEFAULT_REPO_ID)
+    if str(source) == HUB:  # the release's raw videos, built once (all 120 fish; pull(species=...) for fewer)
+        return pull_release(repo_id=DEFAULT_REPO_ID)
     path = Path(source).expanduser()
     if path.exists():
         return _check_folder(path)

@@ -30,7 +30,9 @@ from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
+from v2sf_data.video import is_seekable, video_info, reencode_video
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
+from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
 from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
                               dataset_configs, video_path)
 
@@ -47,6 +49,10 @@ class BuildError(ValueError):
 class BuildPreset:
     blm: BLMPreset = PAPER_BLM
     episodes: EpisodePreset = BENCHMARK_EPISODES
+    video_scale: float = 1.0
+    """Size of the dataset's videos relative to the raw ones. At 1 a raw video that is already
+    seekable H.264 (a keyframe at least every 2 s) is copied, any other is re-encoded with a
+    keyframe every second; below 1 every video is re-encoded at that scale."""
 
 
 DEFAULT_BUILD = BuildPreset()
@@ -60,6 +66,8 @@ class BuildReport:
     """Recordings extracted by this run (the others were cached)."""
     episodes: dict[str, int] = field(default_factory=dict)
     """Episodes per task."""
+    problems: list[str] = field(default_factory=list)
+    """Inputs left out of the dataset, one line each (builds that keep going past bad input)."""
 
 
 @dataclass(frozen=True)
@@ -82,12 +90,15 @@ def _check_out(out: Path) -> None:
 
 
 def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLike, workers: int | None = None,
-                  preset: BuildPreset = DEFAULT_BUILD, license: str | None = None, progress: bool = True) -> BuildReport:
+                  preset: BuildPreset = DEFAULT_BUILD, license: str | None = None, progress: bool = True,
+                  keep_going: bool = False, problems: Sequence[str] = ()) -> BuildReport:
     """Build (or finish building) the dataset folder ``out`` from recording folders.
 
     ``license`` is written into the card (default: ``cc-by-4.0`` for synthetic recordings,
     ``unknown`` otherwise). Raises :class:`BuildError` naming every recording that could
-    not be extracted, after extracting all the others (their outputs are kept).
+    not be extracted, after extracting all the others (their outputs are kept); with
+    ``keep_going`` the dataset is built from the others instead and the failures join
+    ``problems`` (inputs already left out) in the report and the card.
     """
     recordings = list(dict.fromkeys(Path(recording) for recording in recordings))
     if not recordings:
@@ -105,19 +116,25 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
 
     folders = {recording: work / info.fish_id for recording, info in infos.items()}
     todo = {recording: folder for recording, folder in folders.items() if not is_extracted(folder)}
-    failures = extract_recordings(todo, workers, progress)
-    if failures:
+    copies = {recording: _seekable_targets(recording, infos[recording], out, preset) for recording in todo}
+    failures = extract_recordings(todo, workers, progress, copies=copies, copy_scale=preset.video_scale)
+    if failures and not keep_going:
         raise BuildError(f"{len(failures)} of {len(todo)} recordings could not be extracted (the others are kept; "
                          "fix or remove these and run the build again):\n  " + "\n  ".join(failures))
+    problems = [*problems, *failures]
+    folders = {recording: folder for recording, folder in folders.items() if is_extracted(folder)}
+    if not folders:
+        raise BuildError("no recording could be extracted:\n  " + "\n  ".join(problems))
 
-    blms = fit_extracted(list(folders.values()), preset.blm)
+    blms = _fit_blms(list(folders.values()), preset.blm, keep_going, problems)
+    folders = {recording: folder for recording, folder in folders.items() if folder in blms}
     fish = []
     for recording, folder in tqdm(folders.items(), desc="tables", unit="fish", disable=not progress):
         summary, behavior = Summary.load(folder / SUMMARY_FILE), Behavior.load(folder / BEHAVIOR_FILE)
         windows = episode_windows(summary.fish_id, behavior.xy_m, behavior.clean, preset.episodes)
         fish.append(_Fish(infos[recording], recording, summary, behavior, blms[folder],
                           load_coefficients(folder / BLM_FILE), windows))
-        _copy_videos(recording, infos[recording], out)
+        _copy_videos(recording, infos[recording], out, preset)
     fish.sort(key=lambda f: f.info.fish_id)
     _remove_stale(out, {f.info.fish_id for f in fish})
     chosen = select_benchmark_fish(
@@ -137,16 +154,48 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
         write_parquet_atomic(out / configs[name].path, configs[name].to_arrow(columns))
     synthetic = all(f.info.generator is not None for f in fish)
     write_card(out, configs, tables[FISH], [f.info for f in fish], preset,
-               license or ("cc-by-4.0" if synthetic else "unknown"), n_frames=len(tables[FRAMES]["frame"]))
+               license or ("cc-by-4.0" if synthetic else "unknown"), n_frames=len(tables[FRAMES]["frame"]),
+               problems=problems)
     return BuildReport(out, len(fish), len(todo),
-                       {task: sum(w.task == task for f in fish for w in f.windows) for task in TASKS})
+                       {task: sum(w.task == task for f in fish for w in f.windows) for task in TASKS}, problems)
 
 
-def _copy_videos(recording: Path, info: RecordingInfo, out: Path) -> None:
-    for name in (TOP_VIDEO, FRONT_VIDEO):
+def _fit_blms(folders: list[Path], preset: BLMPreset, keep_going: bool, problems: list[str]) -> dict[Path, BLM]:
+    """:func:`fit_extracted`; with ``keep_going`` a fish whose BLM cannot be fitted is left out (named in ``problems``)."""
+    remaining = list(folders)
+    while True:
+        try:
+            return fit_extracted(remaining, preset)
+        except ValueError as exc:
+            bad = next((folder for folder in remaining if str(exc).startswith(str(folder))), None)
+            if not keep_going or bad is None or len(remaining) == 1:
+                raise
+            remaining.remove(bad)
+            problems.append(f"{bad.name}: no BLM ({exc}); left out")
+
+
+def _seekable_targets(recording: Path, info: RecordingInfo, out: Path, preset: BuildPreset) -> dict[str, Path]:
+    """The views of ``recording`` the dataset stores re-encoded (see :attr:`BuildPreset.video_scale`), and where."""
+    targets = {}
+    for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)):
+        source = recording / name
+        if source.is_file() and (preset.video_scale != 1.0 or not is_seekable(video_info(source))):
+            targets[view] = out / video_path(info.species, info.fish_id, name)
+    return targets
+
+
+def _copy_videos(recording: Path, info: RecordingInfo, out: Path, preset: BuildPreset = DEFAULT_BUILD) -> None:
+    """The dataset's videos of one fish: copies of seekable raw videos, re-encoded copies of the others
+    (written during the extraction's decode; made here when the extraction was cached)."""
+    reencoded = _seekable_targets(recording, info, out, preset)
+    for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)):
         source, target = recording / name, out / video_path(info.species, info.fish_id, name)
         if not source.is_file():
             raise BuildError(f"{source}: missing; every recording needs {TOP_VIDEO} and {FRONT_VIDEO}")
+        if view in reencoded:
+            if not target.is_file():
+                reencode_video(source, target, preset.video_scale)
+            continue
         if target.is_file() and target.stat().st_size == source.stat().st_size:
             continue
         target.parent.mkdir(parents=True, exist_ok=True)
@@ -185,6 +234,33 @@ def _fish_columns(fish: list[_Fish], chosen: dict[str, set[str]]) -> dict[str, l
         "swim_speed_bl_s": [_optional(f.summary.swim_speed_bl_s) for f in fish],
         "in_trajectory_following": [f.info.fish_id in chosen[TRAJECTORY_FOLLOWING] for f in fish],
         "in_free_swimming": [f.info.fish_id in chosen[FREE_SWIMMING] for f in fish],
+        **_provenance_columns(fish),
+    }
+
+
+def _provenance_columns(fish: list[_Fish]) -> dict[str, list]:
+    """Scales and raw files of each fish (``recording.json``'s release and calibration blocks when it
+    has them; else its own cameras and videos, hashed here)."""
+    rows = [(f, f.info.extra.get(RELEASE_KEY) or {}, f.info.extra.get(CALIBRATION_KEY) or {}) for f in fish]
+
+    def raw(f: _Fish, release: dict, view: str, name: str) -> tuple[str, str]:
+        if view in release:
+            return release[view]["path"], release[view]["sha256"]
+        return f"{f.info.species}/{f.info.fish_id}/{name}", sha256_file(f.recording / name)
+
+    tops = [raw(f, release, "top", TOP_VIDEO) for f, release, _ in rows]
+    fronts = [raw(f, release, "front", FRONT_VIDEO) for f, release, _ in rows]
+    default_source = {True: "synthetic: the renderer's exact cameras (recording.json)", False: "recording.json"}
+    return {
+        "top_px_per_m": [f.info.cameras["top"].px_per_m for f in fish],
+        "front_px_per_m": [f.info.cameras["front"].px_per_m for f in fish],
+        "calibration_source": [calibration.get("source") or default_source[f.info.generator is not None]
+                               for f, _, calibration in rows],
+        "calibration_flags": [list(calibration.get("flags", [])) for _, _, calibration in rows],
+        "raw_top_video": [path for path, _ in tops], "raw_top_sha256": [digest for _, digest in tops],
+        "raw_front_video": [path for path, _ in fronts], "raw_front_sha256": [digest for _, digest in fronts],
+        "published_asset": [release.get("published_asset") for _, release, _ in rows],
+        "reference_body_length_m": [_optional(release.get("reference_body_length_m")) for _, release, _ in rows],
     }
 
 
@@ -225,3 +301,30 @@ def is_built(out: str | os.PathLike) -> bool:
     """``out`` is a finished dataset folder (its card is written last)."""
     return (Path(out) / CARD_FILE).is_file()
 
+
+
+RELEASE_LICENSE = "cc-by-nc-4.0"
+"""The licence of the public release's recordings, and so of datasets built from them."""
+STAGING_DIR = "recordings"
+"""``OUT/.build/recordings/<species>/<fish_id>/``: the release's fish staged as recording folders."""
+
+
+def build_release(root: str | os.PathLike, out: str | os.PathLike, species: Sequence[str] | None = None,
+                  fish: Sequence[str] | None = None, workers: int | None = None, preset: BuildPreset = DEFAULT_BUILD,
+                  license: str | None = None, progress: bool = True) -> BuildReport:
+    """Build the dataset ``out`` straight from a release root (``data/raw_videos/<species>/top<NNN>.mp4``,
+    ``front<NNN>.mp4``; only ``species`` / ``fish`` ids when given). Every bad input (unpaired
+    view, unknown species folder, foreign file name, unreadable or undecodable video, failed
+    extraction) is left out and named in ``BuildReport.problems``; every other fish is built.
+    Raises :class:`BuildError` only when no fish can be built."""
+    out = Path(out)
+    _check_out(out)
+    scan = scan_release(root, species, fish)
+    if not scan.fish:
+        raise BuildError(f"{root}: no fish to build" + ("".join(f"\n  {line}" for line in scan.problems) or
+                                                        " (no top<NNN>.mp4 + front<NNN>.mp4 pairs)"))
+    folders, problems = stage_release(scan, out / BUILD_DIR / STAGING_DIR)
+    if not folders:
+        raise BuildError(f"{root}: no fish could be read:\n  " + "\n  ".join(problems))
+    return build_dataset(folders, out, workers, preset, license or RELEASE_LICENSE, progress,
+                         keep_going=True, problems=problems)

@@ -21,6 +21,7 @@ from huggingface_hub import DatasetCard, DatasetCardData
 from v2sf_data.argparsing import package_version
 from v2sf_data.files import write_text_atomic
 from v2sf_data.recording import RecordingInfo
+from v2sf_data.release import RELEASE_KEY, RELEASE_REPO_ID
 from v2sf_data.schema import ASSETS_CONFIG, CARD_FILE, FISH, SCHEMA_VERSION, Config
 
 if TYPE_CHECKING:
@@ -87,7 +88,7 @@ def _config_section(config: Config) -> list[str]:
 
 
 def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Sequence[RecordingInfo],
-              preset: BuildPreset, license: str, n_frames: int) -> str:
+              preset: BuildPreset, license: str, n_frames: int, problems: Sequence[str] = ()) -> str:
     """The whole ``README.md`` of a dataset folder."""
     data = DatasetCardData(
         pretty_name=PRETTY_NAME, license=license, tags=["biology", "fish", "locomotion", "video", "simulation"],
@@ -101,6 +102,7 @@ def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Seq
         "schema_version": SCHEMA_VERSION, "toolkit_version": package_version(),
         "blm_modes": preset.blm.n_modes, "episodes": asdict(preset.episodes),
         "synthetic": all(info.generator is not None for info in recordings),
+        **({"source": RELEASE_REPO_ID} if _from_release(recordings) else {}),
     }
     body = [
         f"# {PRETTY_NAME}", "",
@@ -135,8 +137,10 @@ def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Seq
         + (" Assets: a body mesh lofted from the measured width and height profiles, a box-bone skeleton "
            "(template, actor/critic loop, structural completion, stage-1 checks) and a MuJoCo model per fish; "
            "failures are listed in the `assets` config." if ASSETS_CONFIG in configs else ""), "",
+        *_raw_sources_section(fish, recordings, problems),
         "## Licence", "", f"`{license}`" + (" (not stated by whoever built this folder)." if license == "unknown" else "."), "",
         "## Citation", "",
+        *_release_citation(recordings),
         "```bibtex", "@software{video2swimfish,",
         "  title = {video2swimfish: fish locomotion learned from video},",
         f"  version = {{{package_version()}}},", "  note = {Dataset built with v2sf-data build}", "}", "```", "",
@@ -145,5 +149,40 @@ def card_text(configs: dict[str, Config], fish: dict[str, list], recordings: Seq
 
 
 def write_card(out: Path, configs: dict[str, Config], fish: dict[str, list], recordings: Sequence[RecordingInfo],
-               preset: BuildPreset, license: str, n_frames: int) -> None:
-    write_text_atomic(out / CARD_FILE, card_text(configs, fish, recordings, preset, license, n_frames))
+               preset: BuildPreset, license: str, n_frames: int, problems: Sequence[str] = ()) -> None:
+    write_text_atomic(out / CARD_FILE, card_text(configs, fish, recordings, preset, license, n_frames, problems))
+
+
+def _from_release(recordings: Sequence[RecordingInfo]) -> bool:
+    return any(RELEASE_KEY in info.extra for info in recordings)
+
+
+def _raw_sources_section(fish: dict[str, list], recordings: Sequence[RecordingInfo], problems: Sequence[str]) -> list[str]:
+    """Provenance: the raw file (and its sha256) every fish's rows came from, its scales, and what was left out."""
+    lines = ["## Raw sources", ""]
+    if _from_release(recordings):
+        lines += [f"Real recordings of the public release `{RELEASE_REPO_ID}` (CC BY-NC 4.0), read straight from "
+                  "its `data/raw_videos/<species>/top<NNN>.mp4` and `front<NNN>.mp4`; scales from its px/inch "
+                  "table (front view per species, top view 104 px/inch, +-18%). The dataset's videos are H.264 "
+                  "re-encodings with a keyframe every second; the raw files are named and hashed below.", ""]
+    lines += ["| fish | raw top video | sha256 | raw front video | sha256 | scales (px/m) top / front | flags |",
+              "| --- | --- | --- | --- | --- | --- | --- |"]
+    for k, fish_id in enumerate(fish["fish_id"]):
+        flags = ", ".join(fish["calibration_flags"][k]) or "-"
+        lines.append(f"| {fish_id} | `{fish['raw_top_video'][k]}` | `{fish['raw_top_sha256'][k]}` | "
+                     f"`{fish['raw_front_video'][k]}` | `{fish['raw_front_sha256'][k]}` | "
+                     f"{fish['top_px_per_m'][k]:.1f} / {fish['front_px_per_m'][k]:.1f} | {flags} |")
+    if problems:
+        lines += ["", f"Left out ({len(problems)}):", "", *[f"- {line}" for line in problems]]
+    return lines + [""]
+
+
+def _release_citation(recordings: Sequence[RecordingInfo]) -> list[str]:
+    """For real data: cite the recordings' own release first."""
+    if not _from_release(recordings):
+        return []
+    return ["The recordings are the Video2SwimFish release's; cite it as its authors ask "
+            f"(https://huggingface.co/datasets/{RELEASE_REPO_ID}), and this toolkit for the tables:", "",
+            "```bibtex", "@misc{video2swimfish_dataset,", "  title = {Video2SwimFish dataset},",
+            f"  howpublished = {{\\url{{https://huggingface.co/datasets/{RELEASE_REPO_ID}}}}},",
+            "  note = {CC BY-NC 4.0}", "}", "```", ""]

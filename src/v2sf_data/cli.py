@@ -40,6 +40,21 @@ def _species(text: str) -> str:
     raise argparse.ArgumentTypeError(f"unknown species {text!r} ({hint}choose from {', '.join(contracts.SPECIES)})")
 
 
+def _fish_id(text: str) -> str:
+    try:
+        contracts.parse_fish_id(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _video_scale(text: str) -> float:
+    value = positive_float(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"--video-scale must be in (0, 1], got {text}")
+    return value
+
+
 def _synth(args: argparse.Namespace) -> None:
     from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize_set  # heavy: cv2, av
 
@@ -52,10 +67,24 @@ def _synth(args: argparse.Namespace) -> None:
     _check_writable(args.out)
     species = tuple(args.species or contracts.SPECIES)
     requests = settings.requests(species)
+    if args.layout == "release":
+        _synth_release(args, settings, species)
+        return
     done = sum(is_complete(recording_dir(args.out, request)) for request in requests)
     print(f"{len(requests)} recordings under {args.out}: {done} already there, making {len(requests) - done} "
           f"({settings.seconds:g} s each at scale {settings.scale:.3g}, seed {settings.seed})")
     synthesize_set(args.out, settings, species, args.workers)
+
+
+def _synth_release(args: argparse.Namespace, settings, species: tuple[str, ...]) -> None:
+    """``synth --layout release``: the public release's names and encoding (one keyframe per video)."""
+    from v2sf_data.synth.release import is_release_fish_complete, synthesize_release
+
+    requests = settings.requests(species)
+    done = sum(is_release_fish_complete(args.out, request) for request in requests)
+    print(f"{len(requests)} fish in the release layout under {args.out}: {done} already there, making "
+          f"{len(requests) - done} ({settings.seconds:g} s each at scale {settings.scale:.3g}, one keyframe, seed {settings.seed})")
+    synthesize_release(args.out, settings, species, args.workers)
 
 
 def _folders_with(paths: list[Path], marker: str, hint: str) -> list[Path]:
@@ -146,14 +175,27 @@ def _blm(args: argparse.Namespace) -> int:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from v2sf_data.build import build_dataset
+    from v2sf_data.build import DEFAULT_BUILD, build_dataset, build_release
+    from v2sf_data.release import is_release_root
 
-    recordings = _recordings(args.recordings)
-    report = build_dataset(recordings, args.out, workers=args.workers, license=args.license)
+    preset = replace(DEFAULT_BUILD, video_scale=args.video_scale)
+    if len(args.recordings) == 1 and is_release_root(args.recordings[0]):
+        report = build_release(args.recordings[0], args.out, args.species, args.fish, args.workers, preset, args.license)
+    else:
+        if args.species or args.fish:
+            raise ValueError(f"--species and --fish select fish of a release root (a folder with data/raw_videos/); "
+                             f"{' '.join(map(str, args.recordings))} is not one")
+        report = build_dataset(_recordings(args.recordings), args.out, workers=args.workers, license=args.license,
+                               preset=preset)
     episodes = ", ".join(f"{count} {task}" for task, count in report.episodes.items())
     print(f"{args.out}: {report.n_fish} fish ({report.extracted} extracted now, the rest cached), episodes: {episodes}")
     print(f"load it with datasets.load_dataset({str(args.out)!r}, 'fish') or loaders.load('fish', source={str(args.out)!r})")
-    return 0
+    for line in report.problems:
+        print(f"v2sf-data build: left out: {line}", file=sys.stderr)
+    if report.problems:
+        print(f"v2sf-data build: {len(report.problems)} input(s) left out (listed above and in the card); "
+              "every other fish was built", file=sys.stderr)
+    return 1 if report.problems else 0
 
 
 def _push(args: argparse.Namespace) -> int:
@@ -197,6 +239,10 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--scale", type=positive_float, metavar="F", help="image scale of the 2736x1824 cameras (default: 1/3)")
     synth.add_argument("--seed", type=int, metavar="K", help="random seed (default: 0); same seed, same bytes")
     synth.add_argument("--workers", type=positive_int, metavar="W", help="parallel processes (default: all cores)")
+    synth.add_argument("--layout", choices=("recordings", "release"), default="recordings",
+                       help="recordings: OUT/<species>/<fish_id>/ (default); release: the public release's "
+                       "OUT/data/raw_videos/<species>/top<NNN>.mp4 + front<NNN>.mp4, one keyframe per video "
+                       "(--scale 1: full 2736x1824 resolution), truth in OUT/synthetic_truth/")
 
     extract = add_command(commands, "extract", _extract,
                           "Extract the fish's 30 Hz behaviour (path, heading, speed, curvature, quality) and body length "
@@ -223,14 +269,20 @@ def build_parser() -> argparse.ArgumentParser:
     blm.add_argument("--modes", type=positive_int, default=4, metavar="K", help="modes of the manifold, 1-20 (default: 4)")
 
     build = add_command(commands, "build", _build,
-                        "Build a Hugging Face dataset folder from recordings: extraction, BLM, episodes, tables, videos "
-                        "and card (resumes a killed build).")
+                        "Build a Hugging Face dataset folder from recordings or a release root: extraction, BLM, episodes, "
+                        "tables, videos and card (resumes a killed build).")
     build.add_argument("recordings", type=Path, nargs="+", metavar="RECORDINGS_DIR",
-                       help="a recordings root (<species>/<fish_id>/recording.json), or recording folders")
+                       help="a recordings root (<species>/<fish_id>/recording.json), recording folders, or a release "
+                       "root (data/raw_videos/<species>/top<NNN>.mp4 + front<NNN>.mp4)")
     build.add_argument("out", type=Path, metavar="OUT_DATASET", help="the dataset folder to write (new, or a build to finish)")
     build.add_argument("--workers", type=positive_int, metavar="W", help="parallel extractions (default: all cores)")
     build.add_argument("--license", metavar="ID", help="licence id for the card (default: cc-by-4.0 for synthetic "
-                       "recordings, 'unknown' otherwise)")
+                       "recordings, cc-by-nc-4.0 for a release root, 'unknown' otherwise)")
+    build.add_argument("--species", type=_species, nargs="+", metavar="S", help="release root only: these species")
+    build.add_argument("--fish", type=_fish_id, nargs="+", metavar="ID", help="release root only: these fish (catfish_002 ...)")
+    build.add_argument("--video-scale", type=_video_scale, default=1.0, metavar="F",
+                       help="size of the dataset's videos relative to the raw ones, in (0, 1] (default 1; below 1 "
+                       "every video is re-encoded)")
 
     push = add_command(commands, "push", _push, "Upload a built dataset folder to the Hugging Face hub as one commit.")
     push.add_argument("dataset", type=Path, metavar="OUT_DATASET")

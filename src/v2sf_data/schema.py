@@ -44,7 +44,7 @@ ASSET_DIR = "assets"
 CARD_FILE = "README.md"
 BUILD_DIR = ".build"
 """The build's per-fish cache (extraction, BLM) inside a dataset folder; not part of the dataset, never pushed."""
-SCHEMA_VERSION = "1.0"
+SCHEMA_VERSION = "1.1"
 """Version of the dataset layout and columns; bumped on any change a reader would notice."""
 
 FISH, FRAMES, WINDOWS_CONFIG, ASSETS_CONFIG = "fish", "frames", "windows", "assets"
@@ -132,6 +132,23 @@ def _fish_id() -> Column:
     return Column("fish_id", Value("string"), "", "`<species>_<NNN>`, e.g. `catfish_002`")
 
 
+def provenance_columns() -> tuple[Column, ...]:
+    """The ``fish`` config's columns saying where a fish's numbers came from: scales and raw files."""
+    return (
+        Column("top_px_per_m", Value("float64"), "px/m", "top-view scale at the fish used by the extraction"),
+        Column("front_px_per_m", Value("float64"), "px/m", "front-view scale at the fish used by the extraction"),
+        Column("calibration_source", Value("string"), "", "where the scales came from (release table, recording.json, ...)"),
+        Column("calibration_flags", List(Value("string")), "", "caveats of the scales, e.g. `front_scale_estimated`"),
+        Column("raw_top_video", Value("string"), "", "the raw top video the rows came from (release: relative to its root)"),
+        Column("raw_top_sha256", Value("string"), "", "sha256 of that raw file"),
+        Column("raw_front_video", Value("string"), "", "the raw front video the rows came from"),
+        Column("raw_front_sha256", Value("string"), "", "sha256 of that raw file"),
+        Column("published_asset", Value("string"), "", "the release's own Isaac asset of the fish (`data/usd_assets/...`; null: none)"),
+        Column("reference_body_length_m", Value("float64"), "m",
+               "the reference release's own length (`fish_sizes.json`), a cross-check only (null: none)"),
+    )
+
+
 def fish_config(n_modes: int) -> Config:
     """The ``fish`` config of a dataset whose BLMs have ``n_modes`` modes."""
     return Config(FISH, "one row per individual fish", (
@@ -155,6 +172,7 @@ def fish_config(n_modes: int) -> Config:
         Column("swim_speed_bl_s", Value("float64"), "BL/s", "median speed over consecutive clean frames (null: none)"),
         Column("in_trajectory_following", Value("bool"), "", "one of the benchmark's Task 1 fish (two per species)"),
         Column("in_free_swimming", Value("bool"), "", "one of the benchmark's Task 2 fish (one per species)"),
+        *provenance_columns(),
     ))
 
 

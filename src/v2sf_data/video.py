@@ -9,7 +9,7 @@ so an interrupted write never leaves a file that looks finished.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -29,11 +29,21 @@ class EncoderSettings:
     """Constant rate factor (lower = better quality; about 18 is visually lossless)."""
     preset: str = "ultrafast"
     """x264 speed/compression trade-off."""
-    keyframe_interval_s: float = 1.0
-    """A keyframe every second: readers can sample the video cheaply (background estimation)."""
+    keyframe_interval_s: float | None = 1.0
+    """A keyframe every second: readers can sample the video cheaply (background estimation) and
+    seek in it. None: a single keyframe at t = 0 and no scene-cut keyframes (as the public
+    release's raw videos are)."""
+
+    def x264_params(self, fps: float) -> str:
+        """The ``x264-params`` option string at ``fps`` frames per second."""
+        if self.keyframe_interval_s is None:
+            return "bframes=0:threads=1:keyint=infinite:scenecut=0"
+        return f"bframes=0:threads=1:keyint={max(1, round(fps * self.keyframe_interval_s))}"
 
 
 DEFAULT_ENCODER = EncoderSettings()
+SINGLE_KEYFRAME = EncoderSettings(keyframe_interval_s=None)
+"""The encoding of the public release's raw videos: one keyframe at t = 0 (seeking is O(n))."""
 
 
 class VideoWriter:
@@ -55,10 +65,11 @@ class VideoWriter:
         self._stream = self._container.add_stream("libx264", rate=rate)
         self._stream.width, self._stream.height, self._stream.pix_fmt = self.width, self.height, "yuv420p"
         self._stream.time_base = 1 / rate
+        self._frame_time_base = Fraction(1) / rate
         self._stream.options = {
             "crf": str(encoder.crf),
             "preset": encoder.preset,
-            "x264-params": f"bframes=0:threads=1:keyint={max(1, round(fps * encoder.keyframe_interval_s))}",
+            "x264-params": encoder.x264_params(fps),
         }
         self.frames_written = 0
 
@@ -68,9 +79,16 @@ class VideoWriter:
             raise ValueError(
                 f"frame must be uint8 of shape {(self.height, self.width, 3)}, got {frame.dtype} {frame.shape}"
             )
-        video_frame = av.VideoFrame.from_ndarray(frame, format="rgb24")
-        video_frame.pts = self.frames_written
-        self._container.mux(self._stream.encode(video_frame))
+        self.write_frame(av.VideoFrame.from_ndarray(frame, format="rgb24"))
+
+    def write_frame(self, frame: av.VideoFrame) -> None:
+        """Append one decoded frame as it came from a decoder (re-encoding without a copy to numpy);
+        it is scaled to this writer's size and converted to yuv420p when it differs."""
+        if (frame.width, frame.height, frame.format.name) != (self.width, self.height, "yuv420p"):
+            frame = frame.reformat(width=self.width, height=self.height, format="yuv420p")
+        frame.pts = self.frames_written
+        frame.time_base = self._frame_time_base
+        self._container.mux(self._stream.encode(frame))
         self.frames_written += 1
 
     def __enter__(self) -> VideoWriter:
@@ -138,6 +156,20 @@ def video_info(path: str | os.PathLike) -> VideoInfo:
                          int(stream.frames or 0))
 
 
+def probe_decodable(path: str | os.PathLike) -> None:
+    """Decode the first frame of ``path`` (cheap: it is a keyframe); :class:`VideoError` naming the file
+    and its codec when PyAV cannot decode it."""
+    with _open(path) as container:
+        stream = container.streams.video[0]
+        try:
+            for _ in container.decode(stream):
+                return
+        except av.error.FFmpegError as exc:
+            raise VideoError(f"{path}: cannot decode its first frame (codec {stream.codec_context.name!r}: {exc}); "
+                             "re-encode it to H.264 or install a PyAV whose FFmpeg decodes it") from None
+    raise VideoError(f"{path}: the video stream holds no decodable frame (codec {stream.codec_context.name!r})")
+
+
 _PLANAR_LUMA = {"yuv420p", "yuvj420p", "yuv422p", "yuvj422p", "yuv444p", "yuvj444p", "nv12", "gray"}
 
 
@@ -157,10 +189,13 @@ class FrameReader:
     the length. A decoding error after the first frame (a truncated file) ends the
     iteration instead of raising; ``error`` then says what happened and ``frames_read``
     how far it got. Times are the frames' timestamps relative to the first frame.
+    ``on_decoded`` sees every decoded ``av.VideoFrame`` first (e.g. :meth:`VideoWriter.write_frame`
+    re-encoding the video in the same decode).
     """
 
-    def __init__(self, path: str | os.PathLike, luma: bool = False) -> None:
-        self.path, self.luma = Path(path), luma
+    def __init__(self, path: str | os.PathLike, luma: bool = False,
+                 on_decoded: Callable[[av.VideoFrame], None] | None = None) -> None:
+        self.path, self.luma, self.on_decoded = Path(path), luma, on_decoded
         self.error: str | None = None
         self.frames_read = 0
 
@@ -188,7 +223,42 @@ class FrameReader:
                     start = frame.pts if start is None else start
                     t = float((frame.pts - start) * stream.time_base)
                 self.frames_read += 1
+                if self.on_decoded is not None:
+                    self.on_decoded(frame)
                 yield t, _luma(frame) if self.luma else frame.to_ndarray(format="rgb24")
+
+
+def copy_size(width: int, height: int, scale: float) -> tuple[int, int]:
+    """The even frame size of a copy of a ``width`` x ``height`` video at ``scale`` (yuv420p needs even sizes)."""
+    if not 0 < scale <= 1:
+        raise ValueError(f"a copy's scale must be in (0, 1], got {scale}")
+    return tuple(max(2, 2 * round(size * scale / 2)) for size in (width, height))
+
+
+def seekable_writer(source: str | os.PathLike, target: str | os.PathLike, scale: float = 1.0,
+                    encoder: EncoderSettings = DEFAULT_ENCODER) -> VideoWriter:
+    """A :class:`VideoWriter` for a seekable copy of ``source`` (its rate, ``scale`` x its size, a
+    keyframe every ``encoder.keyframe_interval_s``): feed it the decoded frames with ``write_frame``."""
+    info = video_info(source)
+    Path(target).parent.mkdir(parents=True, exist_ok=True)
+    return VideoWriter(target, *copy_size(info.width, info.height, scale), info.fps, encoder)
+
+
+def reencode_video(source: str | os.PathLike, target: str | os.PathLike, scale: float = 1.0,
+                        encoder: EncoderSettings = DEFAULT_ENCODER) -> int:
+    """Re-encode ``source`` into ``target`` (``scale`` x its size, ``encoder``'s keyframes) in one decode; returns the frames written."""
+    with seekable_writer(source, target, scale, encoder) as writer:
+        reader = FrameReader(source, luma=True, on_decoded=writer.write_frame)
+        for _ in reader:
+            pass
+    return writer.frames_written
+
+
+def is_seekable(info: VideoInfo, max_keyframe_interval_s: float = 2.0) -> bool:
+    """H.264 with keyframes at least every ``max_keyframe_interval_s`` (random access is cheap and rerun plays it)."""
+    if info.codec != "h264" or info.n_keyframes == 0 or info.fps <= 0:
+        return False
+    return info.n_frames / info.fps / info.n_keyframes <= max_keyframe_interval_s
 
 
 def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
@@ -196,18 +266,20 @@ def read_frames(path: str | os.PathLike) -> Iterator[tuple[float, np.ndarray]]:
     return iter(FrameReader(path))
 
 
-def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None = None) -> list[np.ndarray]:
+def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None = None,
+                first_frames: int | None = None) -> list[np.ndarray]:
     """About ``n_samples`` grey frames spread evenly over the video, for a background estimate.
 
     When there are at least ``n_samples // 2`` keyframes, only the chosen keyframes are
-    decoded (each decodes on its own; the other packets are only read); otherwise the whole
-    video is decoded once and every k-th frame kept. Memory: ``n_samples`` frames.
+    decoded (each decodes on its own; the other packets are only read); otherwise the video
+    is decoded once (only its ``first_frames`` frames, when given) and every k-th frame kept.
+    Memory: ``n_samples`` frames.
     """
     info = info or video_info(path)
     if info.n_frames == 0:
         raise VideoError(f"{path}: the video has no frames")
-    keyframes_only = info.n_keyframes >= max(n_samples // 2, 1)
-    count = info.n_keyframes if keyframes_only else info.n_frames
+    keyframes_only = first_frames is None and info.n_keyframes >= max(n_samples // 2, 1)
+    count = info.n_keyframes if keyframes_only else min(info.n_frames, first_frames or info.n_frames)
     wanted = set(np.linspace(0, count - 1, min(n_samples, count)).round().astype(int).tolist())
     samples = []
     with _open(path) as container:
@@ -223,6 +295,8 @@ def sample_luma(path: str | os.PathLike, n_samples: int, info: VideoInfo | None 
                 for index, frame in enumerate(container.decode(stream)):
                     if index in wanted:
                         samples.append(_luma(frame).copy())
+                    if index + 1 >= count:
+                        break
         except av.error.FFmpegError as exc:
             if not samples:
                 raise VideoError(f"{path}: cannot decode ({exc})") from None
@@ -276,6 +350,15 @@ class VideoFile:
 
     def frame(self, index: int) -> np.ndarray:
         """Frame ``index`` (0-based; negative counts from the end)."""
+        decoded = self._decoded(index)
+        return _luma(decoded).copy() if self.luma else decoded.to_ndarray(format="rgb24")
+
+    def colour_and_luma(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``index`` as RGB ``(H, W, 3) uint8`` and grey levels ``(H, W) uint8`` from one decode."""
+        decoded = self._decoded(index)
+        return decoded.to_ndarray(format="rgb24"), _luma(decoded).copy()
+
+    def _decoded(self, index: int) -> av.VideoFrame:
         if not -len(self) <= index < len(self):
             raise IndexError(f"{self.path}: frame {index} out of range, the video has {len(self)} frames")
         index %= len(self)
@@ -292,7 +375,7 @@ class VideoFile:
                     if decoded.pts != target:
                         break
                     self._last = index
-                    return _luma(decoded).copy() if self.luma else decoded.to_ndarray(format="rgb24")
+                    return decoded
         except av.error.FFmpegError as exc:
             raise VideoError(f"{self.path}: cannot decode frame {index} ({exc})") from None
         raise VideoError(f"{self.path}: frame {index} (pts {target}) is listed but could not be decoded")

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import loaders
 from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
-from v2sf_data.schema import BUILD_DIR, CARD_FILE
+from v2sf_data.schema import BUILD_DIR, CARD_FILE, SCHEMA_VERSION
 from v2sf_data.video import read_frames
 
 
@@ -123,7 +123,7 @@ def test_a_newer_layout_is_refused(tiny_dataset, tmp_path):
     copy = tmp_path / "newer"
     shutil.copytree(tiny_dataset, copy, ignore=shutil.ignore_patterns(BUILD_DIR))
     card = copy / CARD_FILE
-    card.write_text(card.read_text().replace("schema_version: '1.0'", "schema_version: '2.0'"))
+    card.write_text(card.read_text().replace(f"schema_version: '{SCHEMA_VERSION}'", "schema_version: '2.0'"))
     with pytest.raises(ValueError, match="layout version '2.0'"):
         loaders.load("fish", source=copy)
 

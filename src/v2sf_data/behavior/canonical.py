@@ -150,11 +150,16 @@ def crop_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, canonic
 
 
 def crop_frames(video: str | os.PathLike, camera: Camera, tank: Tank, chosen: list[CanonicalFrame],
-                preset: SegmentationPreset = DEFAULT_SEGMENTATION, faint: FaintPreset | None = None) -> list[Crop]:
-    """:func:`crop_canonical` of each frame of ``chosen``, against one median background (luma, as tracking)."""
-    background = Background.from_frames(sample_luma(video, preset.background_samples), view_mask(camera, tank), preset)
-    with VideoFile(video) as colour, VideoFile(video, luma=True) as grey:
-        images = [(colour.frame(canonical.index), grey.frame(canonical.index)) for canonical in chosen]
+                preset: SegmentationPreset = DEFAULT_SEGMENTATION, faint: FaintPreset | None = None,
+                background: Background | None = None) -> list[Crop]:
+    """:func:`crop_canonical` of each frame of ``chosen``, against one median background (luma, as
+    tracking; ``background``, e.g. the tracker's own, saves sampling the video again)."""
+    if background is None:
+        background = Background.from_frames(sample_luma(video, preset.background_samples), view_mask(camera, tank), preset)
+    with VideoFile(video) as reader:
+        images = [reader.colour_and_luma(canonical.index) for canonical in sorted(chosen, key=lambda c: c.index)]
+        by_index = {canonical.index: image for canonical, image in zip(sorted(chosen, key=lambda c: c.index), images)}
+        images = [by_index[canonical.index] for canonical in chosen]
     return [_crop(pair, background, canonical, video, preset, faint or FaintPreset()) for pair, canonical in zip(images, chosen)]
 
 
@@ -214,7 +219,7 @@ def scored_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, top: 
         frames = frames[:1]  # the rule's best frame: no other crop needed
     if not frames:
         return None
-    crops = crop_frames(video, camera, tank, frames, segmentation)
+    crops = crop_frames(video, camera, tank, frames, segmentation, background=front.background)
     scores = scorer.score([Candidate(frame, crop, mask) for frame, crop, mask, _ in crops])
     if len(scores) != len(crops):
         raise ScorerError(f"scorer {scorer.name!r} gave {len(scores)} scores for {len(crops)} candidates")

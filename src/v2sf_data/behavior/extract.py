@@ -10,8 +10,9 @@ midlines into metres in the tank frame, measure the body length, grade every fra
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
@@ -36,7 +37,7 @@ from v2sf_data.locomotion import dominant_frequency, swim_speed
 from v2sf_data.midline import curvature_at_stations, midline_heading
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
-from v2sf_data.video import video_info
+from v2sf_data.video import seekable_writer, video_info
 
 
 @dataclass(frozen=True)
@@ -96,16 +97,26 @@ class Extraction:
 
 
 def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = DEFAULT_EXTRACTION,
-                      on_frame: Callable[[], None] | None = None, scorer: FrameScorer | None = None) -> Extraction:
+                      on_frame: Callable[[], None] | None = None, scorer: FrameScorer | None = None,
+                      copies: Mapping[str, Path] | None = None, copy_scale: float = 1.0) -> Extraction:
     """Behaviour of the fish in the recording folder ``directory`` (``recording.json``, ``top.mp4``,
     ``front.mp4``). ``on_frame`` is called once per decoded video frame (both views); ``scorer``
     chooses the canonical frame among the geometric rule's candidates (default: the rule itself;
-    a :class:`~v2sf_data.behavior.frame_scorers.ScorerError` from it stops the extraction)."""
+    a :class:`~v2sf_data.behavior.frame_scorers.ScorerError` from it stops the extraction).
+    ``copies`` (view name -> path) re-encodes those views into seekable H.264 copies (a keyframe
+    every second, :data:`~v2sf_data.video.DEFAULT_ENCODER`) at ``copy_scale`` x their size in
+    the same decode that tracks the fish; a full-size front copy also serves the canonical crop."""
     directory = Path(directory)
     info = RecordingInfo.load(directory)
-    top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation, on_frame=on_frame)
-    front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
-                       on_frame=on_frame)
+    copies = dict(copies or {})
+    with ExitStack() as stack:
+        writers = {view: stack.enter_context(seekable_writer(directory / name, copies[view], copy_scale))
+                   for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)) if view in copies}
+        top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation,
+                         on_frame=on_frame, on_decoded=writers["top"].write_frame if "top" in writers else None)
+        front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
+                           on_frame=on_frame, on_decoded=writers["front"].write_frame if "front" in writers else None)
+    front_frames = copies["front"] if "front" in copies and copy_scale == 1.0 else directory / FRONT_VIDEO
     extraction = _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
                           front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
     warnings, profiles, canonical = [], None, None
@@ -113,7 +124,7 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
         profiles = measure_profiles(top, front, extraction.summary.body_length_m, info.sync_offset_s, preset.profiles)
     except ValueError as exc:
         warnings.append(f"no body profiles: {exc}")
-    canonical = scored_canonical(directory / FRONT_VIDEO, info.cameras["front"], info.tank, top, front, info.sync_offset_s,
+    canonical = scored_canonical(front_frames, info.cameras["front"], info.tank, top, front, info.sync_offset_s,
                                  scorer, preset.canonical, preset.segmentation)
     if canonical is None:
         warnings.append("no canonical frame: the fish is never seen whole and side-on in the front view")
@@ -353,22 +364,26 @@ def is_extracted(out_dir: str | os.PathLike) -> bool:
     return (Path(out_dir) / SUMMARY_FILE).is_file() and (Path(out_dir) / BEHAVIOR_FILE).is_file()
 
 
-def _extract_into(recording: Path, out_dir: Path) -> Summary:
-    extraction = extract_recording(recording)
+def _extract_into(recording: Path, out_dir: Path, copies: Mapping[str, Path] | None = None,
+                  copy_scale: float = 1.0) -> Summary:
+    extraction = extract_recording(recording, copies=copies, copy_scale=copy_scale)
     save_extraction(extraction, out_dir)
     return extraction.summary
 
 
 def extract_recordings(todo: dict[Path, Path], workers: int | None = None, progress: bool = True,
-                       on_done: Callable[[Summary], None] | None = None) -> list[str]:
+                       on_done: Callable[[Summary], None] | None = None,
+                       copies: Mapping[Path, Mapping[str, Path]] | None = None, copy_scale: float = 1.0) -> list[str]:
     """Extract each recording ``todo[recording] -> out_dir``, ``workers`` processes at a time
     (default: all cores). One broken recording does not stop the others: returns one
-    ``"<recording>: <reason>"`` per failure. ``on_done`` sees each finished fish's summary."""
+    ``"<recording>: <reason>"`` per failure. ``on_done`` sees each finished fish's summary.
+    ``copies[recording]`` asks for seekable copies of its views (see :func:`extract_recording`)."""
+    copies = copies or {}
     failures = []
     workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar, \
             ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_extract_into, recording, out_dir): recording for recording, out_dir in todo.items()}
+        futures = {pool.submit(_extract_into, recording, out_dir, copies.get(recording), copy_scale): recording for recording, out_dir in todo.items()}
         for future in as_completed(futures):
             try:
                 summary = future.result()

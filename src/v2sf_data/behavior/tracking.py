@@ -1,7 +1,8 @@
 """Tracking the fish through one view: silhouette and midline in every video frame.
 
 One streaming pass over the video (plus a cheap pass over its keyframes for the median
-background); memory holds one frame and the per-frame measurements, never the video.
+background; a video without keyframes gets a running background in the same pass,
+:mod:`streaming`); memory holds a few frames and the per-frame measurements, never the video.
 The same tracker serves the top view (midline, path, curvature) and the front view (the
 side silhouette's length for the body length).
 """
@@ -12,10 +13,12 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
+import av
 import numpy as np
 
 from v2sf_data.behavior.contour_midline import N_MIDLINE_POINTS, midline_from_contour, orient
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, SegmentationPreset, find_fish, view_mask
+from v2sf_data.behavior.streaming import DEFAULT_STREAMING, StreamingPreset, lagged_backgrounds
 from v2sf_data.recording import Camera, Tank
 from v2sf_data.video import FrameReader, VideoError, sample_luma, video_info
 
@@ -50,6 +53,8 @@ class ViewTrack:
     n_frames_expected: int
     """Frames the container announces (a truncated file decodes fewer)."""
     decode_error: str | None
+    background: Background | None = None
+    """The background of the last frame (the empty view; re-used to crop frames of this view)."""
 
     @property
     def measured(self) -> np.ndarray:
@@ -63,8 +68,15 @@ class ViewTrack:
 
 def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
                preset: SegmentationPreset = DEFAULT_SEGMENTATION,
-               on_frame: Callable[[], None] | None = None) -> ViewTrack:
-    """Find the fish and its midline in every frame of the video at ``path`` seen by ``camera``."""
+               on_frame: Callable[[], None] | None = None,
+               on_decoded: Callable[[av.VideoFrame], None] | None = None,
+               streaming: StreamingPreset = DEFAULT_STREAMING) -> ViewTrack:
+    """Find the fish and its midline in every frame of the video at ``path`` seen by ``camera``.
+
+    A video with keyframes gets the median of keyframes as its background; one without them
+    (fewer than half of ``preset.background_samples``) a running one in the same decode
+    (:func:`~v2sf_data.behavior.streaming.lagged_backgrounds`). ``on_decoded`` sees every
+    decoded frame (e.g. to write a seekable copy in the same decode)."""
     info = video_info(path)
     if info.n_frames < MIN_VIDEO_FRAMES:
         raise VideoError(f"{path}: the video has {info.n_frames} frame(s); extraction needs at least {MIN_VIDEO_FRAMES} "
@@ -72,13 +84,21 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
     if (info.width, info.height) != (camera.width, camera.height):
         raise ValueError(f"{path}: video is {info.width}x{info.height} px but its camera '{camera.name}' is "
                          f"calibrated for {camera.width}x{camera.height}; the calibration does not belong to this video")
-    background = Background.from_frames(sample_luma(path, preset.background_samples, info), view_mask(camera, tank), preset)
+    mask = view_mask(camera, tank)
+    reader = FrameReader(path, luma=True, on_decoded=on_decoded)
+    if info.n_keyframes >= max(preset.background_samples // 2, 1):
+        fixed = Background.from_frames(sample_luma(path, preset.background_samples, info), mask, preset)
+        frames = ((t, frame, fixed) for t, frame in reader)
+    else:
+        fps = info.fps or 30.0
+        initial = sample_luma(path, preset.background_samples, info, first_frames=int(round(streaming.warmup_s * fps)))
+        frames = lagged_backgrounds(reader, mask, fps, initial, streaming, preset)
+    background = None
     times, found, degenerate, centroids, midlines, half_widths, areas = [], [], [], [], [], [], []
     previous_centroid = previous_head = None
     since_seen, length_px = 0, None
     recent_lengths: list[float] = []
-    reader = FrameReader(path, luma=True)
-    for t, frame in reader:
+    for t, frame, background in frames:
         blob = find_fish(frame, background, previous_centroid if since_seen <= HEAD_MEMORY_FRAMES else None,
                          length_px, preset)
         line = None
@@ -105,7 +125,7 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
             on_frame()
     track = ViewTrack(np.asarray(times), np.asarray(found), np.asarray(degenerate), np.asarray(centroids, float),
                       np.asarray(midlines, float), np.asarray(half_widths, float), np.asarray(areas, float),
-                      max(info.n_frames, info.n_frames_declared), reader.error)
+                      max(info.n_frames, info.n_frames_declared), reader.error, background)
     return _consistent_heads(_drop_fragments(track))
 
 

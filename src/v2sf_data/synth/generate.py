@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ from v2sf_data.recording import (FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VI
 from v2sf_data.synth import kinematics, render
 from v2sf_data.synth.species import BODY_PLANS, BodyPlan, draw_body_length
 from v2sf_data.synth.truth import Truth
-from v2sf_data.video import VideoWriter
+from v2sf_data.video import DEFAULT_ENCODER, SINGLE_KEYFRAME, EncoderSettings, VideoWriter
 
 GENERATOR_NAME = "v2sf-synth"
 GENERATOR_VERSION = "1.0"
@@ -49,10 +50,12 @@ class SynthSettings:
     scale: float = 1 / 3
     """Image scale of the paper's 2736 x 1824 cameras."""
     seed: int = 0
+    single_keyframe: bool = False
+    """Encode each video with one keyframe at t = 0, as the public release is (seeking is O(n))."""
 
     def requests(self, species: tuple[str, ...] = SPECIES) -> list[SynthRequest]:
         """One request per fish, species by species, fish numbers from 1."""
-        return [SynthRequest(name, number, self.seconds, self.scale, self.seed)
+        return [SynthRequest(name, number, self.seconds, self.scale, self.seed, self.single_keyframe)
                 for name in species for number in range(1, self.fish_per_species + 1)]
 
 
@@ -69,6 +72,7 @@ class SynthRequest:
     seconds: float
     scale: float
     seed: int
+    single_keyframe: bool = False
 
 
 def fish_seed(request: SynthRequest) -> list[int]:
@@ -108,7 +112,8 @@ def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER
 
     cameras = render.paper_cameras(plan, tank, request.scale)
     try:
-        _write_videos(partial, n_frames, plan, fish, swim, tank, cameras, request.scale, markings_rng, scene_rng)
+        _write_videos(partial, n_frames, plan, fish, swim, tank, cameras, request.scale, markings_rng, scene_rng,
+                      SINGLE_KEYFRAME if request.single_keyframe else DEFAULT_ENCODER)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise
@@ -131,22 +136,28 @@ def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER
 
 
 def synthesize_set(out: str | os.PathLike, settings: SynthSettings, species: tuple[str, ...] = SPECIES,
-                   workers: int | None = None, progress: bool = True) -> list[Path]:
+                   workers: int | None = None, progress: bool = True,
+                   make: Callable[[Path, SynthRequest], Path] | None = None,
+                   done: Callable[[Path, SynthRequest], bool] | None = None) -> list[Path]:
     """Make every recording of ``settings`` under ``out`` (finished ones are kept), ``workers``
-    processes at a time (default: all cores); returns the recording folders in request order."""
+    processes at a time (default: all cores); returns the recording folders in request order.
+    ``make(out, request)`` / ``done(out, request)`` replace :func:`synthesize` and the completion
+    check for another layout (:mod:`v2sf_data.synth.release`)."""
     out = Path(out)
+    make = make or synthesize
+    done = done or (lambda root, request: is_complete(recording_dir(root, request)))
     requests = settings.requests(tuple(species))
-    todo = [request for request in requests if not is_complete(recording_dir(out, request))]
+    todo = [request for request in requests if not done(out, request)]
     workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
     with tqdm(total=len(todo), unit="fish", desc="synth", disable=not progress) as bar:
         if workers == 1:
             for request in todo:
                 bar.set_postfix_str(recording_dir(out, request).name)
-                synthesize(out, request)
+                make(out, request)
                 bar.update()
         else:
             with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                for future in as_completed([pool.submit(synthesize, out, request) for request in todo]):
+                for future in as_completed([pool.submit(make, out, request) for request in todo]):
                     bar.set_postfix_str(future.result().name)
                     bar.update()
     return [recording_dir(out, request) for request in requests]
@@ -154,7 +165,7 @@ def synthesize_set(out: str | os.PathLike, settings: SynthSettings, species: tup
 
 def _write_videos(folder: Path, n_frames: int, plan: BodyPlan, fish: kinematics.Individual, swim: kinematics.Swim, tank: Tank,
                   cameras: dict[str, Camera], scale: float, markings_rng: np.random.Generator,
-                  scene_rng: np.random.Generator) -> None:
+                  scene_rng: np.random.Generator, encoder: EncoderSettings = DEFAULT_ENCODER) -> None:
     """Render and encode both views, frame by frame (memory independent of the length)."""
     markings = render.draw_markings(plan, markings_rng)
     particles = render.simulate_particles(n_frames, FPS, tank, scene_rng)
@@ -164,7 +175,7 @@ def _write_videos(folder: Path, n_frames: int, plan: BodyPlan, fish: kinematics.
     files = {"top": TOP_VIDEO, "front": FRONT_VIDEO}
     blur_px = render.DEFAULT_LOOK.defocus_px * scale
     with ExitStack() as stack:
-        writers = {name: stack.enter_context(VideoWriter(folder / files[name], camera.width, camera.height, FPS))
+        writers = {name: stack.enter_context(VideoWriter(folder / files[name], camera.width, camera.height, FPS, encoder))
                    for name, camera in cameras.items()}
         for frame in range(n_frames):
             rows = np.clip(frame * SUBSTEPS + np.array(EXPOSURE_SAMPLES), 0, len(swim.t) - 1)

@@ -1,0 +1,78 @@
+"""A background for videos without keyframes, in the same decode that tracks the fish.
+
+A median background needs frames spread over time. Where keyframes exist they are decoded
+on their own first (:func:`v2sf_data.video.sample_luma`); a single-keyframe video (the
+public release's) would need a whole extra decode for that. Instead only its first
+``warmup_s`` seconds are decoded for the first samples, and the tracker then reads frames
+through :func:`lagged_backgrounds`: it holds the last ``lag_s`` seconds of frames, samples
+one frame every ``sample_interval_s`` into the ring of ``background_samples`` (the oldest
+leaves), and hands each frame on, ``lag_s`` late, with the median of the ring at that
+moment (frames from up to ``background_samples x sample_interval_s`` seconds before to
+``lag_s`` after it). Memory: ``lag_s x fps + background_samples`` frames, whatever the
+video's length; decoding: ``1 + warmup_s / duration`` times the video.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, SegmentationPreset
+
+MIN_SAMPLES = 3
+"""A median background needs at least this many frames."""
+
+
+@dataclass(frozen=True)
+class StreamingPreset:
+    warmup_s: float = 10.0
+    """The first samples come from this many seconds at the start (decoded once more)."""
+    lag_s: float = 1.0
+    """How far ahead of the frame being tracked the decoder runs (s); sets the memory."""
+    sample_interval_s: float = 3.0
+    """Time between background samples after the first ``lag_s`` (s); with 9 samples the ring spans
+    27 s, so a fish resting for less than about half of that is not taken for the tank."""
+
+
+DEFAULT_STREAMING = StreamingPreset()
+
+
+def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndarray, fps: float,
+                       initial: list[np.ndarray], preset: StreamingPreset = DEFAULT_STREAMING,
+                       segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
+                       ) -> Iterator[tuple[float, np.ndarray, Background]]:
+    """``(t_s, frame (H, W) uint8, background)`` for every ``(t_s, frame)`` of ``frames``, in order,
+    each with the running median background of the samples around it (see the module), starting
+    from the ``initial`` samples ``[(H, W) uint8, ...]`` (those of the first ``warmup_s``).
+    Frames are copied (a decoder's planes are reused)."""
+    lag = max(1, int(round(preset.lag_s * fps)))
+    interval = max(1, int(round(preset.sample_interval_s * fps)))
+    n_samples = max(MIN_SAMPLES, segmentation.background_samples)
+    pending: deque[tuple[float, np.ndarray]] = deque()
+    samples: deque[np.ndarray] = deque(initial, maxlen=n_samples)
+    background, stale = None, True
+    for index, (t, frame) in enumerate(frames):
+        frame = np.array(frame, copy=True)
+        pending.append((t, frame))
+        if index > 0 and index % interval == 0 and index / fps > preset.warmup_s:
+            samples.append(frame)
+            stale = True
+        if len(pending) > lag:
+            if stale or background is None:
+                background, stale = Background.from_frames(list(samples), mask, segmentation), False
+            t_out, out = pending.popleft()
+            yield t_out, out, background
+    if not pending:
+        return
+    if len(samples) < MIN_SAMPLES:  # a video shorter than the lag: sample what there is
+        chosen = np.linspace(0, len(pending) - 1, min(n_samples, len(pending))).round().astype(int)
+        samples = deque((pending[i][1] for i in dict.fromkeys(chosen.tolist())), maxlen=n_samples)
+        stale = True
+    if stale or background is None:
+        background = Background.from_frames(list(samples), mask, segmentation)
+    while pending:
+        t_out, out = pending.popleft()
+        yield t_out, out, background

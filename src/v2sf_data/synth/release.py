@@ -1,0 +1,74 @@
+"""Synthetic fish in exactly the public release's layout (``v2sf-data synth --layout release``).
+
+``OUT/data/raw_videos/<species>/top<NNN>.mp4`` and ``front<NNN>.mp4`` at 32 fps with a single
+keyframe at t = 0, as the release's raw videos are, and a ``README.md`` at the root; the
+ground truth of each fish lies outside the release layout, in
+``OUT/synthetic_truth/<species>/<fish_id>/`` (``recording.json`` and ``truth.npz``), so
+allow patterns on ``data/`` never fetch it and the build never sees it. Scale 1 gives the
+release's full 2736 x 1824 resolution.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+
+from v2sf_data.contracts import SPECIES
+from v2sf_data.files import write_text_atomic
+from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO
+from v2sf_data.release import RAW_VIDEO_DIR, release_video_name
+from v2sf_data.schema import CARD_FILE
+from v2sf_data.synth.generate import SynthRequest, SynthSettings, is_complete, synthesize, synthesize_set
+
+TRUTH_DIR = "synthetic_truth"
+"""Where a release-shaped synthetic set keeps each fish's truth (not part of the release layout)."""
+_VIEWS = (("top", TOP_VIDEO), ("front", FRONT_VIDEO))
+
+
+def release_videos(out: Path, request: SynthRequest) -> dict[str, Path]:
+    """The two raw video paths of one synthetic fish in the release layout."""
+    folder = out / RAW_VIDEO_DIR / request.species
+    return {view: folder / release_video_name(view, request.number) for view, _ in _VIEWS}
+
+
+def truth_dir(out: Path, request: SynthRequest) -> Path:
+    """The folder holding the fish's ``recording.json`` and ``truth.npz``."""
+    return out / TRUTH_DIR / request.species / f"{request.species}_{request.number:03d}"
+
+
+def is_release_fish_complete(out: Path, request: SynthRequest) -> bool:
+    return is_complete(truth_dir(out, request)) and all(path.is_file() for path in release_videos(out, request).values())
+
+
+def synthesize_release_fish(out: Path, request: SynthRequest) -> Path:
+    """Make one fish (single keyframe) and move its videos to their release names; returns its truth folder."""
+    out = Path(out)
+    folder = synthesize(out / TRUTH_DIR, replace(request, single_keyframe=True))
+    for (view, name), target in zip(_VIEWS, release_videos(out, request).values()):
+        source = folder / name
+        if source.is_file():  # a fish made but not yet moved (an interrupted run) is moved now
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(source, target)
+    return folder
+
+
+def _readme(settings: SynthSettings) -> str:
+    return (
+        "---\nlicense: cc-by-4.0\ntags:\n- synthetic\n- fish\n---\n\n"
+        "# Synthetic fish in the layout of the video2swimfish release\n\n"
+        f"Made by `v2sf-data synth --layout release` (seed {settings.seed}, {settings.seconds:g} s, scale "
+        f"{settings.scale:.3g} of 2736 x 1824, 32 fps, one keyframe per video). No real animal is shown. "
+        f"Raw videos: `{RAW_VIDEO_DIR}/<species>/top<NNN>.mp4`, `front<NNN>.mp4`; ground truth per fish: "
+        f"`{TRUTH_DIR}/<species>/<fish_id>/truth.npz`.\n")
+
+
+def synthesize_release(out: str | os.PathLike, settings: SynthSettings, species: tuple[str, ...] = SPECIES,
+                       workers: int | None = None, progress: bool = True) -> list[Path]:
+    """Make a release-shaped synthetic set under ``out`` (finished fish kept); returns the truth folders."""
+    out = Path(out)
+    folders = synthesize_set(out, settings, species, workers, progress,
+                             make=synthesize_release_fish, done=is_release_fish_complete)
+    if not (out / CARD_FILE).is_file():
+        write_text_atomic(out / CARD_FILE, _readme(settings))
+    return [truth_dir(out, request) for request in settings.requests(tuple(species))] if folders else []
