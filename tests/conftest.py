@@ -160,3 +160,19 @@ def chat_server():
     server = ChatServer()
     yield server
     server.close()
+
+
+@pytest.fixture(scope="session")
+def tiny_release(tiny_recordings, tmp_path_factory) -> Path:
+    """The tiny set's two bluegills in the public release's layout and encoding: ``README.md`` and
+    ``data/raw_videos/bluegill/{top,front}{001,003}.mp4`` (numbers not contiguous), one keyframe per video."""
+    from v2sf_data.release import RAW_VIDEO_DIR, release_video_name
+    from v2sf_data.video import SINGLE_KEYFRAME, reencode_video
+
+    root = tmp_path_factory.mktemp("tiny-release")
+    (root / "README.md").write_text("---\nlicense: cc-by-nc-4.0\n---\n# release-shaped test fixture\n")
+    for recording, number in zip([r for r in tiny_recordings if r.parent.name == "bluegill"], (1, 3)):
+        for view in ("top", "front"):
+            reencode_video(recording / f"{view}.mp4", root / RAW_VIDEO_DIR / "bluegill" / release_video_name(view, number),
+                           encoder=SINGLE_KEYFRAME)
+    return root

@@ -88,6 +88,7 @@ class VideoWriter:
             frame = frame.reformat(width=self.width, height=self.height, format="yuv420p")
         frame.pts = self.frames_written
         frame.time_base = self._frame_time_base
+        frame.pict_type = av.video.frame.PictureType.NONE  # the source's keyframes do not force this file's
         self._container.mux(self._stream.encode(frame))
         self.frames_written += 1
 
@@ -245,7 +246,7 @@ def seekable_writer(source: str | os.PathLike, target: str | os.PathLike, scale:
 
 
 def reencode_video(source: str | os.PathLike, target: str | os.PathLike, scale: float = 1.0,
-                        encoder: EncoderSettings = DEFAULT_ENCODER) -> int:
+                   encoder: EncoderSettings = DEFAULT_ENCODER) -> int:
     """Re-encode ``source`` into ``target`` (``scale`` x its size, ``encoder``'s keyframes) in one decode; returns the frames written."""
     with seekable_writer(source, target, scale, encoder) as writer:
         reader = FrameReader(source, luma=True, on_decoded=writer.write_frame)

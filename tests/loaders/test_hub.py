@@ -89,3 +89,61 @@ def test_not_a_repo_id_nor_a_folder():
         loaders.load("fish", source="no-slash-here")
     with pytest.raises(HubError, match=r"no dataset folder data/mistyped here; as a hub repo id: data/mistyped: offline"):
         loaders.load("fish", source="data/mistyped")
+
+
+def release_files(root):
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*") if p.is_file())
+
+
+def test_the_release_is_pulled_built_once_and_served_offline(tiny_release, tmp_path, monkeypatch):
+    """A hub cache laid out exactly like the release (raw videos only, plus bad input) -> tables."""
+    from v2sf_data.release import RAW_VIDEO_DIR
+
+    raw = tiny_release / RAW_VIDEO_DIR
+    release = tmp_path / "release"
+    shutil.copytree(tiny_release, release)
+    (release / RAW_VIDEO_DIR / "bluegill" / "top004.mp4").write_bytes((raw / "bluegill" / "top001.mp4").read_bytes())
+    (release / RAW_VIDEO_DIR / "carp").mkdir()
+    (release / RAW_VIDEO_DIR / "carp" / "top001.mp4").write_bytes(b"x")
+    (release / RAW_VIDEO_DIR / "bluegill" / "top007.mp4").write_bytes((raw / "bluegill" / "top001.mp4").read_bytes()[:5000])
+    (release / RAW_VIDEO_DIR / "bluegill" / "front007.mp4").write_bytes((raw / "bluegill" / "front001.mp4").read_bytes())
+    cache = Path(constants.HF_HUB_CACHE)
+    snapshot = cache_snapshot(cache, DEFAULT_REPO_ID, release, release_files(release))
+    monkeypatch.setenv("V2SF_HOME", str(tmp_path / "home"))
+    try:
+        with pytest.raises(HubError, match=r"offline \(HF_HUB_OFFLINE is set\)|missing data/raw_videos/catfish/top002\.mp4"):
+            loaders.pull(fish=["catfish_002"])
+        with pytest.raises(HubError, match=r"Cached: .*data/raw_videos/bluegill/front001\.mp4.*Wanted: .*catfish/front002\.mp4"):
+            loaders.pull(fish=["catfish_002"])
+        fish = loaders.load("fish", source="hub")  # the whole release, built into V2SF_HOME
+        rows = {row["fish_id"]: row for row in fish}
+        assert sorted(rows) == ["bluegill_001", "bluegill_003"]
+        row = rows["bluegill_003"]
+        assert row["raw_top_video"] == "data/raw_videos/bluegill/top003.mp4"
+        assert row["raw_top_sha256"] == hashlib.sha256((raw / "bluegill" / "top003.mp4").read_bytes()).hexdigest()
+        assert row["published_asset"] == "data/usd_assets/bluegill_fish003/K_final.usd"
+        assert row["calibration_source"].startswith("release table") and row["front_px_per_m"] > 0
+        root = Path(row["top_video"]["path"]).parents[3]
+        assert root.is_relative_to(tmp_path / "home" / "release") and snapshot.name in str(root)
+        card = (root / "README.md").read_text()
+        assert "license: cc-by-nc-4.0" in card and "## Raw sources" in card and "@misc{video2swimfish_dataset" in card
+        for problem in ("top004.mp4: no front004.mp4", "carp/: unknown species folder", "bluegill_007: "):
+            assert problem in card
+        with loaders.open_video(row["top_video"]) as video:  # the dataset's copy is seekable H.264
+            assert video.fps == 32.0 and len(video._keyframes) >= 6
+            first, late = video.frame(len(video) - 1), video.frame(3)
+            assert late.shape == first.shape and video.seeks <= 2
+        built = (root / "data" / "fish.parquet").stat().st_mtime_ns
+        assert loaders.dataset_root("hub") == root and (root / "data" / "fish.parquet").stat().st_mtime_ns == built
+    finally:
+        shutil.rmtree(snapshot.parent.parent)
+
+
+def test_release_patterns_fetch_only_the_selection():
+    assert loaders.release_patterns(fish=["brook_trout_011"]) == [
+        "README.md", "data/raw_videos/brook_trout/top011.mp4", "data/raw_videos/brook_trout/front011.mp4",
+        "data/raw_videos/brook_trout/fish_sizes.json"]
+    assert loaders.release_patterns(species=["catfish"])[1] == "data/raw_videos/catfish/*.mp4"
+    assert loaders.release_patterns() == ["README.md", "data/raw_videos/**"]
+    with pytest.raises(ValueError, match="unknown species 'cod'"):
+        loaders.pull_release(species=["cod"])
