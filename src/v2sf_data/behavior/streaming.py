@@ -47,7 +47,8 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     """``(t_s, frame (H, W) uint8, background)`` for every ``(t_s, frame)`` of ``frames``, in order,
     each with the running median background of the samples around it (see the module), starting
     from the ``initial`` samples ``[(H, W) uint8, ...]`` (those of the first ``warmup_s``).
-    Frames are copied (a decoder's planes are reused)."""
+    Frames are held, not copied: a decoded frame's buffer is reference-counted, so the decoder
+    never writes into one a frame still holds."""
     lag = max(1, int(round(preset.lag_s * fps)))
     interval = max(1, int(round(preset.sample_interval_s * fps)))
     n_samples = max(MIN_SAMPLES, segmentation.background_samples)
@@ -55,7 +56,6 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     samples: deque[np.ndarray] = deque(initial, maxlen=n_samples)
     background, stale = None, True
     for index, (t, frame) in enumerate(frames):
-        frame = np.array(frame, copy=True)
         pending.append((t, frame))
         if index > 0 and index % interval == 0 and index / fps > preset.warmup_s:
             samples.append(frame)

@@ -1,0 +1,211 @@
+"""A release-shaped pair (full resolution, one keyframe) through extraction: speed, memory, accuracy, seeking.
+
+    taskset -c 0 python benchmarks/bench_release.py RELEASE_ROOT --fish catfish_001 [--loop-to 150] [--work DIR]
+
+RELEASE_ROOT is a release-shaped synthetic set (``v2sf-data synth --layout release --scale 1``),
+whose truth lies in ``RELEASE_ROOT/synthetic_truth/``. Run it pinned to one core. In one run,
+each measurement in its own child process (so each peak RSS is its own):
+
+- decode-only: both views decoded to grey planes, nothing else;
+- tracking: ``track_fish`` on both views (the per-frame work, with the streaming background);
+- extraction: ``extract_recording`` of the staged pair (tracking with the streaming
+  background, body length, profiles, canonical frame), frames/s of both views and the ratio
+  to decode-only; then the same with the seekable copies written in the same decode (what
+  ``v2sf-data build`` does);
+- peak RSS of each;
+- accuracy against the truth (``benchmarks/extraction_accuracy.py``'s measures) on the pair;
+- ``open_video`` random access on the re-encoded copy (median, p95) and on the raw
+  single-keyframe video (a few reads);
+- ``--loop-to T``: the pair repeated (re-encoded with one keyframe) to ``T`` seconds, and
+  extraction speed and peak RSS measured again on it: memory must not grow with the length;
+- the full release's projected cost: measured seconds per fish x 120, per core and on N cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+import numpy as np  # noqa: E402
+
+RELEASE_FISH = 120
+KINDS = ("decode", "track", "extract", "extract+copies")
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def child(kind: str, recording: Path, out: Path) -> dict:
+    """One measurement in this process: ``decode``, ``track`` (both views' tracking alone), ``extract``
+    or ``extract+copies``."""
+    import cv2
+
+    from v2sf_data.behavior.extract import extract_recording
+    from v2sf_data.behavior.tracking import track_fish
+    from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
+    from v2sf_data.video import FrameReader
+
+    cv2.setNumThreads(1)
+    start = time.perf_counter()
+    if kind == "decode":
+        frames = sum(1 for name in (TOP_VIDEO, FRONT_VIDEO) for _ in FrameReader(recording / name, luma=True))
+    elif kind == "track":
+        info = RecordingInfo.load(recording)
+        frames = sum(len(track_fish(recording / name, info.cameras[view], info.tank).t_s)
+                     for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)))
+    else:
+        copies = {"top": out / "top.mp4", "front": out / "front.mp4"} if kind == "extract+copies" else None
+        extraction = extract_recording(recording, copies=copies)
+        frames = 2 * extraction.summary.video["frames_decoded"]
+    return {"kind": kind, "seconds": time.perf_counter() - start, "frames": frames, "peak_rss_mb": _peak_rss_mb()}
+
+
+def _run_child(kind: str, recording: Path, out: Path) -> dict:
+    result = subprocess.run([sys.executable, __file__, "--child", kind, str(recording), str(out)],
+                            capture_output=True, text=True, check=True)
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def _stage(root: Path, fish_id: str, work: Path) -> Path:
+    from v2sf_data.release import scan_release, stage_fish
+
+    (fish,) = [f for f in scan_release(root, fish=[fish_id]).fish]
+    return stage_fish(fish, root, work / "staged" / fish.fish_id)
+
+
+def _with_truth(recording: Path, truth_folder: Path, work: Path) -> Path:
+    """A copy of the staged recording that names the synthetic truth (for the accuracy measures)."""
+    from v2sf_data.recording import RecordingInfo
+
+    folder = work / "with-truth" / recording.name
+    if folder.exists():
+        shutil.rmtree(folder)
+    shutil.copytree(recording, folder, symlinks=True)
+    shutil.copyfile(truth_folder / "truth.npz", folder / "truth.npz")
+    replace(RecordingInfo.load(recording), truth="truth.npz").save(folder)
+    return folder
+
+
+def _looped(root: Path, fish_id: str, seconds: float, work: Path) -> Path:
+    """A release root holding ``fish_id``'s pair repeated to ``seconds``, re-encoded with one keyframe."""
+    from v2sf_data.contracts import parse_fish_id
+    from v2sf_data.release import RAW_VIDEO_DIR, release_video_name
+    from v2sf_data.video import SINGLE_KEYFRAME, FrameReader, seekable_writer, video_info
+
+    species, number = parse_fish_id(fish_id)
+    looped = work / f"looped-{seconds:g}s"
+    for view in ("top", "front"):
+        source = root / RAW_VIDEO_DIR / species / release_video_name(view, number)
+        target = looped / RAW_VIDEO_DIR / species / release_video_name(view, number)
+        if target.is_file():
+            continue
+        info = video_info(source)
+        wanted = int(round(seconds * info.fps))
+        with seekable_writer(source, target, 1.0, SINGLE_KEYFRAME) as writer:
+            while writer.frames_written < wanted:
+                for _ in FrameReader(source, luma=True, on_decoded=writer.write_frame):
+                    if writer.frames_written >= wanted:
+                        break
+    return looped
+
+
+def _random_access(path: Path, n_reads: int, seed: int = 0) -> dict:
+    from loaders import open_video
+
+    rng = np.random.default_rng(seed)
+    with open_video(path) as video:
+        indices = rng.integers(0, len(video), n_reads)
+        times = []
+        for index in indices:
+            start = time.perf_counter()
+            video.frame(int(index))
+            times.append(time.perf_counter() - start)
+        return {"n_reads": n_reads, "median_ms": 1e3 * float(np.median(times)),
+                "p95_ms": 1e3 * float(np.percentile(times, 95)), "frames": len(video)}
+
+
+def _accuracy(recording: Path) -> dict:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from extraction_accuracy import evaluate
+
+    return evaluate(recording)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("root", type=Path)
+    parser.add_argument("--fish", default="catfish_001")
+    parser.add_argument("--loop-to", type=float, default=None, metavar="T")
+    parser.add_argument("--work", type=Path, default=Path("data/bench/release-work"))
+    parser.add_argument("--reads", type=int, default=200)
+    parser.add_argument("--cores", type=int, nargs="+", default=[2, 16])
+    parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args(argv)
+    args.work.mkdir(parents=True, exist_ok=True)
+
+    report: dict = {"fish": args.fish}
+    lengths = [("original", args.root)]
+    if args.loop_to:
+        lengths.append((f"looped to {args.loop_to:g} s", _looped(args.root, args.fish, args.loop_to, args.work)))
+    for label, root in lengths:
+        recording = _stage(root, args.fish, args.work / label.replace(" ", "-"))
+        out = args.work / label.replace(" ", "-") / "copies"
+        out.mkdir(parents=True, exist_ok=True)
+        rows = {kind: _run_child(kind, recording, out) for kind in KINDS}
+        from v2sf_data.video import video_info
+
+        info = video_info(recording / "top.mp4")
+        rows["video"] = {"seconds": info.n_frames / info.fps, "width": info.width, "height": info.height,
+                         "n_keyframes": info.n_keyframes, "codec": info.codec}
+        for kind in KINDS[1:]:
+            rows[kind]["ratio_to_decode"] = ((rows[kind]["frames"] / rows[kind]["seconds"]) /
+                                             (rows["decode"]["frames"] / rows["decode"]["seconds"]))
+        report[label] = rows
+        print(f"{label}: {info.width}x{info.height}, {rows['video']['seconds']:.0f} s, {info.n_keyframes} keyframe(s), {info.codec}")
+        for kind in KINDS:
+            row = rows[kind]
+            ratio = f", {row['ratio_to_decode']:.2f}x decode-only" if "ratio_to_decode" in row else ""
+            print(f"  {kind:15s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s){ratio}, "
+                  f"peak RSS {row['peak_rss_mb']:.0f} MB")
+        if label == "original":
+            report["open_video"] = {"reencoded": _random_access(out / "top.mp4", args.reads),
+                                    "raw": _random_access(recording / "top.mp4", 5)}
+            for name, row in report["open_video"].items():
+                print(f"  open_video random frame ({name}): median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms "
+                      f"({row['n_reads']} reads of {row['frames']} frames)")
+            if not args.skip_accuracy:
+                from v2sf_data.contracts import parse_fish_id
+                from v2sf_data.synth.release import TRUTH_DIR
+
+                species, _ = parse_fish_id(args.fish)
+                accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
+                report["accuracy"] = accuracy
+                print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
+    longest = report[lengths[-1][0]]
+    per_fish_s = longest["extract+copies"]["seconds"] * (150.0 / longest["video"]["seconds"])
+    report["projection"] = {"per_fish_s_at_150s": per_fish_s, "per_core_h": per_fish_s * RELEASE_FISH / 3600,
+                            **{f"on_{n}_cores_h": per_fish_s * RELEASE_FISH / 3600 / n for n in args.cores}}
+    print(f"projected: {per_fish_s:.0f} s per 150 s fish (extraction + seekable copies, one core) x {RELEASE_FISH} = "
+          f"{report['projection']['per_core_h']:.1f} core-hours; "
+          + ", ".join(f"{report['projection'][f'on_{n}_cores_h']:.1f} h on {n} cores" for n in args.cores))
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--child":
+        print(json.dumps(child(sys.argv[2], Path(sys.argv[3]), Path(sys.argv[4]))))
+        raise SystemExit(0)
+    raise SystemExit(main())
