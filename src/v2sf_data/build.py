@@ -30,7 +30,7 @@ from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
-from v2sf_data.video import is_seekable, video_info, reencode_video
+from v2sf_data.video import VideoError, is_seekable, reencode_video, video_info
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
 from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
@@ -179,7 +179,11 @@ def _seekable_targets(recording: Path, info: RecordingInfo, out: Path, preset: B
     targets = {}
     for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)):
         source = recording / name
-        if source.is_file() and (preset.video_scale != 1.0 or not is_seekable(video_info(source))):
+        try:
+            seekable = is_seekable(video_info(source))
+        except VideoError:  # the extraction names it
+            continue
+        if preset.video_scale != 1.0 or not seekable:
             targets[view] = out / video_path(info.species, info.fish_id, name)
     return targets
 

@@ -32,9 +32,10 @@ class StreamingPreset:
     """The first samples come from this many seconds at the start (decoded once more)."""
     lag_s: float = 1.0
     """How far ahead of the frame being tracked the decoder runs (s); sets the memory."""
-    sample_interval_s: float = 3.0
-    """Time between background samples after the first ``lag_s`` (s); with 9 samples the ring spans
-    27 s, so a fish resting for less than about half of that is not taken for the tank."""
+    sample_interval_s: float = 6.0
+    """Time between background samples after the warm-up (s); with 9 samples the ring spans 54 s, so
+    a fish resting for less than about half of that is not taken for the tank. Each sample costs
+    a median of 9 frames (about 0.2 s at full resolution), 1 ms per frame at this interval."""
 
 
 DEFAULT_STREAMING = StreamingPreset()
