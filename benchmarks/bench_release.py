@@ -17,8 +17,10 @@ each measurement in its own child process (so each peak RSS is its own):
 - ``open_video`` random access on the re-encoded copy (median, p95) and on the raw
   single-keyframe video (a few reads);
 - ``--loop-to T``: the pair repeated (re-encoded with one keyframe) to ``T`` seconds, and
-  extraction speed and peak RSS measured again on it: memory must not grow with the length;
-- the full release's projected cost: measured seconds per fish x 120, per core and on N cores.
+  decode, tracking and extraction speed and peak RSS measured again on it: memory must not
+  grow with the length;
+- the full release's projected cost: the original pair's extraction with seekable copies (what
+  the build does per fish), scaled to 150 s, x 120, per core and on N cores (N fish at a time).
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ import numpy as np  # noqa: E402
 
 RELEASE_FISH = 120
 KINDS = ("decode", "track", "extract", "extract+copies")
+LONG_KINDS = KINDS[:3]
+"""On the looped (longer) pair: its speed and memory; the copies' cost is linear in the length."""
 
 
 def _peak_rss_mb() -> float:
@@ -162,18 +166,19 @@ def main(argv: list[str] | None = None) -> int:
         recording = _stage(root, args.fish, args.work / label.replace(" ", "-"))
         out = args.work / label.replace(" ", "-") / "copies"
         out.mkdir(parents=True, exist_ok=True)
-        rows = {kind: _run_child(kind, recording, out) for kind in KINDS}
+        kinds = KINDS if label == "original" else LONG_KINDS
+        rows = {kind: _run_child(kind, recording, out) for kind in kinds}
         from v2sf_data.video import video_info
 
         info = video_info(recording / "top.mp4")
         rows["video"] = {"seconds": info.n_frames / info.fps, "width": info.width, "height": info.height,
                          "n_keyframes": info.n_keyframes, "codec": info.codec}
-        for kind in KINDS[1:]:
+        for kind in kinds[1:]:
             rows[kind]["ratio_to_decode"] = ((rows[kind]["frames"] / rows[kind]["seconds"]) /
                                              (rows["decode"]["frames"] / rows["decode"]["seconds"]))
         report[label] = rows
         print(f"{label}: {info.width}x{info.height}, {rows['video']['seconds']:.0f} s, {info.n_keyframes} keyframe(s), {info.codec}")
-        for kind in KINDS:
+        for kind in kinds:
             row = rows[kind]
             ratio = f", {row['ratio_to_decode']:.2f}x decode-only" if "ratio_to_decode" in row else ""
             print(f"  {kind:15s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s){ratio}, "
@@ -192,8 +197,8 @@ def main(argv: list[str] | None = None) -> int:
                 accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
                 report["accuracy"] = accuracy
                 print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
-    longest = report[lengths[-1][0]]
-    per_fish_s = longest["extract+copies"]["seconds"] * (150.0 / longest["video"]["seconds"])
+    original = report["original"]
+    per_fish_s = original["extract+copies"]["seconds"] * (150.0 / original["video"]["seconds"])
     report["projection"] = {"per_fish_s_at_150s": per_fish_s, "per_core_h": per_fish_s * RELEASE_FISH / 3600,
                             **{f"on_{n}_cores_h": per_fish_s * RELEASE_FISH / 3600 / n for n in args.cores}}
     print(f"projected: {per_fish_s:.0f} s per 150 s fish (extraction + seekable copies, one core) x {RELEASE_FISH} = "

@@ -97,6 +97,7 @@ def test_staging_names_unreadable_videos_and_keeps_the_hashes(tiny_release, tmp_
     (raw / "front005.mp4").write_bytes((raw / "front001.mp4").read_bytes())
     (raw / "top006.mp4").write_bytes(b"not a video at all")
     (raw / "front006.mp4").write_bytes((raw / "front001.mp4").read_bytes())
+    (raw / "fish_sizes.json").write_text(json.dumps({"per_fish": {"003": {"length_m": 0.0712, "suspect": False}}}))
     folders, problems = stage_release(scan_release(root), tmp_path / "staged")
     assert [f.name for f in folders] == ["bluegill_001", "bluegill_003"]
     assert len(problems) == 2 and problems[0].startswith("bluegill_005: ") and "top005.mp4" in problems[0]
@@ -106,6 +107,8 @@ def test_staging_names_unreadable_videos_and_keeps_the_hashes(tiny_release, tmp_
     assert info.extra["release"]["top"]["sha256"] == sha256_file(raw / "top003.mp4")
     assert info.extra["release"]["top"]["n_keyframes"] == 1 and info.extra["release"]["top"]["codec"] == "h264"
     assert RESIZED in info.extra["calibration"]["flags"]
+    assert info.extra["release"]["reference_body_length_m"] == 0.0712  # a cross-check, never the length itself
+    assert RecordingInfo.load(folders[0]).extra["release"]["reference_body_length_m"] is None
 
 
 def test_cli_build_of_a_release_with_only_bad_input_names_each(tmp_path, capsys):
