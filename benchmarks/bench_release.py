@@ -154,12 +154,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reads", type=int, default=200)
     parser.add_argument("--cores", type=int, nargs="+", default=[2, 16])
     parser.add_argument("--skip-accuracy", action="store_true")
+    parser.add_argument("--only-looped", action="store_true", help="measure the looped pair alone (no projection)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
 
     report: dict = {"fish": args.fish}
-    lengths = [("original", args.root)]
+    lengths = [] if args.only_looped else [("original", args.root)]
     if args.loop_to:
         lengths.append((f"looped to {args.loop_to:g} s", _looped(args.root, args.fish, args.loop_to, args.work)))
     for label, root in lengths:
@@ -197,6 +198,10 @@ def main(argv: list[str] | None = None) -> int:
                 accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
                 report["accuracy"] = accuracy
                 print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
+    if args.only_looped:
+        if args.json:
+            args.json.write_text(json.dumps(report, indent=2))
+        return 0
     original = report["original"]
     per_fish_s = original["extract+copies"]["seconds"] * (150.0 / original["video"]["seconds"])
     report["projection"] = {"per_fish_s_at_150s": per_fish_s, "per_core_h": per_fish_s * RELEASE_FISH / 3600,

@@ -156,10 +156,9 @@ def crop_frames(video: str | os.PathLike, camera: Camera, tank: Tank, chosen: li
     tracking; ``background``, e.g. the tracker's own, saves sampling the video again)."""
     if background is None:
         background = Background.from_frames(sample_luma(video, preset.background_samples), view_mask(camera, tank), preset)
-    with VideoFile(video) as reader:
-        images = [reader.colour_and_luma(canonical.index) for canonical in sorted(chosen, key=lambda c: c.index)]
-        by_index = {canonical.index: image for canonical, image in zip(sorted(chosen, key=lambda c: c.index), images)}
-        images = [by_index[canonical.index] for canonical in chosen]
+    with VideoFile(video) as reader:  # in file order: one forward decode, however sparse the keyframes
+        decoded = {c.index: reader.colour_and_luma(c.index) for c in sorted(chosen, key=lambda c: c.index)}
+    images = [decoded[canonical.index] for canonical in chosen]
     return [_crop(pair, background, canonical, video, preset, faint or FaintPreset()) for pair, canonical in zip(images, chosen)]
 
 
