@@ -4,7 +4,8 @@
 
 RELEASE_ROOT is a release-shaped synthetic set (``v2sf-data synth --layout release --scale 1``),
 whose truth lies in ``RELEASE_ROOT/synthetic_truth/``. Run it pinned to one core. In one run,
-each measurement in its own child process (so each peak RSS is its own):
+each measurement in its own child process (so each peak RSS is its own), ``--repeats``
+rounds interleaved (frames/s: the fastest round; ratios: the median of each round's own):
 
 - decode-only: both views decoded to grey planes, nothing else;
 - tracking: ``track_fish`` on both views (the per-frame work, with the streaming background);
@@ -152,6 +153,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--loop-to", type=float, default=None, metavar="T")
     parser.add_argument("--work", type=Path, default=Path("data/bench/release-work"))
     parser.add_argument("--reads", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=1, help="interleaved rounds of the measurements (fastest of each "
+                        "kind shown; ratios: median of the rounds' own)")
     parser.add_argument("--cores", type=int, nargs="+", default=[2, 16])
     parser.add_argument("--skip-accuracy", action="store_true")
     parser.add_argument("--only-looped", action="store_true", help="measure the looped pair alone (no projection)")
@@ -168,15 +171,15 @@ def main(argv: list[str] | None = None) -> int:
         out = args.work / label.replace(" ", "-") / "copies"
         out.mkdir(parents=True, exist_ok=True)
         kinds = KINDS if label == "original" else LONG_KINDS
-        rows = {kind: _run_child(kind, recording, out) for kind in kinds}
+        rounds = [{kind: _run_child(kind, recording, out) for kind in kinds} for _ in range(args.repeats)]
+        rows = {kind: min((r[kind] for r in rounds), key=lambda row: row["seconds"]) for kind in kinds}
         from v2sf_data.video import video_info
 
         info = video_info(recording / "top.mp4")
         rows["video"] = {"seconds": info.n_frames / info.fps, "width": info.width, "height": info.height,
                          "n_keyframes": info.n_keyframes, "codec": info.codec}
-        for kind in kinds[1:]:
-            rows[kind]["ratio_to_decode"] = ((rows[kind]["frames"] / rows[kind]["seconds"]) /
-                                             (rows["decode"]["frames"] / rows["decode"]["seconds"]))
+        for kind in kinds[1:]:  # the median of the per-round ratios (each round's children run back to back)
+            rows[kind]["ratio_to_decode"] = float(np.median([r["decode"]["seconds"] / r[kind]["seconds"] for r in rounds]))
         report[label] = rows
         print(f"{label}: {info.width}x{info.height}, {rows['video']['seconds']:.0f} s, {info.n_keyframes} keyframe(s), {info.codec}")
         for kind in kinds:
