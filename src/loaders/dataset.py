@@ -6,7 +6,8 @@ synthetic set, built once into ``V2SF_HOME``). Video columns come back with abso
 paths, ready for :func:`loaders.open_video`.
 
 How a folder is read: the configs and their files come from the card's YAML (``configs``)
-when it lists them, else from ``data/<config>.parquet``; the ``video2swimfish`` block of
+when it lists them, else from ``data/<config>.parquet``, and are read by absolute path
+with the ``parquet`` builder (features from each file's own metadata); the ``video2swimfish`` block of
 the card says which layout version built it. A folder without that block (a dataset not
 made by ``v2sf-data build``, such as the real release if its layout differs) is read the
 same way with a warning; a config it lacks is an error listing those it has.
@@ -65,9 +66,9 @@ def _check_folder(path: Path) -> Path:
     return path
 
 
-def _config_files(root: Path) -> tuple[dict[str, list[str]], bool]:
-    """Each config's data files (relative to ``root``), and whether the card listed them
-    (else they are the default layout's ``data/<config>.parquet``)."""
+def _config_files(root: Path) -> dict[str, list[str]]:
+    """Each config's data files (relative to ``root``): as the card lists them, else the default
+    layout's ``data/<config>.parquet``."""
     metadata = card_metadata((root / CARD_FILE).read_text())
     facts = metadata.get(CARD_KEY)
     if facts is None:
@@ -81,9 +82,9 @@ def _config_files(root: Path) -> tuple[dict[str, list[str]], bool]:
         paths = [entry["path"] for entry in config.get("data_files", []) if isinstance(entry, dict)]
         listed[config["config_name"]] = [path for entry in paths for path in ([entry] if isinstance(entry, str) else entry)]
     if listed:
-        return listed, True
+        return listed
     return {name: [f"{DATA_DIR}/{name}.parquet"] for name in CONFIG_NAMES
-            if (root / DATA_DIR / f"{name}.parquet").is_file()}, False
+            if (root / DATA_DIR / f"{name}.parquet").is_file()}
 
 
 def _resolve_paths(dataset: datasets.Dataset, root: Path, config: str) -> datasets.Dataset:
@@ -106,7 +107,7 @@ def _resolve_paths(dataset: datasets.Dataset, root: Path, config: str) -> datase
 def load(config: str, source: str | os.PathLike | None = None, split: str = "train") -> datasets.Dataset:
     """The ``config`` table (``fish``, ``frames``, ``windows``, ``assets``) of ``source`` as a ``datasets.Dataset``."""
     root = dataset_root(source)
-    files, from_card = _config_files(root)
+    files = _config_files(root)
     if config not in files:
         hint = "" if files else (
             " (no YAML configs and no data/<config>.parquet: a folder of raw files, such as the public release's "
@@ -120,10 +121,10 @@ def load(config: str, source: str | os.PathLike | None = None, split: str = "tra
             pq.read_metadata(path)
         except Exception as exc:  # pyarrow raises several kinds for a damaged file  # noqa: BLE001
             raise ValueError(f"{path}: not a readable Parquet file ({exc}); rebuild the dataset or pull it again") from None
-    if from_card:
-        dataset = datasets.load_dataset(str(root), config, split=split)
-    else:
-        dataset = datasets.load_dataset("parquet", data_files={split: [str(root / f) for f in files[config]]}, split=split)
+    # The files by absolute path: `load_dataset(folder, config)` keys its cache on the folder's name and
+    # the card's relative file names only, so two dataset folders of one name (every build's `dataset`)
+    # would be served each other's rows. The features come from each Parquet file's own metadata.
+    dataset = datasets.load_dataset("parquet", data_files={split: [str(root / f) for f in files[config]]}, split=split)
     return _resolve_paths(dataset, root, config)
 
 

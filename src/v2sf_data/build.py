@@ -30,11 +30,11 @@ from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
-from v2sf_data.video import VideoError, is_seekable, reencode_video, video_info
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
 from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
                               dataset_configs, video_path)
+from v2sf_data.video import VideoError, is_seekable, reencode_video, video_info
 
 STAGE_GROUP = "video2swimfish.build_stages"
 """Entry points of stages other packages add to the build, each filling the config of its name:
@@ -304,7 +304,6 @@ def _window_columns(fish: list[_Fish]) -> dict[str, list]:
 def is_built(out: str | os.PathLike) -> bool:
     """``out`` is a finished dataset folder (its card is written last)."""
     return (Path(out) / CARD_FILE).is_file()
-
 
 
 RELEASE_LICENSE = "cc-by-nc-4.0"

@@ -98,6 +98,7 @@ def release_files(root):
 def test_the_release_is_pulled_built_once_and_served_offline(tiny_release, tmp_path, monkeypatch):
     """A hub cache laid out exactly like the release (raw videos only, plus bad input) -> tables."""
     from v2sf_data.release import RAW_VIDEO_DIR
+    from v2sf_data.video import video_info
 
     raw = tiny_release / RAW_VIDEO_DIR
     release = tmp_path / "release"
@@ -129,8 +130,10 @@ def test_the_release_is_pulled_built_once_and_served_offline(tiny_release, tmp_p
         assert "license: cc-by-nc-4.0" in card and "## Raw sources" in card and "@misc{video2swimfish_dataset" in card
         for problem in ("top004.mp4: no front004.mp4", "carp/: unknown species folder", "bluegill_007: "):
             assert problem in card
-        with loaders.open_video(row["top_video"]) as video:  # the dataset's copy is seekable H.264
-            assert video.fps == 32.0 and len(video._keyframes) >= 6
+        copy = video_info(row["top_video"]["path"])  # the dataset's copy is seekable H.264, the raw file is not
+        assert (copy.codec, copy.n_keyframes, video_info(raw / "bluegill" / "top003.mp4").n_keyframes) == ("h264", 6, 1)
+        with loaders.open_video(row["top_video"]) as video:
+            assert video.fps == 32.0
             first, late = video.frame(len(video) - 1), video.frame(3)
             assert late.shape == first.shape and video.seeks <= 2
         built = (root / "data" / "fish.parquet").stat().st_mtime_ns
