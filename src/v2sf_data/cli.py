@@ -11,11 +11,15 @@ from collections.abc import Sequence
 from dataclasses import replace
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
 from v2sf_data import contracts
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
+
+if TYPE_CHECKING:
+    from v2sf_data.synth import SynthSettings
 
 
 def _contracts(args: argparse.Namespace) -> None:
@@ -76,7 +80,7 @@ def _synth(args: argparse.Namespace) -> None:
     synthesize_set(args.out, settings, species, args.workers)
 
 
-def _synth_release(args: argparse.Namespace, settings, species: tuple[str, ...]) -> None:
+def _synth_release(args: argparse.Namespace, settings: SynthSettings, species: tuple[str, ...]) -> None:
     """``synth --layout release``: the public release's names and encoding (one keyframe per video)."""
     from v2sf_data.synth.release import is_release_fish_complete, synthesize_release
 
