@@ -166,7 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     score.add_argument("real", type=Path, help="real swim, same layout")
     score.add_argument("--body-length", type=positive_float, required=True, help="the fish's body length in metres")
     submit = add_command(commands, "submit", _submit, "Evaluate a policy file on the benchmark and store its result.")
-    submit.add_argument("policy", type=Path, help="policy file (v2sf_eval.policy.save, or TorchScript with --trust-code)")
+    submit.add_argument("policy", type=Path, help="policy file: policy.safetensors (v2sf_eval.policy.save or an importer); "
+                        "a v1 policy.pt is converted in a child process; TorchScript only with --trust-code")
     submit.add_argument("--task", choices=("all", *TASKS), default="all", help="task(s) to run (default: all the policy was made for)")
     submit.add_argument("--fish", nargs="+", metavar="ID", help="only these benchmark fish")
     submit.add_argument("--episodes", type=positive_int, help="only the first N episodes of each fish (default: all 20)")
@@ -175,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     submit.add_argument("--rerun", type=Path, metavar="OUT.rrd", help="also write a rerun recording of every episode")
     submit.add_argument("--workers", type=positive_int, default=1, help="processes (default: 1)")
     submit.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
-    submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default) or inertia_box")
+    submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default), reactive (elongated-body "
+                        "thrust, experimental) or inertia_box; see docs/simulation.md")
     submit.add_argument("--trust-code", action="store_true", help="allow TorchScript (runs the file's code in a worker process)")
     submit.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -193,7 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")
-    baseline.add_argument("--out", type=Path, required=True, help="policy file to write")
+    baseline.add_argument("--out", type=Path, required=True, metavar="POLICY.safetensors", help="policy file to write")
     return parser
 
 

@@ -45,11 +45,17 @@ class PhysicsPreset:
     """kv / kp: the paper's 6 / 120."""
     armature_fraction: float = 0.1
     """Joint armature as a fraction of the joint's effective inertia."""
+    wet_armature_fraction: float = 0.1
+    """In water (a fluid model with added mass): every hinge of a joint gets at least this fraction of the
+    largest inertia its hinges move, so that a roll hinge, which moves no water, is not left light beside
+    a yaw drive tuned on the water it moves."""
     blowup_joint_speed_rad_s: float = 200.0
     """A joint faster than this (or a non-finite state) ends the episode as a blow-up."""
 
 
 PAPER_PHYSICS = PhysicsPreset()
+WATER_DENSITY = 1000.0
+"""kg/m^3: the fish are neutrally buoyant in fresh water."""
 INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
                "euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
 ROOT_DOF = 6
@@ -78,6 +84,9 @@ class FishModel:
     """(3,) the caudal-fin base in the last bone's frame."""
     bones: tuple[dict, ...]
     """The bones of ``skeleton.json`` (centre and half-extents in the canonical frame)."""
+    fins: dict | None
+    """``skeleton.json``'s ``fins`` report (per fin: made, length_bl, height_bl, or the reason it was not);
+    ``None`` for an asset older than the fins."""
     mesh_path: Path
     preset: PhysicsPreset
 
@@ -97,17 +106,29 @@ class FishModel:
                           (data.xpos[tail] + data.xmat[tail].reshape(3, 3) @ self.tail_offset_m)[:2]])
 
 
-def effective_joint_inertia(model: mujoco.MjModel) -> np.ndarray:
-    """(nv,) inertia each dof feels in the free-floating body at the rest pose: 1 / (M^-1)_jj (kg m^2 for hinges)."""
+def effective_joint_inertia(model: mujoco.MjModel, added_mass: np.ndarray | None = None,
+                            downstream: bool = False) -> np.ndarray:
+    """(nv,) inertia each dof feels at the rest pose (kg m^2 for hinges): in the free-floating body,
+    1 / (M^-1)_jj, or with ``downstream`` that of everything the dof moves with the rest held, M_jj.
+    ``added_mass`` (nv, nv): the water's added inertia in the same coordinates, if any."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     mass_matrix = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, mass_matrix)
-    return 1.0 / np.diag(np.linalg.inv(mass_matrix))
+    if added_mass is not None:
+        mass_matrix += added_mass
+    return np.diag(mass_matrix).copy() if downstream else 1.0 / np.diag(np.linalg.inv(mass_matrix))
 
 
-def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS) -> None:
-    """Set the integration options and the size-relative drives, armature and limits of ``model`` in place."""
+def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS, added_mass: np.ndarray | None = None
+                 ) -> None:
+    """Set the integration options and the size-relative drives, armature and limits of ``model`` in place.
+
+    ``added_mass`` (nv, nv): a fluid model's added inertia at the rest pose. In water each drive is tuned on
+    what its joint actually swings, body and water behind it with the rest held (``M_jj``), not on the free
+    body's ``1 / (M^-1)_jj``: against a large added mass the free-body tuning lags the wave by up to 170
+    degrees (``docs/simulation.md``); every hinge of a joint then gets ``wet_armature_fraction`` of the
+    largest of its hinges' inertias as armature at least."""
     model.opt.timestep = preset.timestep_s
     model.opt.integrator = INTEGRATORS[preset.integrator]
     model.opt.gravity[:] = 0.0
@@ -115,8 +136,14 @@ def apply_preset(model: mujoco.MjModel, preset: PhysicsPreset = PAPER_PHYSICS) -
     hinges = np.arange(ROOT_DOF, model.nv)
     model.dof_armature[hinges] = 0.0
     own = effective_joint_inertia(model)[hinges]
-    model.dof_armature[hinges] = preset.armature_fraction * own
-    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * own * (1 + preset.armature_fraction)
+    moved, armature = own, preset.armature_fraction * own
+    if added_mass is not None:
+        moved = effective_joint_inertia(model, added_mass, downstream=True)[hinges]
+        joint = model.dof_bodyid[hinges]  # a joint's three hinges hang from one body
+        largest = np.array([moved[joint == body].max() for body in joint])
+        armature = np.maximum(armature, preset.wet_armature_fraction * largest)
+    model.dof_armature[hinges] = armature
+    kp = (2 * np.pi * preset.drive_natural_hz) ** 2 * (moved + preset.armature_fraction * own)
     limit = np.radians(preset.joint_range_deg)
     model.jnt_range[1:] = (-limit, limit)
     dof_of_actuator = model.jnt_dofadr[model.actuator_trnid[:, 0]]
@@ -153,4 +180,4 @@ def load_fish_model(asset_dir: str | os.PathLike, preset: PhysicsPreset = PAPER_
         bone_body_ids=body_ids, lateral_actuators=actuators, lateral_dofs=model.jnt_dofadr[yaw], yaw_joint_ids=yaw,
         snout_offset_m=np.array([length / 2 - head[0], 0.0, 0.0]),
         tail_offset_m=np.array([-length / 2 - tail[0], 0.0, 0.0]),
-        bones=bones, mesh_path=asset_dir / MESH_STL, preset=preset)
+        bones=bones, fins=skeleton.get("fins"), mesh_path=asset_dir / MESH_STL, preset=preset)

@@ -11,12 +11,14 @@ from v2sf_eval.results.aggregates import TASK_METRICS, aggregate_episodes, assem
 from v2sf_eval.results.schema import (
     EPISODE_METRICS,
     EPISODE_STATUSES,
+    READABLE_SCHEMA_VERSIONS,
     RESULT_SCHEMA_VERSION,
     STATUS_BLOWUP,
     STATUS_FAILED,
     STATUS_OK,
     SUMMARY_METRICS,
     field_paths,
+    migrate_result,
     validate_result,
 )
 from v2sf_eval.results.store import (
@@ -32,6 +34,7 @@ from v2sf_eval.results.store import (
 __all__ = [
     "EPISODE_METRICS",
     "EPISODE_STATUSES",
+    "READABLE_SCHEMA_VERSIONS",
     "RESULT_SCHEMA_VERSION",
     "STATUS_BLOWUP",
     "STATUS_FAILED",
@@ -45,6 +48,7 @@ __all__ = [
     "episode_value",
     "field_paths",
     "list_results",
+    "migrate_result",
     "read_result",
     "result_file_name",
     "to_json_value",

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from v2sf_eval.results.schema import validate_result
+from v2sf_eval.results.schema import migrate_result, validate_result
 
 RESULT_SUFFIX = ".json"
 HASH_CHARS = 16
@@ -60,8 +60,24 @@ def result_file_name(result: Mapping[str, Any]) -> str:
     return f"{policy}-{content_digest(result, include_timing=True)[:HASH_CHARS]}{RESULT_SUFFIX}"
 
 
+def result_path(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
+    """Where :func:`write_result` puts ``result`` in ``store_dir`` (nothing written).
+
+    Raises
+    ------
+    ValueError
+        If the result does not follow the schema (every reason listed).
+    """
+    result = migrate_result(to_json_value(result))
+    problems = validate_result(result)
+    if problems:
+        raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))
+    return Path(store_dir) / result_file_name(result)
+
+
 def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Path:
-    """Validate ``result`` and write it into ``store_dir`` atomically; return its path.
+    """Validate ``result`` and write it into ``store_dir`` atomically, in the current layout (an
+    older version is migrated first, ``schema.migrate_result``); return its path.
 
     The text goes to a unique hidden temporary file in the same folder and is renamed into
     place with ``os.replace``. The name is derived from the content, so an existing file
@@ -72,16 +88,12 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
     ValueError
         If the result does not follow the schema (every reason listed).
     """
-    result = to_json_value(result)
-    problems = validate_result(result)
-    if problems:
-        raise ValueError(f"result does not follow the schema ({len(problems)} problem(s)): " + "; ".join(problems))
-    store = Path(store_dir)
-    store.mkdir(parents=True, exist_ok=True)
-    path = store / result_file_name(result)
+    path = result_path(store_dir, result)
+    result = migrate_result(to_json_value(result))
+    path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         return path
-    descriptor, temporary = tempfile.mkstemp(dir=store, prefix=f".{path.name}.", suffix=".partial")
+    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
     try:
         with os.fdopen(descriptor, "w", encoding="utf-8") as file:
             file.write(canonical_json(result))
@@ -93,7 +105,9 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
 
 
 def read_result(path: str | os.PathLike) -> dict[str, Any]:
-    """The result stored at ``path``; ``ValueError`` naming the file and every problem."""
+    """The result stored at ``path`` in the current layout (an older version migrated,
+    ``schema.migrate_result``; the file is left as it is); ``ValueError`` naming the file
+    and every problem."""
     path = Path(path)
     try:
         result = json.loads(path.read_text(encoding="utf-8"))
@@ -104,7 +118,7 @@ def read_result(path: str | os.PathLike) -> dict[str, Any]:
     problems = validate_result(result)
     if problems:
         raise ValueError(f"{path}: not a valid result: " + "; ".join(problems))
-    return result
+    return migrate_result(result)
 
 
 def list_results(store_dir: str | os.PathLike) -> list[Path]:
