@@ -8,15 +8,17 @@ Per fish of the dataset, under each fluid model:
    speed over its clean frames), and the Strouhal number f A / U with A the simulated peak-to-peak
    lateral excursion of the caudal-fin base about the body's own line, per beat (median);
 2. blow-ups in ``--random-steps`` uniform-random control steps on all hinges (a blown-up episode is reset);
-3. with ``--recordings``, the synthetic fish's own Strouhal number (the same excursion measured on the
+3. with ``--sweep``, speed against the wave's frequency (0.6-1.4x the fish's own) for three body forms;
+4. with ``--recordings``, the synthetic fish's own Strouhal number (the same excursion measured on the
    truth's midlines, its frequency and speed);
-4. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
+5. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,7 @@ import numpy as np
 from bench_sim import env_rate  # the same timing as the simulator's benchmark (this folder is on the path)
 from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
+from v2sf_sim.controllers import CPGController
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator
@@ -42,9 +45,15 @@ def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
     return out / body_length_m
 
 
-def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float) -> tuple[float, float, float]:
-    """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming."""
+def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0
+              ) -> tuple[float, float, float]:
+    """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming, the
+    fish's own wave played ``frequency_scale`` times faster."""
     batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics)
+    if frequency_scale != 1.0:
+        frequency = batch.twin.cpg.frequency_hz * frequency_scale
+        batch.controller = CPGController(replace(batch.twin.cpg, frequency_hz=frequency,
+                                                 frequency_bounds_hz=(frequency, frequency)), 1)
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []
@@ -52,7 +61,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float) -> tuple
         batch.step(np.zeros((1, 3)))
         positions.append(batch.state.position[0].copy())
         midlines.append(batch.state.midline[0].copy())
-    frequency, length = batch.twin.cpg.frequency_hz, batch.fish.body_length_m
+    frequency, length = batch.controller.values[0, 1], batch.fish.body_length_m
     batch.close()
     positions = np.array(positions[steps // 2:])
     speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length
@@ -74,6 +83,26 @@ def random_blowups(asset_dir, hydrodynamics: str, steps: int, seed: int = 0) -> 
     return blowups
 
 
+SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
+"""Multiples of the fish's own tail-beat frequency."""
+
+
+def sweep(fish_ids: list[str], source, seconds: float) -> None:
+    """Speed against frequency for each fish and model, and the straight line through it (real fish: roughly
+    linear, speed = stride x frequency)."""
+    print("| fish | model | " + " | ".join(f"{k:.1f}x f" for k in SWEEP) + " | slope (BL/beat) | R^2 |")
+    print("|---|---|" + "---|" * (len(SWEEP) + 2))
+    for fish_id in fish_ids:
+        for model in ("reactive", "panel"):
+            runs = [open_loop(fish_id, source, model, seconds, k) for k in SWEEP]
+            frequencies, speeds = np.array([r[1] for r in runs]), np.array([r[0] for r in runs])
+            slope, intercept = np.polyfit(frequencies, speeds, 1)
+            fitted = slope * frequencies + intercept
+            r2 = 1 - ((speeds - fitted) ** 2).sum() / max(((speeds - speeds.mean()) ** 2).sum(), 1e-12)
+            cells = " | ".join(f"{f:.2f} Hz: {v:.3f}" for f, v in zip(frequencies, speeds))
+            print(f"| {fish_id} | {model} | {cells} | {slope:.3f} | {r2:.3f} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--source", default=None, help="dataset folder or hub id (default: the embedded set)")
@@ -83,6 +112,9 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=300)
     parser.add_argument("--recordings", default=None, help="the synthetic recordings (with truth.npz) of the dataset")
     parser.add_argument("--skip-simulation", action="store_true", help="only the truth's Strouhal numbers")
+    parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
+                        help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
+                             "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
     args = parser.parse_args()
     if args.recordings:
         print("| fish | truth: tail-fin excursion (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
@@ -98,6 +130,9 @@ def main() -> None:
             print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f} |")
         print()
     if args.skip_simulation:
+        return
+    if args.sweep is not None:
+        sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds)
         return
 
     fish = list_fish(source=args.source)
