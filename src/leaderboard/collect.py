@@ -5,8 +5,10 @@ reasons when it does not follow the result schema, when its stored aggregates di
 from those recomputed from its episodes, when its dataset hash differs from the
 majority's, or when it was evaluated under other physics (hydrodynamics name and version)
 than the board ranks: results of different simulators are never ranked together. Of
-several accepted results of one policy hash only the latest (by ``timing.finished_utc``)
-is shown, the others are listed as **superseded**.
+several accepted results of one policy hash one is shown, the others are listed as
+**superseded**: the one that covers the whole benchmark (:mod:`leaderboard.coverage`) of
+the most tasks, then the latest (by ``timing.finished_utc``), so a partial run never
+supersedes a complete one.
 :func:`read_folder` is the I/O edge.
 """
 
@@ -16,11 +18,12 @@ import json
 import math
 from collections import Counter
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from leaderboard.coverage import Coverage, benchmark_sizes, complete_tasks, coverage_of
 from v2sf_eval.results import aggregate_episodes, list_results, migrate_result, validate_result
 
 SUBMISSION_ID_CHARS = 12
@@ -38,11 +41,12 @@ class Unreadable:
 
 @dataclass(frozen=True)
 class Submission:
-    """One accepted result: its id (policy hash prefix), file name and content."""
+    """One accepted result: its id (policy hash prefix), file name, content and its coverage of each task."""
 
     id: str
     file: str
     result: Mapping[str, Any]
+    coverage: Mapping[str, Coverage] = field(default_factory=dict)
 
     @property
     def name(self) -> str:
@@ -67,7 +71,7 @@ class Rejected:
 
 @dataclass(frozen=True)
 class Superseded:
-    """An accepted result hidden by a later result of the same policy hash."""
+    """An accepted result hidden by another result of the same policy hash (more complete, or as complete and later)."""
 
     file: str
     by: str
@@ -83,6 +87,8 @@ class Collection:
     dataset_sha256: str | None
     physics: str | None = None
     """The hydrodynamics (``name version``) every shown result was evaluated under."""
+    benchmark: Mapping[str, tuple[int, int]] = field(default_factory=dict)
+    """``task -> (fish, episodes)`` of the whole benchmark (:func:`leaderboard.coverage.benchmark_sizes`)."""
 
 
 def physics_of(result: Mapping[str, Any]) -> str:
@@ -166,20 +172,23 @@ def collect(files: Mapping[str, Any], physics: str | None = None) -> Collection:
                 f"'{physics_of(result)}')",
             )))
             del valid[name]
+    sizes = benchmark_sizes(valid.values())
     latest: dict[str, str] = {}
     for name, result in valid.items():
         sha = result["policy"]["sha256"]
-        if sha not in latest or _order(name, result) > _order(latest[sha], valid[latest[sha]]):
+        if sha not in latest or _order(name, result, sizes) > _order(latest[sha], valid[latest[sha]], sizes):
             latest[sha] = name
     superseded = tuple(
         Superseded(name, latest[result["policy"]["sha256"]])
         for name, result in valid.items() if latest[result["policy"]["sha256"]] != name
     )
     submissions = tuple(sorted(
-        (Submission(sha[:SUBMISSION_ID_CHARS], name, valid[name]) for sha, name in latest.items()), key=lambda s: s.id
+        (Submission(sha[:SUBMISSION_ID_CHARS], name, valid[name],
+                    {task: coverage_of(valid[name], task, sizes) for task in valid[name]["aggregates"]})
+         for sha, name in latest.items()), key=lambda s: s.id
     ))
-    return Collection(submissions, tuple(sorted(rejected, key=lambda r: r.file)), superseded, majority, physics)
+    return Collection(submissions, tuple(sorted(rejected, key=lambda r: r.file)), superseded, majority, physics, sizes)
 
 
-def _order(name: str, result: Mapping[str, Any]) -> tuple[datetime, str]:
-    return datetime.fromisoformat(result["timing"]["finished_utc"]), name
+def _order(name: str, result: Mapping[str, Any], sizes: Mapping[str, tuple[int, int]]) -> tuple[int, datetime, str]:
+    return complete_tasks(result, sizes), datetime.fromisoformat(result["timing"]["finished_utc"]), name

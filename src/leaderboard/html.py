@@ -13,16 +13,22 @@ from collections.abc import Mapping, Sequence
 from html import escape
 
 from leaderboard.collect import Collection, Submission
-from leaderboard.markdown import INTRO
+from leaderboard.markdown import INTRO, SUPERSEDED_TITLE
 from leaderboard.tables import (
+    BLOWUPS_HEADING,
     BREAKDOWN_EXTRA,
+    COVERAGE_HEADING,
+    PARTIAL_LABEL,
     REFERENCE_LABEL,
     TASK_COLUMNS,
     TASK_TITLES,
     Cell,
     Column,
+    Row,
     TaskTable,
     breakdown,
+    group_coverage,
+    reference_coverage,
     submission_tasks,
     format_value,
 )
@@ -100,7 +106,12 @@ def page(title: str, body: str, root: str = "") -> str:
 def _header(column: Column) -> str:
     direction = "higher is better" if column.higher_is_better else "lower is better"
     return (f'<th data-type="number" data-metric="{escape(column.metric)}" '
-            f'title="{escape(column.meaning)} ({direction})">{escape(column.label)}</th>')
+            f'title="{escape(column.meaning)} ({direction})">{escape(column.heading)}</th>')
+
+
+COVERAGE_HEADER = (f'<th data-type="number" data-metric="coverage" title="benchmark fish and episodes with a record; '
+                   f'failed episodes count as failures">{escape(COVERAGE_HEADING)}</th>')
+"""The coverage column's header; its cells sort by episodes covered."""
 
 
 def _interval_cell(cell: Cell, metric: str) -> str:
@@ -134,33 +145,51 @@ def task_section(table: TaskTable, figures: Sequence[tuple[str, str]]) -> str:
     """One task: ranked sortable table, IQM table, reference table, figures ``(path, caption)``."""
     parts = [f'<section id="{table.task}"><h2>{escape(table.title)}</h2>']
     if table.rows:
-        header = ('<th data-type="number">#</th><th class="text" data-type="text">submission</th><th class="text" data-type="text">method</th>'
-                  + "".join(_header(c) for c in table.columns) + '<th data-type="number" data-metric="blowup_rate">blow-ups</th>')
-        rows = []
-        for rank, row in enumerate(table.rows, 1):
-            link = f'<a href="{submission_page_path(row.submission)}">{escape(row.name)}</a>'
-            cells = "".join(_interval_cell(row.cells[c.metric], c.metric) for c in table.columns)
-            blowups = f'{row.counts["blowup"]}/{row.counts["episodes"]}'
-            rows.append(f'<tr data-submission="{row.submission}"><td data-value="{rank}">{rank}</td>{_text_cell(row.name, link)}'
-                        f'{_text_cell(row.method)}{cells}<td data-value="{row.counts["blowup"]}">{blowups}</td></tr>')
-        parts.append(_table(header, rows, table_id=f"board-{table.task}"))
-        iqm_header = '<th class="text" data-type="text">submission</th>' + "".join(_header(c) for c in table.columns)
-        iqm_rows = [f'<tr data-submission="{row.submission}">{_text_cell(row.name)}'
+        parts.append(_board(table, table.rows, ranked=True))
+        iqm_header = '<th class="text" data-type="text">submission</th>' + COVERAGE_HEADER + "".join(_header(c) for c in table.columns)
+        iqm_rows = [f'<tr data-submission="{row.submission}">{_text_cell(row.name)}{_coverage_cell(row)}'
                     + "".join(_value_cell(row.iqm.get(c.metric), c.metric) for c in table.columns) + "</tr>" for row in table.rows]
         parts.append(_table(iqm_header, iqm_rows, table_id=f"iqm-{table.task}", caption="Interquartile mean across fish (middle 50% of the per-fish means)."))
     else:
-        parts.append('<p class="note">No submission evaluated this task.</p>')
+        empty = "No submission covers the whole benchmark of this task." if table.partial_rows else "No submission evaluated this task."
+        parts.append(f'<p class="note">{empty}</p>')
+    if table.partial_rows:
+        parts.append(_board(table, table.partial_rows, ranked=False))
     if table.reference_rows:
         fish = f", {table.reference_fish} fish" if table.reference_fish else ""
         caption = f"Reference rows: {escape(REFERENCE_LABEL)}: {escape(table.reference_source)}{fish}."
-        ref_header = '<th class="text">reference (paper)</th>' + "".join(f"<th>{escape(c.label)}</th>" for c in table.columns)
-        ref_rows = [f'<tr><td class="text">{escape(r.method)}</td>' + "".join(f"<td>{format_value(r.values.get(c.metric))}</td>" for c in table.columns) + "</tr>"
+        ref_header = (f'<th class="text">reference (paper)</th><th class="text">{escape(COVERAGE_HEADING)}</th>'
+                      + "".join(f"<th>{escape(c.heading)}</th>" for c in table.columns))
+        ref_rows = [f'<tr><td class="text">{escape(r.method)}</td><td class="text">{escape(reference_coverage(table))}</td>'
+                    + "".join(f"<td>{format_value(r.values.get(c.metric))}</td>" for c in table.columns) + "</tr>"
                     for r in table.reference_rows]
         parts.append(_table(ref_header, ref_rows, table_id=f"reference-{table.task}", css="reference", caption=caption))
     for path, caption in figures:
         parts.append(f'<figure><img src="{escape(path)}" alt="{escape(caption)}"><figcaption>{escape(caption)}</figcaption></figure>')
     parts.append("</section>")
     return "\n".join(parts)
+
+
+def _coverage_cell(row: Row) -> str:
+    return f'<td data-value="{row.coverage.episodes}" data-metric="coverage">{escape(row.coverage.label)}</td>'
+
+
+def _board(table: TaskTable, rows: Sequence[Row], ranked: bool) -> str:
+    """The ranked table (``#`` column, best marks) or the partial runs' table (no rank, no marks), with coverage."""
+    header = (('<th data-type="number">#</th>' if ranked else "")
+              + '<th class="text" data-type="text">submission</th><th class="text" data-type="text">method</th>' + COVERAGE_HEADER
+              + "".join(_header(c) for c in table.columns) + f'<th data-type="number" data-metric="blowup_rate">{escape(BLOWUPS_HEADING)}</th>')
+    lines = []
+    for rank, row in enumerate(rows, 1):
+        link = f'<a href="{submission_page_path(row.submission)}">{escape(row.name)}</a>'
+        cells = "".join(_interval_cell(row.cells[c.metric], c.metric) for c in table.columns)
+        blowups = f'{row.counts["blowup"]}/{row.counts["episodes"]}'
+        number = f'<td data-value="{rank}">{rank}</td>' if ranked else ""
+        lines.append(f'<tr data-submission="{row.submission}">{number}{_text_cell(row.name, link)}'
+                     f'{_text_cell(row.method)}{_coverage_cell(row)}{cells}<td data-value="{row.counts["blowup"]}">{blowups}</td></tr>')
+    if ranked:
+        return _table(header, lines, table_id=f"board-{table.task}")
+    return _table(header, lines, table_id=f"partial-{table.task}", caption=f"Partial runs, {escape(PARTIAL_LABEL)}.")
 
 
 def index_page(collection: Collection, tables: Sequence[TaskTable], figures: Mapping[str, Sequence[tuple[str, str]]],
@@ -179,7 +208,7 @@ def index_page(collection: Collection, tables: Sequence[TaskTable], figures: Map
         body.append(f'<section id="rejected"><h2>Rejected files</h2><ul>{items}</ul></section>')
     if collection.superseded:
         items = "".join(f"<li><code>{escape(s.file)}</code>: superseded by <code>{escape(s.by)}</code></li>" for s in collection.superseded)
-        body.append(f'<section id="superseded"><h2>Superseded (a later result of the same policy is shown)</h2><ul>{items}</ul></section>')
+        body.append(f'<section id="superseded"><h2>{escape(SUPERSEDED_TITLE)}</h2><ul>{items}</ul></section>')
     return page("video2swimfish leaderboard", "\n".join(body))
 
 
@@ -205,8 +234,10 @@ def submission_page(submission: Submission, figures: Mapping[str, str]) -> str:
         body.append(f'<section id="{task}"><h2>{escape(TASK_TITLES[task])}</h2><p class="note">{counts["episodes"]} episodes: '
                     f'{counts["ok"]} ok, {counts["failed"]} failed, {counts["blowup"]} blow-ups.</p>')
         for level, label in (("per_species", "species"), ("per_fish", "fish")):
-            header = f'<th class="text" data-type="text">{label}</th>' + "".join(_header(c) for c in columns)
-            rows = [f"<tr>{_text_cell(group)}" + "".join(_interval_cell(cells[c.metric], c.metric) for c in columns) + "</tr>"
+            header = (f'<th class="text" data-type="text">{label}</th><th class="text" data-type="text">{escape(COVERAGE_HEADING)}</th>'
+                      + "".join(_header(c) for c in columns))
+            rows = [f"<tr>{_text_cell(group)}{_text_cell(group_coverage(submission, task, level, group))}"
+                    + "".join(_interval_cell(cells[c.metric], c.metric) for c in columns) + "</tr>"
                     for group, cells in breakdown(submission, task, level)]
             body.append(f"<h3>Per {label}</h3>" + _table(header, rows, table_id=f"{level}-{task}"))
         if task in figures:

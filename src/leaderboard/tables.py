@@ -3,9 +3,12 @@
 Pure functions on submissions; every renderer (Markdown, HTML, CSV, JSON) reads the
 :class:`TaskTable` built here, so the formats cannot disagree.
 
-Best marking: in each column the row with the best mean is marked only if its 95%
-interval does not overlap the interval of any other row (there must be at least two
-rows with a value). Reference rows from the paper are never ranked or marked.
+Ranked rows are the submissions that cover the whole benchmark of the task (every
+benchmark fish and episode, :mod:`leaderboard.coverage`); the others are the task's
+**partial** rows, shown apart with their coverage and never marked. Best marking: in each
+column the ranked row with the best mean is marked only if its 95% interval does not
+overlap the interval of any other ranked row (there must be at least two rows with a
+value). Reference rows from the paper are never ranked or marked.
 
 >>> best_row([(0.2, 0.1, 0.3), (0.9, 0.8, 1.0)], higher_is_better=True)
 1
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from leaderboard.collect import Submission
+from leaderboard.coverage import Coverage, benchmark_sizes, coverage_of
 from leaderboard.reference import paper_tables
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_eval.metrics import names as n
@@ -34,15 +38,30 @@ class Column:
     higher_is_better: bool
     meaning: str
 
+    @property
+    def arrow(self) -> str:
+        """``↑`` when higher is better, ``↓`` when lower is: every header carries it."""
+        return "↑" if self.higher_is_better else "↓"
 
-COMPLETION = Column(n.COMPLETION_RATE, "completion", True, "share of episodes that reached the path end within 0.5 BL without a blow-up")
-FRECHET = Column(n.FRECHET_DIST_BL, "Fréchet (BL)", False, "discrete Fréchet distance between simulated and real paths, each in its own start frame, in body lengths")
-W1 = Column(n.WASSERSTEIN_CURVATURE, "W1(κ)", False, "1-Wasserstein distance of kappa*BL per station, mean over the 20 stations")
-DELTA_F = Column(n.DOMINANT_FREQ_ERROR_HZ, "Δf (Hz)", False, "absolute error of the dominant tail-beat frequency, per episode")
-DELTA_F_TAIL = Column(n.TAILBEAT_FREQ_ERROR_HZ, "Δf tail beat (Hz)", False, "absolute error of the tail-beat frequency, which the slow turning rhythm cannot capture, per episode (not in the paper)")
-DELTA_V = Column(n.SWIM_SPEED_ERROR, "Δv (BL/s)", False, "absolute error of the mean swim speed, per episode")
-HEADING = Column(n.HEADING_STABILITY, "heading stability", True, "1 / (1 + std of the turning rate); the real fish's own value is the target, higher is steadier")
-BLOWUPS = Column(n.BLOWUP_RATE, "blow-up rate", False, "share of episodes whose simulation became unstable")
+    @property
+    def heading(self) -> str:
+        """The label with its arrow, e.g. ``Fréchet (BL) ↓``."""
+        return f"{self.label} {self.arrow}"
+
+
+def _column(metric: str, label: str, meaning: str) -> Column:
+    """A column whose direction is the metric's own (``v2sf_eval.metrics.names.BETTER``)."""
+    return Column(metric, label, n.BETTER[metric] == n.HIGHER, meaning)
+
+
+COMPLETION = _column(n.COMPLETION_RATE, "completion", "share of episodes that reached the path end within 0.5 BL without a blow-up")
+FRECHET = _column(n.FRECHET_DIST_BL, "Fréchet (BL)", "discrete Fréchet distance between simulated and real paths, each in its own start frame, in body lengths")
+W1 = _column(n.WASSERSTEIN_CURVATURE, "W1(κ)", "1-Wasserstein distance of kappa*BL per station, mean over the 20 stations")
+DELTA_F = _column(n.DOMINANT_FREQ_ERROR_HZ, "Δf (Hz)", "absolute error of the dominant tail-beat frequency, per episode")
+DELTA_F_TAIL = _column(n.TAILBEAT_FREQ_ERROR_HZ, "Δf tail beat (Hz)", "absolute error of the tail-beat frequency, which the slow turning rhythm cannot capture, per episode (not in the paper)")
+DELTA_V = _column(n.SWIM_SPEED_ERROR, "Δv (BL/s)", "absolute error of the mean swim speed, per episode")
+HEADING = _column(n.HEADING_STABILITY, "heading stability", "1 / (1 + std of the turning rate); the real fish's own value is the target, higher is steadier")
+BLOWUPS = _column(n.BLOWUP_RATE, "blow-up rate", "share of episodes whose simulation became unstable")
 
 TASK_COLUMNS: Mapping[str, tuple[Column, ...]] = {
     TRAJECTORY_FOLLOWING: (COMPLETION, FRECHET, W1, DELTA_F, DELTA_F_TAIL, DELTA_V),
@@ -63,6 +82,13 @@ PAPER_TABLE_KEYS: Mapping[str, str] = {
     FREE_SWIMMING: "task2_free_swimming",
 }
 REFERENCE_LABEL = "published reference, from a different simulator (not ranked)"
+PARTIAL_LABEL = ("partial runs: not every benchmark fish and episode of this task was evaluated "
+                 "(not ranked, never marked best)")
+COVERAGE_HEADING = "coverage"
+"""The column saying how much of the benchmark a row's numbers come from (fish, episodes)."""
+BLOWUPS_HEADING = "blow-ups ↓"
+LEGEND = ("↑ higher is better, ↓ lower is better; coverage: benchmark fish and episodes with a record "
+          "(failed episodes count as failures, never as gaps).")
 RANK_COLUMN: Mapping[str, Column] = {TRAJECTORY_FOLLOWING: COMPLETION, FREE_SWIMMING: FRECHET}
 """The column that orders each table's rows (ties broken by name, then id)."""
 
@@ -89,6 +115,7 @@ class Row:
     cells: Mapping[str, Cell]
     iqm: Mapping[str, float | None]
     counts: Mapping[str, int]
+    coverage: Coverage
 
 
 @dataclass(frozen=True)
@@ -107,6 +134,9 @@ class TaskTable:
     title: str
     columns: tuple[Column, ...]
     rows: tuple[Row, ...]
+    """Submissions covering the whole benchmark of the task: ranked, best marks."""
+    partial_rows: tuple[Row, ...]
+    """Submissions covering part of it: ordered like the ranked rows, never marked."""
     reference_source: str
     reference_fish: int | None
     reference_rows: tuple[ReferenceRow, ...]
@@ -143,31 +173,38 @@ def _rank_key(row: Row, column: Column) -> tuple:
 
 
 def task_table(task: str, submissions: Sequence[Submission], reference: Mapping[str, Any] | None = None) -> TaskTable:
-    """The table of ``task``: one ranked row per submission that evaluated it, best marks,
-    and the paper's rows for that task (``reference`` defaults to the shipped tables)."""
+    """The table of ``task``: one ranked row per submission that covers its whole benchmark,
+    best marks, the partial rows apart, and the paper's rows for that task (``reference``
+    defaults to the shipped tables). A submission's coverage is the one :func:`~leaderboard.collect.collect`
+    gave it, else measured against the benchmark that ``submissions`` define together."""
     columns = TASK_COLUMNS[task]
-    rows = []
+    sizes = benchmark_sizes(s.result for s in submissions)
+    rows, partial = [], []
     for submission in submissions:
         block = submission.aggregates.get(task)
         if block is None:
             continue
         cells = {column.metric: _cell(block["overall"].get(column.metric)) for column in columns}
         cells[BLOWUPS.metric] = _cell(block["overall"].get(BLOWUPS.metric))
-        rows.append(Row(submission.id, submission.name, submission.method, cells, dict(block["iqm_across_fish"]), dict(block["counts"])))
+        coverage = submission.coverage.get(task) or coverage_of(submission.result, task, sizes)
+        row = Row(submission.id, submission.name, submission.method, cells, dict(block["iqm_across_fish"]), dict(block["counts"]), coverage)
+        (rows if coverage.complete else partial).append(row)
     for column in columns:
         index = best_row([(r.cells[column.metric].mean, r.cells[column.metric].ci_low, r.cells[column.metric].ci_high) for r in rows],
                          column.higher_is_better)
         if index is not None:
             row = rows[index]
             marked = {**row.cells, column.metric: Cell(**{**row.cells[column.metric].__dict__, "best": True})}
-            rows[index] = Row(row.submission, row.name, row.method, marked, row.iqm, row.counts)
+            rows[index] = Row(row.submission, row.name, row.method, marked, row.iqm, row.counts, row.coverage)
     rows.sort(key=lambda row: _rank_key(row, RANK_COLUMN[task]))
+    partial.sort(key=lambda row: _rank_key(row, RANK_COLUMN[task]))
     tables = paper_tables() if reference is None else reference
     paper = tables.get(PAPER_TABLE_KEYS[task], {"columns": [], "rows": {}})
     reference_rows = tuple(
         ReferenceRow(method, dict(zip(paper["columns"], values))) for method, values in paper["rows"].items()
     )
-    return TaskTable(task, TASK_TITLES[task], columns, tuple(rows), tables.get("source", ""), paper.get("fish"), reference_rows)
+    return TaskTable(task, TASK_TITLES[task], columns, tuple(rows), tuple(partial), tables.get("source", ""), paper.get("fish"),
+                     reference_rows)
 
 
 def task_tables(submissions: Sequence[Submission]) -> tuple[TaskTable, ...]:
@@ -186,6 +223,18 @@ def breakdown(submission: Submission, task: str, level: str) -> list[tuple[str, 
     block = submission.aggregates[task]
     metrics = [column.metric for column in (*TASK_COLUMNS[task], *BREAKDOWN_EXTRA)]
     return [(group, {m: _cell(table.get(m)) for m in metrics}) for group, table in sorted(block[level].items())]
+
+
+def group_coverage(submission: Submission, task: str, level: str, group: str) -> str:
+    """``N fish, M episodes`` a breakdown row of ``submission`` comes from (records of any status)."""
+    key = "species" if level == "per_species" else "fish_id"
+    records = [e for e in submission.result["episodes"] if e["task"] == task and e[key] == group]
+    return f"{len({e['fish_id'] for e in records})} fish, {len(records)} episodes"
+
+
+def reference_coverage(table: TaskTable) -> str:
+    """The coverage cell of the paper's rows: its fish count, as the paper states it."""
+    return f"{table.reference_fish} fish (paper)" if table.reference_fish else MISSING
 
 
 def station_profile(submission: Submission, task: str) -> list[Cell]:

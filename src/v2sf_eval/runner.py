@@ -256,8 +256,10 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
         raise PolicyError(f"{policy_path}: made for {', '.join(policy.tasks)}, none of the requested tasks "
                           f"({', '.join(request.tasks)})")
     jobs = []
+    whole: dict[str, dict[str, int]] = {}
     for task in tasks:
         benchmark = [record.fish_id for record in list_fish(source=root, task=task)]
+        whole[task] = {"fish": len(benchmark), "episodes": sum(len(_episodes(root, task, fish, None)) for fish in benchmark)}
         chosen = benchmark if request.fish is None else [fish for fish in request.fish if fish in benchmark]
         notes += [f"{fish} is not a {task} benchmark fish: not evaluated on it" for fish in request.fish or ()
                   if fish not in benchmark]
@@ -299,7 +301,7 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
         evaluation={"tasks": tasks, "fish": sorted({fish for _, fish, _ in jobs}),
                     "episodes_per_fish": max(len(episodes) for *_, episodes in jobs), "seed": request.seed,
                     "confidence": statistics.CONFIDENCE, "n_resamples": statistics.N_RESAMPLES,
-                    "bootstrap_seed": statistics.BOOTSTRAP_SEED},
+                    "bootstrap_seed": statistics.BOOTSTRAP_SEED, "benchmark": whole},
         episodes=records, notes=notes,
         timing={"wall_time_s": time.perf_counter() - started,
                 "finished_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")})

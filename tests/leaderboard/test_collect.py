@@ -33,7 +33,8 @@ def test_a_version_1_result_is_shown_beside_current_ones(three):
     assert collection.rejected == () and len(collection.submissions) == 4
     shown = next(s for s in collection.submissions if s.file == "old.json")
     assert shown.result["schema_version"] == RESULT_SCHEMA_VERSION
-    rows = {row.name: row for row in task_table(FREE_SWIMMING, collection.submissions).rows}
+    table = task_table(FREE_SWIMMING, collection.submissions)
+    rows = {row.name: row for row in (*table.rows, *table.partial_rows)}  # its fish differ from the fake results'
     assert format_cell(rows["v1-era policy"].cells[DELTA_F_TAIL.metric]) == "—"  # not measured then
     assert rows["v1-era policy"].cells[DELTA_F.metric].mean is not None
     assert all(rows[r["policy"]["name"]].cells[DELTA_F_TAIL.metric].mean is not None for r in three)

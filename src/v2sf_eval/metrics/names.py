@@ -60,3 +60,20 @@ FIDELITY_METRICS: tuple[str, ...] = (
     PHASE_MONOTONICITY,
 )
 """Per-episode metrics averaged over episodes (those without a blow-up) by ``aggregate``."""
+
+HIGHER, LOWER = "higher", "lower"
+BETTER: dict[str, str] = {
+    COMPLETION_RATE: HIGHER,
+    FRECHET_DIST_BL: LOWER,
+    WASSERSTEIN_CURVATURE: LOWER,
+    **{name: LOWER for name in WASSERSTEIN_STATIONS},
+    DOMINANT_FREQ_ERROR_HZ: LOWER,
+    TAILBEAT_FREQ_ERROR_HZ: LOWER,
+    SWIM_SPEED_ERROR: LOWER,
+    HEADING_STABILITY: HIGHER,
+    PHASE_MONOTONICITY: HIGHER,
+    BLOWUP_RATE: LOWER,
+}
+"""Which way is better for each aggregated metric that has a direction. The raw frequencies and
+speed (``dominant_freq_hz``, ``tailbeat_freq_hz``, ``swim_speed_bl_s``) have none: their target is
+the real fish's own value, which their ``*_error`` form measures."""

@@ -195,8 +195,15 @@ RESULT = Record(
                 "confidence": Leaf(_NUMBER, "coverage of the intervals, 0.95"),
                 "n_resamples": Leaf(_INT, "bootstrap resamples per interval"),
                 "bootstrap_seed": Leaf(_INT, "seed of the bootstrap generator"),
+                "benchmark": MapOf("<task>", Record(
+                    {"fish": Leaf(_INT, "benchmark fish of the task in the dataset"),
+                     "episodes": Leaf(_INT, "benchmark episodes of the task in the dataset, over all its fish")},
+                    "the whole benchmark of one task",
+                ), "optional (absent from files written before it was added): the full benchmark of each evaluated task, "
+                   "whatever --fish and --episodes narrowed; the leaderboard ranks only results that cover it", TASKS),
             },
             "evaluation settings",
+            optional=frozenset({"benchmark"}),
         ),
         "episodes": ListOf(
             Record(

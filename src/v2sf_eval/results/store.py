@@ -12,7 +12,7 @@ import hashlib
 import json
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -79,8 +79,9 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
     """Validate ``result`` and write it into ``store_dir`` atomically, in the current layout (an
     older version is migrated first, ``schema.migrate_result``); return its path.
 
-    The text goes to a unique hidden temporary file in the same folder and is renamed into
-    place with ``os.replace``. The name is derived from the content, so an existing file
+    The text goes to a unique hidden temporary file in the same folder, created with mode
+    0666 less the umask like every other file the toolkit writes, and is renamed into place
+    with ``os.replace``. The name is derived from the content, so an existing file
     of that name already holds these exact bytes and is left as it is.
 
     Raises
@@ -93,7 +94,8 @@ def write_result(store_dir: str | os.PathLike, result: Mapping[str, Any]) -> Pat
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.exists():
         return path
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    temporary = path.parent / f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.partial"
+    descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the umask applies (mkstemp: 0600)
     try:
         with os.fdopen(descriptor, "w", encoding="utf-8") as file:
             file.write(canonical_json(result))
