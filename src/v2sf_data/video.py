@@ -1,15 +1,18 @@
-"""Video files: H.264 MP4 writing and frame reading with PyAV.
+"""Video files: H.264 MP4 writing, frame reading and AV1 clips with PyAV.
 
 Videos are written as H.264 (libx264, yuv420p, no B-frames, single-threaded so the same
-frames give the same bytes on every machine) in MP4, playable in the rerun viewer.
+frames give the same bytes on every machine) in MP4, playable in the rerun web viewer and
+in its native viewer where FFmpeg is installed. :func:`av1_clip` re-encodes chosen frames
+as AV1 (PyAV's ``libsvtav1``), which rerun's native viewer decodes itself.
 A video is written to a temporary name beside its target and renamed when complete,
 so an interrupted write never leaves a file that looks finished.
 """
 
 from __future__ import annotations
 
+import io
 import os
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -311,3 +314,57 @@ class VideoFile:
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None, tb: TracebackType | None) -> None:
         self.close()
+
+
+AV1_ENCODER = "libsvtav1"
+"""PyAV's AV1 encoder (SVT-AV1, shipped inside PyAV's wheels)."""
+
+
+@dataclass(frozen=True)
+class AV1Settings:
+    """SVT-AV1 settings of the clips rerun recordings embed: fast, small, good enough to watch."""
+
+    preset: int = 12
+    """SVT-AV1 speed preset (0 slowest .. 13 fastest; above 10 is meant for tooling like this)."""
+    crf: int = 35
+    """Constant rate factor (0 lossless .. 63 smallest)."""
+
+
+def av1_clip(path: str | os.PathLike, frames: Iterable[int], settings: AV1Settings = AV1Settings()) -> bytes:
+    """The frames ``frames`` (indices in display order) of the video at ``path`` re-encoded as AV1 in
+    MP4, in memory. The clip keeps each frame's timing relative to the first kept frame (a gap stays a
+    gap), so frame ``i`` sits at ``(i - min(frames)) / fps`` s; an odd size is scaled to the even one below.
+
+    Raises
+    ------
+    VideoError
+        If the file cannot be read, an index is past its last frame, or no AV1 encoder is available.
+    """
+    keep = sorted(set(int(index) for index in frames))
+    if not keep or keep[0] < 0:
+        raise VideoError(f"{path}: frame indices must be >= 0 and at least one, got {keep[:3]}")
+    if AV1_ENCODER not in av.codecs_available:
+        raise VideoError(f"{path}: PyAV has no {AV1_ENCODER} encoder here; install PyAV's own wheel (pip install av)")
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its banner on stderr unless told errors only
+    wanted, written = set(keep), 0
+    buffer = io.BytesIO()
+    with _open(path) as source:
+        stream = source.streams.video[0]
+        rate = Fraction(stream.average_rate or stream.guessed_rate or 30).limit_denominator(1001)
+        width, height = stream.width - stream.width % 2, stream.height - stream.height % 2
+        with av.open(buffer, mode="w", format="mp4") as target:
+            encoder = target.add_stream(AV1_ENCODER, rate=rate)
+            encoder.width, encoder.height, encoder.pix_fmt = width, height, "yuv420p"
+            encoder.options = {"preset": str(settings.preset), "crf": str(settings.crf)}
+            for index, frame in enumerate(source.decode(stream)):
+                if index > keep[-1]:
+                    break
+                if index in wanted:
+                    image = frame.reformat(width=width, height=height, format="yuv420p")
+                    image.pts, image.time_base = index, 1 / rate
+                    target.mux(encoder.encode(image))
+                    written += 1
+            target.mux(encoder.encode(None))
+    if written != len(keep):
+        raise VideoError(f"{path}: has {index + 1 if written else 0} frames, asked for frame {keep[-1]}")
+    return buffer.getvalue()

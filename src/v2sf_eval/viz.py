@@ -9,9 +9,11 @@ episode root, all named once below):
 ``info``
     A Markdown summary: task, fish, episode, status and failure reason, step counts.
 ``video``
-    The real fish's top-view video: frame references into the MP4 asset, logged once
-    per video file under ``videos/<fish_id>/top`` (the file's own H.264, never
-    re-encoded). Video time = ``start_frame / 30 + t``, snapped to a real frame.
+    The real fish's top-view video: frame references into an MP4 asset, logged once
+    per video file under ``videos/<fish_id>/top``: by default the frames the episodes
+    show, re-encoded as AV1 (rerun's native viewer decodes AV1 itself, H.264 only through
+    an installed FFmpeg); ``video_codec="h264"`` embeds the file's own H.264 as it is.
+    Video time = ``start_frame / 30 + t``, snapped to a real frame.
 ``top/...``
     A 2D top view in body lengths, episode frame (origin at the reset centre of mass,
     +x along the reset heading), drawn in the top-view video's image convention (logged
@@ -50,6 +52,7 @@ import trimesh
 from v2sf_data.contracts import CONTROL_RATE_HZ, N_STATIONS, STATIONS
 from v2sf_data.files import partial_path
 from v2sf_data.midline import midline_heading
+from v2sf_data.video import av1_clip
 from v2sf_eval.rollout import Rollout
 
 TIMELINE = "episode_time"
@@ -225,31 +228,61 @@ def _bone_half_sizes_m(mesh_path: str, bone_centres_m: np.ndarray) -> np.ndarray
     return half
 
 
+VIDEO_CODECS: tuple[str, ...] = ("av1", "h264")
+"""How the top-view video is embedded: ``av1`` (default), the frames the episodes show re-encoded as
+AV1, which rerun's native viewer decodes itself; ``h264``, the original file as it is (no encode, but
+the native viewer decodes H.264 only through an FFmpeg executable on ``PATH``)."""
+
+
+def _real_times(rollout: Rollout) -> np.ndarray:
+    """(R,) seconds of the real fish's samples since the episode started."""
+    return np.arange(len(rollout.real_xy_bl)) / CONTROL_RATE_HZ
+
+
 class _VideoAssets:
-    """Each top-view video logged once (static, under ``videos/``), with its frame timestamps."""
+    """Each top-view video logged once (static, under ``videos/``), and every episode's frame references into it."""
 
-    def __init__(self, recording: rr.RecordingStream) -> None:
-        self._recording = recording
-        self._entities: dict[Path, tuple[str, np.ndarray]] = {}
+    def __init__(self, recording: rr.RecordingStream, rollouts: Sequence[Rollout], codec: str) -> None:
+        self._references: dict[str, tuple[str, np.ndarray]] = {}
+        by_video: dict[Path, list[Rollout]] = {}
+        for rollout in rollouts:
+            by_video.setdefault(Path(rollout.top_video).resolve(), []).append(rollout)
+        taken: set[str] = set()
+        for key, users in by_video.items():
+            base = f"{VIDEOS_ROOT}/{users[0].fish_id}/top"
+            entity = base if base not in taken else f"{base}_{len(taken)}"
+            taken.add(entity)
+            frames_ns = _timestamps(rr.AssetVideo(path=key), key)
+            stamps = {episode_root(r): _frame_timestamps(r.start_frame / CONTROL_RATE_HZ + _real_times(r), frames_ns)
+                      for r in users}
+            if codec == "h264":
+                asset = rr.AssetVideo(path=key)
+            else:
+                shown = sorted({int(i) for values in stamps.values() for i in np.searchsorted(frames_ns, values)})
+                asset = rr.AssetVideo(contents=av1_clip(key, shown), media_type="video/mp4")
+                clip_ns = _timestamps(asset, key)
+                if len(clip_ns) != len(shown):
+                    raise ValueError(f"{key}: its AV1 clip has {len(clip_ns)} frames, {len(shown)} were encoded")
+                position = {frames_ns[i]: clip for i, clip in zip(shown, clip_ns)}
+                stamps = {root: np.array([position[value] for value in values], dtype=np.int64) for root, values in stamps.items()}
+            recording.log(entity, asset, static=True, strict=True)
+            self._references.update({root: (entity, values) for root, values in stamps.items()})
 
-    def entity(self, rollout: Rollout) -> tuple[str, np.ndarray]:
-        """(entity path, (F,) frame timestamps in ns) of the rollout's top video."""
-        key = Path(rollout.top_video).resolve()
-        if key not in self._entities:
-            base = f"{VIDEOS_ROOT}/{rollout.fish_id}/top"
-            taken = {entity for entity, _ in self._entities.values()}
-            path = base if base not in taken else f"{base}_{len(taken)}"
-            asset = rr.AssetVideo(path=key)
-            try:
-                timestamps = np.unique(np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64))
-            except Exception as error:
-                raise ValueError(f"{key}: rerun cannot read this video's frames ({error}); it must be an "
-                                 "H.264 MP4 as v2sf_data.video writes them") from error
-            if not len(timestamps):
-                raise ValueError(f"{key}: the video has no frames")
-            self._recording.log(path, asset, static=True, strict=True)
-            self._entities[key] = (path, timestamps)
-        return self._entities[key]
+    def references(self, rollout: Rollout) -> tuple[str, np.ndarray]:
+        """(entity path of the rollout's video, (R,) timestamps in ns of the frame shown at each real sample)."""
+        return self._references[episode_root(rollout)]
+
+
+def _timestamps(asset: rr.AssetVideo, key: Path) -> np.ndarray:
+    """(F,) sorted frame timestamps (ns) of a video asset; ``ValueError`` naming the file when rerun cannot read it."""
+    try:
+        timestamps = np.unique(np.asarray(asset.read_frame_timestamps_nanos(), dtype=np.int64))
+    except Exception as error:
+        raise ValueError(f"{key}: rerun cannot read this video's frames ({error}); it must be an "
+                         "H.264 MP4 as v2sf_data.video writes them") from error
+    if not len(timestamps):
+        raise ValueError(f"{key}: the video has no frames")
+    return timestamps
 
 
 def _frame_timestamps(video_times_s: np.ndarray, frames_ns: np.ndarray) -> np.ndarray:
@@ -275,7 +308,7 @@ class _Episode:
     def __init__(self, recording: rr.RecordingStream, rollout: Rollout, videos: _VideoAssets) -> None:
         self.rec, self.r, self.root, self.videos = recording, rollout, episode_root(rollout), videos
         self.sim_time = rr.TimeColumn(TIMELINE, duration=np.asarray(rollout.t_s, dtype=float))
-        self.real_t_s = np.arange(len(rollout.real_xy_bl)) / CONTROL_RATE_HZ
+        self.real_t_s = _real_times(rollout)
         self.real_time = rr.TimeColumn(TIMELINE, duration=self.real_t_s)
 
     def _static(self, path: str, *archetypes: object) -> None:
@@ -304,9 +337,7 @@ class _Episode:
         self._static(INFO, rr.TextDocument("\n\n".join(lines), media_type=rr.MediaType.MARKDOWN))
 
     def _video(self) -> None:
-        entity, frames_ns = self.videos.entity(self.r)
-        times = self.r.start_frame / CONTROL_RATE_HZ + self.real_t_s
-        stamps = _frame_timestamps(times, frames_ns)
+        entity, stamps = self.videos.references(self.r)
         self._columns(VIDEO, self.real_time,
                       rr.VideoFrameReference.columns(timestamp=stamps, video_reference=[entity] * len(stamps)))
 
@@ -426,16 +457,19 @@ def blueprint(rollouts: Sequence[Rollout]) -> rrb.Blueprint:
 
 
 def log_rollouts(rollouts: Sequence[Rollout], out_path: str | os.PathLike, *,
-                 application_id: str = "video2swimfish") -> Path:
+                 application_id: str = "video2swimfish", video_codec: str = "av1") -> Path:
     """Write the roll-outs ``rollouts`` to one rerun recording at ``out_path`` (``.rrd``).
 
     The file is written under a temporary name and renamed when complete, so a failure
     (a missing video or mesh: ``FileNotFoundError`` naming the file; a malformed
     roll-out: ``ValueError`` naming the field; an unreadable video or mesh: ``ValueError``
     naming the file) leaves ``out_path`` as it was and no partial file. A roll-out with
-    no simulated step (a failed episode) logs the real fish only. Returns ``out_path``;
-    open it with :func:`open_command`.
+    no simulated step (a failed episode) logs the real fish only. ``video_codec``: one of
+    :data:`VIDEO_CODECS` (``av1`` plays in a stock native viewer; ``h264`` needs FFmpeg there).
+    Returns ``out_path``; open it with :func:`open_command`.
     """
+    if video_codec not in VIDEO_CODECS:
+        raise ValueError(f"video_codec must be one of {', '.join(VIDEO_CODECS)}, got {video_codec!r}")
     out = Path(out_path)
     if out.suffix != ".rrd":
         raise ValueError(f"out_path must end in .rrd (the rerun viewer opens recordings by it), got {out}")
@@ -455,7 +489,7 @@ def log_rollouts(rollouts: Sequence[Rollout], out_path: str | os.PathLike, *,
     try:
         recording.save(partial, default_blueprint=blueprint(rollouts))
         with recording:
-            videos = _VideoAssets(recording)
+            videos = _VideoAssets(recording, rollouts, video_codec)
             for rollout in rollouts:
                 _Episode(recording, rollout, videos).log()
         os.replace(partial, out)

@@ -134,20 +134,57 @@ def test_every_entity_has_one_row_per_step(recorded: tuple[list[Rollout], Path])
     assert len(rr.chunk.RrdReader(out).blueprints()) == 1
 
 
+def _video_blob(path: Path, entity: str) -> bytes:
+    """The bytes of the video asset logged at ``entity``."""
+    for chunk in rr.chunk.RrdReader(path).stream().to_chunks():
+        if chunk.entity_path == entity and chunk.is_static:
+            batch = chunk.to_record_batch()
+            column = next((name for name in batch.schema.names if name.endswith("blob")), None)
+            if column is not None:
+                return bytes(batch.column(column).to_pylist()[0][0])
+    raise AssertionError(f"no video blob at {entity}")
+
+
 def test_frame_references_land_on_real_frames(recorded: tuple[list[Rollout], Path]) -> None:
     rollouts, out = recorded
     frames_ns = rr.AssetVideo(path=rollouts[0].top_video).read_frame_timestamps_nanos()
     assert len(frames_ns) == VIDEO_FRAMES
     stamps = _video_stamps(out, "/" + viz.episode_root(rollouts[0]) + "/" + viz.VIDEO)
-    np.testing.assert_array_equal(stamps, frames_ns[START_FRAME:START_FRAME + N_REAL])
+    # the AV1 clip holds the frames the episodes show, timed from the first of them
+    shown = frames_ns[START_FRAME:START_FRAME + N_REAL]
+    np.testing.assert_array_equal(stamps, shown - shown[0])
 
 
-def test_frame_references_follow_the_video_clock_at_another_frame_rate(tmp_path: Path) -> None:
+def test_the_video_is_av1_that_decodes_without_ffmpeg(recorded: tuple[list[Rollout], Path]) -> None:
+    import io
+
+    import av
+
+    _, out = recorded
+    with av.open(io.BytesIO(_video_blob(out, "/videos/catfish_002/top"))) as clip:
+        stream = clip.streams.video[0]
+        assert stream.codec_context.name in ("libdav1d", "av1")  # rerun's native viewer decodes AV1 itself
+        assert (stream.width, stream.height) == (32, 24)
+        assert sum(1 for _ in clip.decode(stream)) == N_REAL  # only the frames the episodes show
+
+
+@pytest.mark.parametrize("codec", viz.VIDEO_CODECS)
+def test_frame_references_follow_the_video_clock_at_another_frame_rate(tmp_path: Path, codec: str) -> None:
     rollout = make_rollout(tmp_path, video=_write_video(tmp_path / "top60.mp4", fps=60.0))
-    out = viz.log_rollouts([rollout], tmp_path / "r.rrd")
+    out = viz.log_rollouts([rollout], tmp_path / "r.rrd", video_codec=codec)
     frames_ns = rr.AssetVideo(path=rollout.top_video).read_frame_timestamps_nanos()
     stamps = _video_stamps(out, "/" + viz.episode_root(rollout) + "/" + viz.VIDEO)
-    np.testing.assert_array_equal(stamps, frames_ns[2 * START_FRAME:2 * (START_FRAME + N_REAL):2])
+    shown = frames_ns[2 * START_FRAME:2 * (START_FRAME + N_REAL):2]
+    if codec == "h264":  # the original file, as it is
+        assert _video_blob(out, "/videos/catfish_002/top") == Path(rollout.top_video).read_bytes()
+        np.testing.assert_array_equal(stamps, shown)
+    else:  # every other frame of the 60 fps file, gaps kept
+        np.testing.assert_array_equal(stamps, shown - shown[0])
+
+
+def test_an_unknown_video_codec_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="video_codec must be one of av1, h264"):
+        viz.log_rollouts([make_rollout(tmp_path)], tmp_path / "r.rrd", video_codec="vp9")
 
 
 def test_a_failed_episode_without_steps_still_shows_the_real_fish(tmp_path: Path) -> None:
