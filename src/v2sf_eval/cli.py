@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
+import shutil
+import sys
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -23,6 +27,23 @@ SUMMARY_COLUMNS = (
     names.HEADING_STABILITY,
 )
 TRAJECTORY_KEYS = ("xy", "heading", "curvature", "dt")
+RESULT_ORDER = (
+    names.COMPLETION_RATE,
+    names.FRECHET_DIST_BL,
+    names.WASSERSTEIN_CURVATURE,
+    names.DOMINANT_FREQ_ERROR_HZ,
+    names.TAILBEAT_FREQ_ERROR_HZ,
+    names.SWIM_SPEED_ERROR,
+    names.HEADING_STABILITY,
+    names.PHASE_MONOTONICITY,
+    names.BLOWUP_RATE,
+    names.DOMINANT_FREQ_HZ,
+    names.TAILBEAT_FREQ_HZ,
+    names.SWIM_SPEED_BL_S,
+)
+"""The order of a result's metrics in ``submit`` and ``show`` (the leaderboard's columns first, the raw values last)."""
+MAX_REASONS = 5
+"""Distinct failure reasons listed per task (the most frequent first)."""
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -72,7 +93,8 @@ def _submit(args: argparse.Namespace) -> None:
     print(summary(result))
     print(f"\nresult: {path}")
     if args.rerun:
-        print(f"rerun recording: {_view_rollouts(path, None, args.rerun)}")
+        print(_view_rollouts(path, args.rerun))
+    print(next_steps(result, path))
 
 
 def _show(args: argparse.Namespace) -> None:
@@ -89,25 +111,42 @@ def _validate(args: argparse.Namespace) -> None:
 
 
 def _view(args: argparse.Namespace) -> None:
-    print(f"rerun recording: {_view_rollouts(args.result, args.episode, args.out)}")
+    if args.video == "h264" and shutil.which("ffmpeg") is None:
+        print("warning: no ffmpeg on PATH: rerun's native viewer plays H.264 only through an installed FFmpeg "
+              "(e.g. 'apt-get install ffmpeg', 'brew install ffmpeg'); without it the video panel shows "
+              "'Failed to decode'. The default --video av1 needs nothing.", file=sys.stderr)
+    print(_view_rollouts(args.result, args.out, episode=args.episode, fish=args.fish, task=args.task, codec=args.video))
 
 
-def _view_rollouts(result_path: Path, episode: int | None, out: Path) -> Path:
+def _view_rollouts(result_path: Path, out: Path, *, episode: int | None = None, fish: Sequence[str] | None = None,
+                   task: str | None = None, codec: str = "av1") -> str:
+    """Write the roll-outs of ``result_path`` (narrowed to ``episode``, ``fish`` and ``task``) to ``out``;
+    the line that says what was written and how to open it."""
     from v2sf_eval.rollout import Rollout
     from v2sf_eval.runner import rollouts_of
-    from v2sf_eval.viz import log_rollouts
+    from v2sf_eval.viz import log_rollouts, open_command
 
     folder = rollouts_of(result_path)
     files = sorted(folder.glob("*.npz")) if folder.is_dir() else []
     if not files:
         raise ValueError(f"{folder}: no roll-outs kept for {result_path}; run 'v2sf-eval submit' again")
     rollouts = [Rollout.load(file) for file in files]
-    if episode is not None:
-        rollouts = [rollout for rollout in rollouts if rollout.episode == episode]
-        if not rollouts:
-            raise ValueError(f"{result_path}: no episode {episode}; episodes run: "
-                             f"{sorted({Rollout.load(file).episode for file in files})}")
-    return log_rollouts(rollouts, out)
+    for label, wanted, value_of in (("task", [task] if task else None, lambda r: r.task),
+                                    ("fish", fish, lambda r: r.fish_id),
+                                    ("episode", None if episode is None else [episode], lambda r: r.episode)):
+        if wanted is None:
+            continue
+        kept = [rollout for rollout in rollouts if value_of(rollout) in wanted]
+        if not kept:
+            raise ValueError(f"{result_path}: no roll-out of {label} {', '.join(map(str, wanted))} among the ones "
+                             f"selected; {label}s there: {', '.join(map(str, sorted({value_of(r) for r in rollouts})))}")
+        rollouts = kept
+    written = log_rollouts(rollouts, out, video_codec=codec)
+    tasks = sorted({r.task for r in rollouts})
+    fish_ids = sorted({r.fish_id for r in rollouts})
+    return (f"rerun recording: {written}: {len(rollouts)} episode(s), one tab each ({', '.join(tasks)}; "
+            f"{len(fish_ids)} fish: {', '.join(fish_ids)}), {written.stat().st_size / 1e6:.1f} MB; "
+            f"open it with: {open_command(written)}")
 
 
 def _baseline(args: argparse.Namespace) -> None:
@@ -117,24 +156,72 @@ def _baseline(args: argparse.Namespace) -> None:
 
 
 def summary(result: Mapping) -> str:
-    """The result's headline table: per task, each aggregated metric's mean and 95% interval."""
+    """The result's headline table: per task (in the order of ``TASKS``), the fish and episodes the
+    numbers come from, why episodes failed (counted by reason), then each aggregated metric in
+    :data:`RESULT_ORDER` with its mean, 95% interval, which way is better and what it counts."""
     meta = result["policy"]
     lines = [f"{meta['name']} ({meta['method']}, {meta['action_space']} actions), policy {meta['sha256'][:12]}, "
              f"dataset {result['dataset']['sha256'][:12]}, {result['simulator']['hydrodynamics']['name']} "
              f"hydrodynamics, {result['timing']['wall_time_s']:.0f} s"]
-    for task, block in result["aggregates"].items():
+    for task in [task for task in TASKS if task in result["aggregates"]]:
+        block = result["aggregates"][task]
+        episodes = [e for e in result["episodes"] if e["task"] == task]
+        lines += ["", _block_heading(task, episodes, result["evaluation"].get("benchmark", {}).get(task))]
         counts = block["counts"]
-        lines.append(f"\n{task}: {counts['episodes']} episodes ({counts['ok']} ok, {counts['failed']} failed, "
-                     f"{counts['blowup']} blow-ups) on {len(block['per_fish'])} fish")
-        for metric, value in block["overall"].items():
-            if metric.startswith("wasserstein_station_"):
-                continue  # per station: in the JSON and on the leaderboard
+        lines.append(f"  {counts['ok']} ok, {counts['failed']} failed, {counts['blowup']} blow-ups")
+        reasons = Counter((e["status"], e["reason"]) for e in episodes if e["status"] != "ok")
+        for (status, reason), count in reasons.most_common(MAX_REASONS):
+            lines.append(f"  {count} {status}: {reason}")
+        if len(reasons) > MAX_REASONS:
+            lines.append(f"  ... {len(reasons) - MAX_REASONS} more reason(s) in the result file's episodes")
+        overall = block["overall"]
+        order = [m for m in RESULT_ORDER if m in overall] + sorted(
+            m for m in overall if m not in RESULT_ORDER and m not in names.WASSERSTEIN_STATIONS)  # stations: JSON, leaderboard
+        for metric in order:
+            value = overall[metric]
             if value["mean"] is None:
-                lines.append(f"  {metric:<28} n/a")
+                numbers = f"{'n/a':>8}  {'':<16}"
             else:
-                lines.append(f"  {metric:<28} {value['mean']:8.3f}  [{value['ci_low']:.3f}, {value['ci_high']:.3f}]")
+                interval = f"[{value['ci_low']:.3f}, {value['ci_high']:.3f}]"
+                numbers = f"{value['mean']:8.3f}  {interval:<16}"
+            lines.append(f"  {metric:<24} {numbers}  {_direction(metric):<19} {value['n']} episodes, {value['n_fish']} fish")
     lines += [f"note: {note}" for note in result["notes"]]
     return "\n".join(lines)
+
+
+def _block_heading(task: str, episodes: Sequence[Mapping], benchmark: Mapping | None) -> str:
+    """``task: N episodes of F fish (ids)``, and how much of the benchmark that is when the result records it."""
+    fish = sorted({e["fish_id"] for e in episodes})
+    line = f"{task}: numbers from {len(episodes)} episodes of {len(fish)} fish ({', '.join(fish)})"
+    if benchmark is None:
+        return line
+    whole = len(fish) >= benchmark["fish"] and len(episodes) >= benchmark["episodes"]
+    return line + (", the whole benchmark" if whole else
+                   f", of the benchmark's {benchmark['episodes']} episodes of {benchmark['fish']} fish: a partial run, "
+                   "which the leaderboard lists apart and never ranks")
+
+
+def _direction(metric: str) -> str:
+    """Which way is better for ``metric``, as the summary prints it."""
+    better = names.BETTER.get(metric)
+    return f"{better} is better" if better else "target: real fish's"
+
+
+def next_steps(result: Mapping, path: Path) -> str:
+    """The commands to run after ``submit``: the summary again, one episode in rerun, the leaderboard."""
+    first = min(result["episodes"], key=lambda e: (TASKS.index(e["task"]), e["fish_id"], e["episode"]))
+    quoted = shlex.quote(str(path))
+    view = (f"v2sf-eval view {quoted} --task {first['task']} --fish {first['fish_id']} --episode {first['episode']} "
+            f"--out episode{first['episode']}.rrd")
+    return "\n".join([
+        "\nnext:",
+        f"  v2sf-eval show {quoted}",
+        "      this summary again",
+        f"  {view}",
+        f"      one episode in rerun, beside the real fish (then: rerun episode{first['episode']}.rrd)",
+        f"  v2sf-leaderboard build {shlex.quote(str(path.parent))} --out site",
+        "      the leaderboard of every result there (site/index.html); it ranks only runs of the whole benchmark",
+    ])
 
 
 def format_table(rows: Mapping[str, Mapping[str, float]]) -> str:
@@ -190,8 +277,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     view = add_command(commands, "view", _view, "Write a rerun recording of a result's roll-outs against the real fish.")
     view.add_argument("result", type=Path)
-    view.add_argument("--episode", type=int, help="only episode K (default: every episode)")
+    view.add_argument("--task", choices=TASKS, help="only this task (default: every task evaluated)")
+    view.add_argument("--fish", nargs="+", metavar="ID", help="only these fish (default: every fish evaluated)")
+    view.add_argument("--episode", type=int, metavar="K", help="only episode K of each selected fish and task (default: "
+                      "every episode); the recording holds one tab per (task, fish, episode) selected")
     view.add_argument("--out", type=Path, default=Path("rollouts.rrd"), help="recording to write (default: rollouts.rrd)")
+    view.add_argument("--video", choices=("av1", "h264"), default="av1",
+                      help="top-view video: av1 (default) re-encodes the frames shown, which rerun's native viewer "
+                      "plays by itself; h264 embeds the original file, which it plays only with FFmpeg installed")
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")

@@ -2,6 +2,7 @@
 
 import json
 import os
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -42,6 +43,9 @@ def test_the_cpg_baseline_gives_a_valid_complete_result(cpg_result, tiny_dataset
     assert all({"completed", "frechet_dist_bl", "wasserstein_curvature", "dominant_freq_error_hz",
                 "tailbeat_freq_error_hz"} <= set(e["metrics"]) for e in task1)
     assert result["aggregates"]["trajectory_following"]["counts"]["ok"] == len(task1)
+    for task, whole in result["evaluation"]["benchmark"].items():  # the whole benchmark, whatever --episodes ran
+        ran_task = [e for e in result["episodes"] if e["task"] == task]
+        assert whole["fish"] == len({e["fish_id"] for e in ran_task}) and whole["episodes"] > len(ran_task)
     rollouts = sorted(rollouts_of(path).glob("*.npz"))
     assert len(rollouts) == len(ran)
     rollout = Rollout.load(rollouts[0])
@@ -80,16 +84,30 @@ def test_broken_policies_fail_their_episodes_with_reasons(tiny_dataset, tmp_path
 
 
 def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
-    policy, (_, path) = cpg_result
+    policy, (result, path) = cpg_result
     assert main(["validate", str(policy)]) == 0
     assert "valid" in capsys.readouterr().out
     assert main(["show", str(path)]) == 0
     shown = capsys.readouterr().out
     assert "trajectory_following" in shown and "completion_rate" in shown
     assert "dominant_freq_error_hz" in shown and "tailbeat_freq_error_hz" in shown
+    failed = Counter(e["reason"] for e in result["episodes"] if e["status"] == "failed")
+    for reason, count in failed.items():  # the reasons, counted
+        assert f"  {count} failed: {reason}" in shown
+    assert "lower is better" in shown and "higher is better" in shown
     assert main(["submit", str(policy), "--source", str(tiny_dataset), "--results", str(tmp_path), "--episodes", "1",
                  "--task", "free_swimming", "--quiet"]) == 0
-    assert "result:" in capsys.readouterr().out
+    submitted = capsys.readouterr().out
+    assert "result:" in submitted and "next:" in submitted and "v2sf-leaderboard build" in submitted
+    assert "of the benchmark's" in submitted  # one episode of each fish: a partial run, and it says so
+    ran = next(e for e in result["episodes"] if e["status"] == "ok")
+    out = tmp_path / "one.rrd"
+    assert main(["view", str(path), "--task", ran["task"], "--fish", ran["fish_id"], "--episode", str(ran["episode"]),
+                 "--out", str(out)]) == 0
+    viewed = capsys.readouterr().out
+    assert f"{out}: 1 episode(s)" in viewed and ran["fish_id"] in viewed and f"rerun {out}" in viewed
+    assert main(["view", str(path), "--fish", "nosuch_001", "--out", str(tmp_path / "x.rrd")]) == 1
+    assert "no roll-out of fish nosuch_001" in capsys.readouterr().err and not (tmp_path / "x.rrd").exists()
     assert main(["submit", str(tmp_path / "missing.safetensors"), "--source", str(tiny_dataset)]) != 0
     assert "no such policy file" in capsys.readouterr().err
 

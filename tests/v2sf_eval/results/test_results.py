@@ -217,3 +217,25 @@ def test_show_prints_a_version_1_file(capsys):
     shown = capsys.readouterr().out
     assert re.search(r"tailbeat_freq_error_hz\s+n/a", shown)  # not measured by version 1
     assert re.search(r"dominant_freq_error_hz\s+\d", shown)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_result_files_follow_the_umask(make_result, tmp_path, umask):
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        path = write_result(tmp_path, make_result(11))
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask  # as open() gives every other file
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]  # no temporary file left
+
+
+def test_the_optional_benchmark_size_validates_and_a_bad_one_is_named(make_result):
+    result = make_result(12)
+    result["evaluation"]["benchmark"] = {"free_swimming": {"fish": 6, "episodes": 120}}
+    assert validate_result(result) == []
+    result["evaluation"]["benchmark"]["free_swimming"]["fish"] = "six"
+    assert validate_result(result) == ["evaluation.benchmark.free_swimming.fish: expected integer, got str 'six'"]
