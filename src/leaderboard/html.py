@@ -27,6 +27,7 @@ from leaderboard.tables import (
     Row,
     TaskTable,
     breakdown,
+    empty_note,
     group_coverage,
     reference_coverage,
     submission_tasks,
@@ -151,8 +152,7 @@ def task_section(table: TaskTable, figures: Sequence[tuple[str, str]]) -> str:
                     + "".join(_value_cell(row.iqm.get(c.metric), c.metric) for c in table.columns) + "</tr>" for row in table.rows]
         parts.append(_table(iqm_header, iqm_rows, table_id=f"iqm-{table.task}", caption="Interquartile mean across fish (middle 50% of the per-fish means)."))
     else:
-        empty = "No submission covers the whole benchmark of this task." if table.partial_rows else "No submission evaluated this task."
-        parts.append(f'<p class="note">{empty}</p>')
+        parts.append(f'<p class="note">{escape(empty_note(table))}</p>')
     if table.partial_rows:
         parts.append(_board(table, table.partial_rows, ranked=False))
     if table.reference_rows:

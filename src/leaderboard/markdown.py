@@ -18,6 +18,7 @@ from leaderboard.tables import (
     Row,
     TaskTable,
     breakdown,
+    empty_note,
     group_coverage,
     reference_coverage,
     submission_tasks,
@@ -51,8 +52,7 @@ def task_section(table: TaskTable) -> list[str]:
     """A task's ranked table, its IQM table and the paper's reference rows."""
     lines = [f"## {table.title}", ""]
     if not table.rows:
-        lines += ["No submission covers the whole benchmark of this task." if table.partial_rows
-                  else "No submission evaluated this task.", ""]
+        lines += [empty_note(table), ""]
     else:
         lines += _board(table, table.rows, ranked=True)
         lines += ["IQM across fish:", ""]

@@ -232,6 +232,12 @@ def group_coverage(submission: Submission, task: str, level: str, group: str) ->
     return f"{len({e['fish_id'] for e in records})} fish, {len(records)} episodes"
 
 
+def empty_note(table: TaskTable) -> str:
+    """What a task without ranked rows says in place of its table."""
+    return ("No submission covers the whole benchmark of this task." if table.partial_rows
+            else "No submission evaluated this task.")
+
+
 def reference_coverage(table: TaskTable) -> str:
     """The coverage cell of the paper's rows: its fish count, as the paper states it."""
     return f"{table.reference_fish} fish (paper)" if table.reference_fish else MISSING

@@ -83,7 +83,7 @@ def test_broken_policies_fail_their_episodes_with_reasons(tiny_dataset, tmp_path
     assert [e["reason"] for e in result["episodes"]] == ["NaN or infinite action at step 0"]
 
 
-def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
+def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys, monkeypatch):
     policy, (result, path) = cpg_result
     assert main(["validate", str(policy)]) == 0
     assert "valid" in capsys.readouterr().out
@@ -106,6 +106,10 @@ def test_the_command_line(cpg_result, tiny_dataset, tmp_path, capsys):
                  "--out", str(out)]) == 0
     viewed = capsys.readouterr().out
     assert f"{out}: 1 episode(s)" in viewed and ran["fish_id"] in viewed and f"rerun {out}" in viewed
+    monkeypatch.setattr("v2sf_eval.cli.shutil.which", lambda name: None)  # a machine without FFmpeg
+    assert main(["view", str(path), "--fish", ran["fish_id"], "--episode", str(ran["episode"]), "--video", "h264",
+                 "--out", str(tmp_path / "h264.rrd")]) == 0
+    assert "warning: no ffmpeg on PATH" in capsys.readouterr().err
     assert main(["view", str(path), "--fish", "nosuch_001", "--out", str(tmp_path / "x.rrd")]) == 1
     assert "no roll-out of fish nosuch_001" in capsys.readouterr().err and not (tmp_path / "x.rrd").exists()
     assert main(["submit", str(tmp_path / "missing.safetensors"), "--source", str(tiny_dataset)]) != 0
