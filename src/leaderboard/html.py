@@ -110,7 +110,7 @@ def _header(column: Column) -> str:
             f'title="{escape(column.meaning)} ({direction})">{escape(column.heading)}</th>')
 
 
-COVERAGE_HEADER = (f'<th data-type="number" data-metric="coverage" title="benchmark fish and episodes with a record; '
+COVERAGE_HEADER = ('<th data-type="number" data-metric="coverage" title="benchmark fish and episodes with a record; '
                    f'failed episodes count as failures">{escape(COVERAGE_HEADING)}</th>')
 """The coverage column's header; its cells sort by episodes covered."""
 
