@@ -87,19 +87,7 @@ def pull(repo_id: str = DEFAULT_REPO_ID, revision: str | None = None, videos: bo
     if videos:
         wanted += video_patterns(None if videos is True else list(videos))
     patterns = wanted + list(patterns)
-    try:
-        folder = Path(snapshot_download(repo_id, repo_type="dataset", revision=revision, allow_patterns=patterns,
-                                        cache_dir=cache_dir))
-    except LocalEntryNotFoundError:
-        offline = os.environ.get("HF_HUB_OFFLINE", "").lower() in {"1", "true", "yes", "on"}
-        raise _not_available(repo_id, patterns, cache_dir, "offline (HF_HUB_OFFLINE is set)" if offline
-                             else "the hub cannot be reached and the files are not cached") from None
-    except RepositoryNotFoundError:
-        raise HubError(f"{repo_id}: no such dataset on the hub (or it is private: log in with `hf auth login`)") from None
-    except RevisionNotFoundError:
-        raise HubError(f"{repo_id}: no revision {revision!r}") from None
-    except HFValidationError as exc:
-        raise HubError(f"{repo_id!r} is not a hub repo id of the form owner/name ({exc})") from None
+    folder = _snapshot(repo_id, revision, patterns, cache_dir)
     if not (folder / CARD_FILE).is_file():
         raise _not_available(repo_id, patterns, cache_dir, f"the snapshot has no {CARD_FILE}")
     missing = [pattern for pattern in patterns[len(TABLE_PATTERNS):] if not any(folder.glob(pattern))]
@@ -166,12 +154,11 @@ def pull_release(species: Sequence[str] | None = None, fish: Sequence[str] | Non
     return dataset
 
 
-def _release_snapshot(repo_id: str, revision: str | None, patterns: list[str], cache_dir: str | os.PathLike | None,
-                      fish: Sequence[str] | None) -> Path:
-    """The snapshot folder holding ``patterns``; :class:`HubError` naming what is cached and missing."""
+def _snapshot(repo_id: str, revision: str | None, patterns: list[str], cache_dir: str | os.PathLike | None) -> Path:
+    """``snapshot_download`` of ``patterns``, each way it can fail turned into one :class:`HubError`."""
     try:
-        folder = Path(snapshot_download(repo_id, repo_type="dataset", revision=revision, allow_patterns=patterns,
-                                        cache_dir=cache_dir))
+        return Path(snapshot_download(repo_id, repo_type="dataset", revision=revision, allow_patterns=patterns,
+                                      cache_dir=cache_dir))
     except LocalEntryNotFoundError:
         offline = os.environ.get("HF_HUB_OFFLINE", "").lower() in {"1", "true", "yes", "on"}
         raise _not_available(repo_id, patterns, cache_dir, "offline (HF_HUB_OFFLINE is set)" if offline
@@ -180,6 +167,14 @@ def _release_snapshot(repo_id: str, revision: str | None, patterns: list[str], c
         raise HubError(f"{repo_id}: no such dataset on the hub (or it is private: log in with `hf auth login`)") from None
     except RevisionNotFoundError:
         raise HubError(f"{repo_id}: no revision {revision!r}") from None
+    except HFValidationError as exc:
+        raise HubError(f"{repo_id!r} is not a hub repo id of the form owner/name ({exc})") from None
+
+
+def _release_snapshot(repo_id: str, revision: str | None, patterns: list[str], cache_dir: str | os.PathLike | None,
+                      fish: Sequence[str] | None) -> Path:
+    """The snapshot folder holding ``patterns``; :class:`HubError` naming what is cached and missing."""
+    folder = _snapshot(repo_id, revision, patterns, cache_dir)
     videos = [pattern for pattern in patterns if pattern.startswith(RAW_VIDEO_DIR) and not pattern.endswith(SIZES_FILE)]
     missing = [pattern for pattern in videos if not any(folder.glob(pattern))]
     if missing:  # offline, the cached snapshot is returned whatever it holds
