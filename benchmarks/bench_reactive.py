@@ -23,13 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from bench_sim import env_rate  # the same timing as the simulator's benchmark (this folder is on the path)
+from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
+from sim_stability import shake
 from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
 from v2sf_sim.controllers import CPGController
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
-from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
 MODELS = ("reactive", "panel", "inertia_box")
@@ -69,18 +69,6 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     beat = max(int(round(1 / frequency / CONTROL_DT_S)), 2)
     amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
     return speed, frequency, amplitude
-
-
-def random_blowups(asset_dir, hydrodynamics: str, steps: int, seed: int = 0) -> int:
-    sim = FishSimulator(asset_dir, n_envs=1, hydrodynamics=hydrodynamics, threads=1)
-    low, high = sim.model.actuator_ctrlrange.T
-    rng = np.random.default_rng(seed)
-    blowups = 0
-    for _ in range(steps):
-        if sim.step(rng.uniform(low, high)[None])[0]:
-            blowups += 1
-            sim.reset(0)
-    return blowups
 
 
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
@@ -147,7 +135,7 @@ def main() -> None:
             speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds)
             ratio = speed / record.swim_speed_bl_s
             ratios[model].append(ratio)
-            blowups = random_blowups(asset, model, args.random_steps)
+            blowups = shake(asset, model, args.random_steps)[0]
             cells.append(f"{speed / frequency:.3f} ({ratio:.2f}) | {frequency * amplitude / max(speed, 1e-9):.2f} | {blowups}")
         print(f"| {record.fish_id} | {record.body_length_m * 100:.1f} | {frequency:.2f} "
               f"| {record.swim_speed_bl_s / frequency:.2f} | " + " | ".join(cells) + " |", flush=True)

@@ -41,7 +41,7 @@ class FishSimulator:
         self.preset = preset
         self.data = [mujoco.MjData(self.model) for _ in range(n_envs)]
         self.guard_steps = np.zeros(n_envs, np.int64)
-        """(n_envs,) physics steps of the last control step at which the hydrodynamics' runaway guard bound."""
+        """(n_envs,) MuJoCo steps of the last control step at which the hydrodynamics' runaway guard bound."""
         for index in range(n_envs):
             self.reset(index)
         threads = min(n_envs, threads or os.cpu_count() or 1)

@@ -32,7 +32,7 @@ from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, calibrate, joint
 from v2sf_sim.controllers import ACTION_SPACES, BLMController, CPGController, JointController
 from v2sf_sim.envs.observation import ObservationField, observation_fields, spec_of
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
-from v2sf_sim.physics import PAPER_PHYSICS, FishModel, PhysicsPreset, load_fish_model
+from v2sf_sim.physics import PAPER_PHYSICS, FishModel, load_fish_model
 from v2sf_sim.simulator import BodyState, FishSimulator
 from v2sf_sim.twin import FishTwin, load_twin
 
@@ -88,7 +88,7 @@ class FishBatch:
     def __init__(self, task: str, fish_id: str | None = None, action_space: str = "blm",
                  source: str | os.PathLike | None = None, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
                  n_envs: int = 1, threads: int | None = None, joint_dofs: str = "lateral",
-                 preset: TaskPreset = BENCHMARK_TASKS, physics: PhysicsPreset = PAPER_PHYSICS) -> None:
+                 preset: TaskPreset = BENCHMARK_TASKS) -> None:
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
         if action_space not in ACTION_SPACES:
@@ -102,7 +102,7 @@ class FishBatch:
         if not len(self.episode_starts):
             raise ValueError(f"{fish_id} has no {task} episodes in the dataset's windows config")
         asset_dir = self.twin.require_asset()
-        self.sim = FishSimulator(asset_dir, n_envs, hydrodynamics, physics, threads)
+        self.sim = FishSimulator(asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
         self.fish: FishModel = self.sim.fish
         self.calibration = fish_calibration(asset_dir)
         self.decoder = joint_decoder(self.calibration.phi)
@@ -283,7 +283,7 @@ class FishBatch:
 
     def info(self) -> dict[str, np.ndarray]:
         """What the evaluator scores from, as arrays over the batch (lengths in BL, episode frame);
-        ``speed_guard_steps``: physics steps of the last control step at which the fluid model's runaway
+        ``speed_guard_steps``: MuJoCo steps of the last control step at which the fluid model's runaway
         guard bound (0 in normal swimming)."""
         state = self.state
         return {"speed_guard_steps": self.sim.guard_steps.copy(), "curvature": state.curvature.copy(),

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
+from numba.typed import List
 
 if TYPE_CHECKING:
     from v2sf_sim.hydrodynamics import Hydrodynamics
@@ -47,6 +48,23 @@ def compiled() -> bool:
 def addresses(data: Sequence[mujoco.MjData]) -> np.ndarray:
     """(n,) uint64 addresses of the ``mjData`` structs."""
     return np.array([d._address for d in data], dtype=np.uint64)
+
+
+class BatchViews:
+    """Views of the ``names`` arrays of every ``MjData`` of a batch slice, as typed lists for a compiled loop,
+    with the slice's struct addresses; made once per slice (``MjData`` buffers never move)."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self._cache: dict[tuple[int, ...], tuple] = {}
+
+    def __call__(self, data: Sequence[mujoco.MjData]) -> tuple:
+        key = tuple(id(item) for item in data)
+        views = self._cache.get(key)
+        if views is None:
+            views = self._cache[key] = (addresses(data),) + tuple(
+                List([getattr(item, name) for item in data]) for name in self.names)
+        return views
 
 
 def active_mask(active: np.ndarray | None, n: int) -> np.ndarray:

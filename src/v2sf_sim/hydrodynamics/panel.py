@@ -29,7 +29,6 @@ import mujoco
 import numba
 import numpy as np
 import trimesh
-from numba.typed import List
 
 from v2sf_sim.hydrodynamics import library
 from v2sf_sim.physics import WATER_DENSITY, FishModel
@@ -214,12 +213,8 @@ if library.LIBRARY is not None:
                 STEP2(model, datas[e])
 
 
-def data_views(data: Sequence[mujoco.MjData], names: tuple[str, ...]) -> tuple:
-    """Typed lists of the ``names`` arrays of every ``MjData``, for a compiled loop over a batch."""
-    return tuple(List([getattr(item, name) for item in data]) for name in names)
-
-
-_PANEL_ARRAYS = ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied")
+PANEL_ARRAYS = ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied")
+"""The ``MjData`` arrays the compiled panel loop reads and writes, in its argument order."""
 
 
 class PanelHydrodynamics:
@@ -240,15 +235,26 @@ class PanelHydrodynamics:
         self._caps = np.array([preset.momentum_cap, preset.max_speed_bl_s * fish.body_length_m, model.opt.timestep])
         self._model = model
         self._root = int(fish.bone_body_ids[0])
-        self._views: dict[int, tuple] = {}
+        self._views = library.BatchViews(PANEL_ARRAYS)
+
+    @property
+    def drag_arguments(self) -> tuple:
+        """The fish's constants of the compiled drag kernel, in its argument order (root body to caps)."""
+        return (self._root, self._body_ids, self._mass, self._inertia, self.panels.bone, self.panels.centre_m,
+                self.panels.normal, self.panels.area_m2, self._coefficients, self._caps)
+
+    def drag(self, data: mujoco.MjData) -> int:
+        """Write the drag of ``data``'s state (after ``mj_step1``) into its ``xfrc_applied``; 1 if the speed cap
+        bound (and so changed ``qvel``)."""
+        root, *constants = self.drag_arguments
+        return _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[root], data.qvel, *constants,
+                           data.xfrc_applied)
 
     def physics_step(self, data: mujoco.MjData) -> int:
         """One physics step of one ``MjData`` (from Python; :meth:`advance` is the fast path); 1 if the
         speed cap bound."""
         mujoco.mj_step1(self._model, data)
-        capped = _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, self._body_ids,
-                    self._mass, self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal,
-                    self.panels.area_m2, self._coefficients, self._caps, data.xfrc_applied)
+        capped = self.drag(data)
         mujoco.mj_step2(self._model, data)
         return capped
 
@@ -259,13 +265,7 @@ class PanelHydrodynamics:
         active = library.active_mask(active, len(data))
         if not library.compiled():
             return library.python_steps(self, data, steps, active)
-        key = tuple(id(item) for item in data)
-        views = self._views.get(key)
-        if views is None:  # MjData buffers never move: their views are made once per slice
-            views = self._views[key] = (library.addresses(data),) + data_views(data, _PANEL_ARRAYS)
-        addresses, *arrays = views
+        addresses, *arrays = self._views(data)
         guarded = np.zeros(len(data), np.int64)
-        _panel_steps(self._model._address, addresses, active, steps, *arrays, self._root, self._body_ids, self._mass,
-                     self._inertia, self.panels.bone, self.panels.centre_m, self.panels.normal, self.panels.area_m2,
-                     self._coefficients, self._caps, guarded)
+        _panel_steps(self._model._address, addresses, active, steps, *arrays, *self.drag_arguments, guarded)
         return guarded

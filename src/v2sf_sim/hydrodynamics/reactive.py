@@ -58,7 +58,7 @@ import numpy as np
 import trimesh
 
 from v2sf_sim.hydrodynamics import library
-from v2sf_sim.hydrodynamics.panel import PanelHydrodynamics, PanelPreset, _panel_drag, bone_of_points, data_views
+from v2sf_sim.hydrodynamics.panel import PANEL_ARRAYS, PanelHydrodynamics, PanelPreset, _panel_drag, bone_of_points
 from v2sf_sim.hydrodynamics.sections import CrossSections, cross_sections
 from v2sf_sim.physics import WATER_DENSITY, FishModel, apply_preset
 
@@ -219,7 +219,7 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
                                  + cdof[j, 3] * buf[3] + cdof[j, 4] * buf[4] + cdof[j, 5] * buf[5])
 
 
-_REACTIVE_ARRAYS = ("xipos", "xmat", "cvel", "subtree_com", "qvel", "xfrc_applied", "cdof", "cdof_dot", "M")
+_REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M")
 
 if library.LIBRARY is not None:
     from v2sf_sim.hydrodynamics.library import FACTOR_M, STEP1, STEP2
@@ -256,8 +256,8 @@ class ReactiveHydrodynamics:
         self.sections = cross_sections(mesh, fish.body_length_m, fish.fins, fish.fish_id, preset.stations)
         self.trailing_edge, self.section = reactive_stations(self.sections, fish.bones, preset)
         model = self._model = fish.model
-        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
-        ids = fish.bone_body_ids
+        ids = self._body_ids = fish.bone_body_ids.astype(np.int64)
+        self._root = int(ids[0])
         if (model.body_parentid[ids[1:]] != ids[:-1]).any() or model.dof_simplenum.any():
             raise ValueError(f"{fish.fish_id}: the reactive model needs the bones as one chain, head first")
         bone_of_body = np.full(model.nbody, -1, np.int64)
@@ -265,10 +265,10 @@ class ReactiveHydrodynamics:
         self._dof_bone = bone_of_body[model.dof_bodyid]
         self._sparse = (model.M_rowadr.astype(np.int64), model.M_rownnz.astype(np.int64),
                         model.M_colind.astype(np.int64))
-        self._views: dict[tuple, tuple] = {}
+        self._views = library.BatchViews(_REACTIVE_ARRAYS)
         apply_preset(model, fish.preset, self.added_mass_matrix())
         model.opt.timestep = fish.preset.timestep_s / preset.substeps
-        self.resistive._caps[2] = model.opt.timestep  # the drag's caps are per MuJoCo step
+        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # after the step: its caps are per step
 
     def _geometry(self) -> tuple:
         edge, section = self.trailing_edge, self.section
@@ -276,16 +276,15 @@ class ReactiveHydrodynamics:
                 section.offset_m, section.added_mass_kg_m, section.length_m)
 
     def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray) -> None:
-        r = self.resistive
-        _reactive(data.xipos, data.xmat, data.cvel, data.subtree_com[r._root], data.qvel, data.cdof, data.cdof_dot,
-                  mass_matrix, r._body_ids, *self._geometry(), out)
+        _reactive(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, data.cdof, data.cdof_dot,
+                  mass_matrix, self._body_ids, *self._geometry(), out)
 
     def reactive_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """(n_bones, 6) the reactive force and torque on each bone (about its centre of mass, world axes) at the
         state of ``data`` with zero joint acceleration (the part applied as forces)."""
         out = np.zeros_like(data.xfrc_applied)
         self._add_reactive(data, np.zeros_like(data.M), out)
-        return out[self.resistive._body_ids]
+        return out[self._body_ids]
 
     def added_mass_matrix(self, data: mujoco.MjData | None = None) -> np.ndarray:
         """(nv, nv) the water's added inertia in generalised coordinates at the state of ``data``
@@ -302,13 +301,10 @@ class ReactiveHydrodynamics:
     def physics_step(self, data: mujoco.MjData) -> int:
         """One physics step of one ``MjData`` (``substeps`` MuJoCo steps, from Python; :meth:`advance` is the
         fast path); the number of MuJoCo steps at which the runaway guard bound."""
-        r = self.resistive
         guarded = 0
         for _ in range(self.preset.substeps):
             mujoco.mj_step1(self._model, data)
-            guarded += _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[r._root], data.qvel,
-                                   r._body_ids, r._mass, r._inertia, r.panels.bone, r.panels.centre_m,
-                                   r.panels.normal, r.panels.area_m2, r._coefficients, r._caps, data.xfrc_applied)
+            guarded += self.resistive.drag(data)
             self._add_reactive(data, data.M, data.xfrc_applied)
             mujoco.mj_factorM(self._model, data)
             mujoco.mj_step2(self._model, data)
@@ -320,14 +316,8 @@ class ReactiveHydrodynamics:
         active = library.active_mask(active, len(data))
         if not library.compiled():
             return library.python_steps(self, data, steps, active)
-        key = tuple(id(item) for item in data)
-        views = self._views.get(key)
-        if views is None:  # MjData buffers never move: their views are made once per slice
-            views = self._views[key] = (library.addresses(data),) + data_views(data, _REACTIVE_ARRAYS)
-        addresses, *arrays = views
-        r = self.resistive
+        addresses, *arrays = self._views(data)
         guarded = np.zeros(len(data), np.int64)
-        _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays, r._root, r._body_ids, r._mass,
-                        r._inertia, r.panels.bone, r.panels.centre_m, r.panels.normal, r.panels.area_m2,
-                        r._coefficients, r._caps, *self._geometry(), guarded)
+        _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays,
+                        *self.resistive.drag_arguments, *self._geometry(), guarded)
         return guarded

@@ -1,11 +1,10 @@
 """A fish's cross-sections along its body and caudal fin, from its own asset.
 
 Slender-body theory needs, at each place ``x`` along the body axis (canonical frame:
-snout at +BL/2, caudal-fin base at -BL/2), the section's vertical extent (its *depth*,
-which sets the added mass of sideways motion) and its horizontal extent (its *width*,
-for vertical motion). Both are read off the asset's skin mesh (the lofted body with its
-caudal and dorsal fins, measured from the canonical frame) by cutting it with planes
-``x = const``. Behind the fin base the depth is the running maximum towards the
+snout at +BL/2, caudal-fin base at -BL/2), the section's vertical extent: its *depth*,
+which sets the added mass of sideways motion. It is read off the asset's skin mesh (the
+lofted body with its caudal and dorsal fins, measured from the canonical frame) by
+cutting it with planes ``x = const``. Behind the fin base the depth is the running maximum towards the
 trailing edge: a forked fin's lobes keep the span their tips reach, which is what the
 flow leaving the trailing edge sees. The trailing edge is the caudal fin's rear
 (``skeleton.json``'s measured fin length). An asset without a caudal fin is refused with
@@ -23,16 +22,12 @@ import trimesh
 
 @dataclass(frozen=True)
 class CrossSections:
-    """Depth and width of a fish at stations along its axis, snout first (canonical frame, metres)."""
+    """Depth of a fish at stations along its axis, snout first (canonical frame, metres)."""
 
     x_m: np.ndarray
     """(n,) stations, from the snout (+BL/2) to the trailing edge, decreasing."""
     depth_m: np.ndarray
     """(n,) vertical extent of the section (0 at the snout)."""
-    width_m: np.ndarray
-    """(n,) horizontal extent of the section."""
-    centre_m: np.ndarray
-    """(n, 3) the section's centre (x, and the middle of its y and z extents)."""
 
     @property
     def trailing_edge_depth_m(self) -> float:
@@ -40,12 +35,12 @@ class CrossSections:
         return float(self.depth_m[-1])
 
 
-def mesh_extents(mesh: trimesh.Trimesh, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Extents of the cut of ``mesh`` by each plane ``x = x_i`` (n,): (n, 2) y range, (n, 2) z range, (n,)
-    bool whether the plane cuts the mesh at all. Exact for a triangle mesh: the cut's points lie on its edges."""
+def mesh_depths(mesh: trimesh.Trimesh, x: np.ndarray) -> np.ndarray:
+    """(n,) vertical extent of the cut of ``mesh`` by each plane ``x = x_i`` (n,), NaN where the plane misses it.
+    Exact for a triangle mesh: the cut's points lie on its edges."""
     edges = mesh.vertices[mesh.edges_unique]  # (e, 2, 3)
     a, b = edges[:, 0], edges[:, 1]
-    y_range, z_range = np.full((len(x), 2), np.nan), np.full((len(x), 2), np.nan)
+    depth = np.full(len(x), np.nan)
     for index, plane in enumerate(np.asarray(x, dtype=float)):
         crossing = (np.minimum(a[:, 0], b[:, 0]) <= plane) & (np.maximum(a[:, 0], b[:, 0]) >= plane)
         crossing &= a[:, 0] != b[:, 0]
@@ -53,9 +48,8 @@ def mesh_extents(mesh: trimesh.Trimesh, x: np.ndarray) -> tuple[np.ndarray, np.n
             continue
         t = (plane - a[crossing, 0]) / (b[crossing, 0] - a[crossing, 0])
         points = a[crossing] + t[:, None] * (b[crossing] - a[crossing])
-        y_range[index] = points[:, 1].min(), points[:, 1].max()
-        z_range[index] = points[:, 2].min(), points[:, 2].max()
-    return y_range, z_range, np.isfinite(y_range[:, 0])
+        depth[index] = np.ptp(points[:, 2])
+    return depth
 
 
 def cross_sections(mesh: trimesh.Trimesh, body_length_m: float, fins: dict | None, fish_id: str,
@@ -78,18 +72,16 @@ def cross_sections(mesh: trimesh.Trimesh, body_length_m: float, fins: dict | Non
     x = np.linspace(half, trailing_edge, stations)
     # cut just inside the ends: a plane through the snout's tip or the fin's rear edge cuts a point
     inset = 1e-4 * body_length_m
-    y_range, z_range, cut = mesh_extents(mesh, np.clip(x, trailing_edge + inset, half - inset))
+    depth = mesh_depths(mesh, np.clip(x, trailing_edge + inset, half - inset))
+    cut = np.isfinite(depth)
     if cut.sum() < stations // 2:
         raise ValueError(f"{fish_id}: the skin mesh spans too little of the body axis to give its cross-sections "
                          f"({int(cut.sum())} of {stations} stations cut it); remake the asset")
-    for extent in (y_range, z_range):  # stations the mesh misses (a gap at the fin's root) take their neighbours'
-        for column in range(2):
-            extent[:, column] = np.interp(x[::-1], x[cut][::-1], extent[cut, column][::-1])[::-1]
-    depth, width = np.diff(z_range, axis=1)[:, 0], np.diff(y_range, axis=1)[:, 0]
+    # stations the mesh misses (a gap at the fin's root) take their neighbours'
+    depth = np.interp(x[::-1], x[cut][::-1], depth[cut][::-1])[::-1]
     behind = x < -half
     if behind.any():  # the fin's span is the most its lobes reach, from the fin base back to the trailing edge
         first = int(np.argmax(behind))
         depth[first:] = np.maximum.accumulate(depth[first:])
-    depth[0] = width[0] = 0.0  # the snout's tip: no added mass, no momentum flux into the head
-    centre = np.column_stack([x, y_range.mean(axis=1), z_range.mean(axis=1)])
-    return CrossSections(x, depth, width, centre)
+    depth[0] = 0.0  # the snout's tip: no added mass
+    return CrossSections(x, depth)
