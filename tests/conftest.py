@@ -167,6 +167,16 @@ def chat_server():
 
 
 @pytest.fixture(scope="session")
+def ray_cluster():
+    """One local Ray instance of 2 CPUs for the whole test run (skips where Ray is not installed); the
+    workers inherit this process's environment, so they share its offline caches."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20, logging_level="warning")
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture(scope="session")
 def tiny_release(tiny_recordings, tmp_path_factory) -> Path:
     """The tiny set's two bluegills in the public release's layout and encoding: ``README.md`` and
     ``data/raw_videos/bluegill/{top,front}{001,003}.mp4`` (numbers not contiguous), one keyframe per video."""

@@ -29,6 +29,7 @@ from v2sf_data.blm import BLM, BLM_FILE, PAPER_BLM, BLMPreset, fit_extracted, lo
 from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
+from v2sf_data.executors import Executor
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
@@ -91,8 +92,9 @@ def _check_out(out: Path) -> None:
 
 def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLike, workers: int | None = None,
                   preset: BuildPreset = DEFAULT_BUILD, license: str | None = None, progress: bool = True,
-                  keep_going: bool = False, problems: Sequence[str] = ()) -> BuildReport:
-    """Build (or finish building) the dataset folder ``out`` from recording folders.
+                  keep_going: bool = False, problems: Sequence[str] = (), executor: Executor | None = None) -> BuildReport:
+    """Build (or finish building) the dataset folder ``out`` from recording folders; the extraction runs
+    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`).
 
     ``license`` is written into the card (default: ``cc-by-4.0`` for synthetic recordings,
     ``unknown`` otherwise). Raises :class:`BuildError` naming every recording that could
@@ -117,7 +119,8 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     folders = {recording: work / info.fish_id for recording, info in infos.items()}
     todo = {recording: folder for recording, folder in folders.items() if not is_extracted(folder)}
     copies = {recording: _seekable_targets(recording, infos[recording], out, preset) for recording in todo}
-    failures = extract_recordings(todo, workers, progress, copies=copies, copy_scale=preset.video_scale)
+    failures = extract_recordings(todo, workers, progress, copies=copies, copy_scale=preset.video_scale,
+                                  executor=executor)
     if failures and not keep_going:
         raise BuildError(f"{len(failures)} of {len(todo)} recordings could not be extracted (the others are kept; "
                          "fix or remove these and run the build again):\n  " + "\n  ".join(failures))
@@ -314,7 +317,7 @@ STAGING_DIR = "recordings"
 
 def build_release(root: str | os.PathLike, out: str | os.PathLike, species: Sequence[str] | None = None,
                   fish: Sequence[str] | None = None, workers: int | None = None, preset: BuildPreset = DEFAULT_BUILD,
-                  license: str | None = None, progress: bool = True) -> BuildReport:
+                  license: str | None = None, progress: bool = True, executor: Executor | None = None) -> BuildReport:
     """Build the dataset ``out`` straight from a release root (``data/raw_videos/<species>/top<NNN>.mp4``,
     ``front<NNN>.mp4``; only ``species`` / ``fish`` ids when given). Every bad input (unpaired
     view, unknown species folder, foreign file name, unreadable or undecodable video, failed
@@ -330,4 +333,4 @@ def build_release(root: str | os.PathLike, out: str | os.PathLike, species: Sequ
     if not folders:
         raise BuildError(f"{root}: no fish could be read:\n  " + "\n  ".join(problems))
     return build_dataset(folders, out, workers, preset, license or RELEASE_LICENSE, progress,
-                         keep_going=True, problems=problems)
+                         keep_going=True, problems=problems, executor=executor)

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from v2sf_data import contracts
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
+from v2sf_data.executors import add_executor_arguments, executor_from_arguments
 
 if TYPE_CHECKING:
     from v2sf_data.synth import SynthSettings
@@ -77,7 +78,8 @@ def _synth(args: argparse.Namespace) -> None:
     done = sum(is_complete(recording_dir(args.out, request)) for request in requests)
     print(f"{len(requests)} recordings under {args.out}: {done} already there, making {len(requests) - done} "
           f"({settings.seconds:g} s each at scale {settings.scale:.3g}, seed {settings.seed})")
-    synthesize_set(args.out, settings, species, args.workers)
+    with executor_from_arguments(args) as executor:
+        synthesize_set(args.out, settings, species, args.workers, executor=executor)
 
 
 def _synth_release(args: argparse.Namespace, settings: SynthSettings, species: tuple[str, ...]) -> None:
@@ -88,7 +90,8 @@ def _synth_release(args: argparse.Namespace, settings: SynthSettings, species: t
     done = sum(is_release_fish_complete(args.out, request) for request in requests)
     print(f"{len(requests)} fish in the release layout under {args.out}: {done} already there, making "
           f"{len(requests) - done} ({settings.seconds:g} s each at scale {settings.scale:.3g}, one keyframe, seed {settings.seed})")
-    synthesize_release(args.out, settings, species, args.workers)
+    with executor_from_arguments(args) as executor:
+        synthesize_release(args.out, settings, species, args.workers, executor=executor)
 
 
 def _folders_with(paths: list[Path], marker: str, hint: str) -> list[Path]:
@@ -147,7 +150,9 @@ def _extract(args: argparse.Namespace) -> int:
     todo = {recording: out for recording, out in targets.items() if args.force or not is_extracted(out)}
     print(f"{len(recordings)} recordings: {len(recordings) - len(todo)} already extracted under {args.out}, "
           f"extracting {len(todo)}")
-    failures = extract_recordings(todo, args.workers, on_done=lambda summary: tqdm.write(_summary_line(summary)))
+    with executor_from_arguments(args) as executor:
+        failures = extract_recordings(todo, args.workers, on_done=lambda summary: tqdm.write(_summary_line(summary)),
+                                      executor=executor)
     for failure in failures:
         print(f"v2sf-data extract: error: {failure}", file=sys.stderr)
     return 1 if failures else 0
@@ -186,13 +191,16 @@ def _build(args: argparse.Namespace) -> int:
 
     preset = replace(DEFAULT_BUILD, video_scale=args.video_scale)
     if len(args.recordings) == 1 and is_release_root(args.recordings[0]):
-        report = build_release(args.recordings[0], args.out, args.species, args.fish, args.workers, preset, args.license)
+        with executor_from_arguments(args) as executor:
+            report = build_release(args.recordings[0], args.out, args.species, args.fish, args.workers, preset,
+                                   args.license, executor=executor)
     else:
         if args.species or args.fish:
             raise ValueError(f"--species and --fish select fish of a release root (a folder with data/raw_videos/); "
                              f"{' '.join(map(str, args.recordings))} is not one")
-        report = build_dataset(_recordings(args.recordings), args.out, workers=args.workers, license=args.license,
-                               preset=preset)
+        with executor_from_arguments(args) as executor:
+            report = build_dataset(_recordings(args.recordings), args.out, workers=args.workers, license=args.license,
+                                   preset=preset, executor=executor)
     episodes = ", ".join(f"{count} {task}" for task, count in report.episodes.items())
     print(f"{args.out}: {report.n_fish} fish ({report.extracted} extracted now, the rest cached), episodes: {episodes}")
     print(f"load it with datasets.load_dataset({str(args.out)!r}, 'fish') or loaders.load('fish', source={str(args.out)!r})")
@@ -275,6 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--scale", type=positive_float, metavar="F", help="image scale of the 2736x1824 cameras (default: 1/3)")
     synth.add_argument("--seed", type=int, metavar="K", help="random seed (default: 0); same seed, same bytes")
     synth.add_argument("--workers", type=positive_int, metavar="W", help="parallel processes (default: all cores)")
+    add_executor_arguments(synth)
     synth.add_argument("--layout", choices=("recordings", "release"), default="recordings",
                        help="recordings: OUT/<species>/<fish_id>/ (default); release: the public release's "
                        "OUT/data/raw_videos/<species>/top<NNN>.mp4 + front<NNN>.mp4, one keyframe per video "
@@ -288,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     extract.add_argument("--out", type=Path, required=True, metavar="OUT_DIR",
                          help="output folder; with several recordings, one subfolder per fish id")
     extract.add_argument("--workers", type=positive_int, metavar="W", help="parallel processes for many recordings (default: all cores)")
+    add_executor_arguments(extract)
     extract.add_argument("--force", action="store_true", help="extract again recordings whose outputs exist")
 
     video = add_command(commands, "extract-video", _extract_video,
@@ -312,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "root (data/raw_videos/<species>/top<NNN>.mp4 + front<NNN>.mp4)")
     build.add_argument("out", type=Path, metavar="OUT_DATASET", help="the dataset folder to write (new, or a build to finish)")
     build.add_argument("--workers", type=positive_int, metavar="W", help="parallel extractions (default: all cores)")
+    add_executor_arguments(build)
     build.add_argument("--license", metavar="ID", help="licence id for the card (default: cc-by-4.0 for synthetic "
                        "recordings, cc-by-nc-4.0 for a release root, 'unknown' otherwise)")
     build.add_argument("--species", type=_species, nargs="+", metavar="S", help="release root only: these species")

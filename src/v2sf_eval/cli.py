@@ -16,6 +16,7 @@ import numpy as np
 
 from v2sf_data.contracts import TASKS
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
+from v2sf_data.executors import add_executor_arguments, executor_from_arguments
 from v2sf_eval.demo import run_demo, run_demo_on_recordings
 from v2sf_eval.metrics import Trajectory, episode_metrics, names
 
@@ -88,8 +89,9 @@ def _submit(args: argparse.Namespace) -> None:
     tasks = TASKS if args.task == "all" else (args.task,)
     request = EvaluationRequest(tasks=tasks, fish=tuple(args.fish) if args.fish else None, episodes=args.episodes,
                                 seed=args.seed, hydrodynamics=args.hydrodynamics)
-    result, path = evaluate(args.policy, request, source=args.source, results_dir=args.results, workers=args.workers,
-                            trust_code=args.trust_code, progress=not args.quiet)
+    with executor_from_arguments(args, local_workers=1) as executor:
+        result, path = evaluate(args.policy, request, source=args.source, results_dir=args.results,
+                                trust_code=args.trust_code, progress=not args.quiet, executor=executor)
     print(summary(result))
     print(f"\nresult: {path}")
     if args.rerun:
@@ -261,7 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
     submit.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
     submit.add_argument("--results", type=Path, help="results store (default: $V2SF_HOME/results)")
     submit.add_argument("--rerun", type=Path, metavar="OUT.rrd", help="also write a rerun recording of every episode")
-    submit.add_argument("--workers", type=positive_int, default=1, help="processes (default: 1)")
+    submit.add_argument("--workers", type=positive_int, help="fish evaluated at a time (default: 1 process; with "
+                        "--executor ray: every CPU of the cluster)")
+    add_executor_arguments(submit)
     submit.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
     submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default), reactive (elongated-body "
                         "thrust, experimental) or inertia_box; see docs/simulation.md")

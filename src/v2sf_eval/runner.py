@@ -5,7 +5,8 @@ that task (two per species for Task 1, one for Task 2; narrowed by ``fish``), ev
 of the fish's fixed episodes (the dataset's seeded ``windows``; the first ``episodes`` of
 them when given) is run with the policy's deterministic actions. A fish's episodes run
 as one batch of environments (:class:`~v2sf_sim.envs.batch.FishBatch`); fish run in
-parallel in a process pool (``workers``) that shares nothing but files.
+parallel on an executor (:mod:`v2sf_data.executors`: a process pool of ``workers``, or Ray) that shares
+nothing but files.
 
 Scoring: the fidelity metrics compare the first 5 s of the roll-out (150 control steps,
 the reset state included) with the fish's own 5 s window on the same 30 Hz time base;
@@ -23,11 +24,9 @@ import shutil
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib.metadata import version
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +38,8 @@ from tqdm import tqdm
 from loaders import dataset_root, list_fish
 from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.embedded import v2sf_home
+from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_eval import statistics
 from v2sf_eval.metrics import PathProgress, Trajectory, episode_metrics
 from v2sf_eval.policy import Policy, PolicyError, load
@@ -219,8 +220,10 @@ def _rollout(task: str, twin: FishTwin, episode: int, start: int, status: str, r
 
 def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = EvaluationRequest(),
              source: str | os.PathLike | None = None, results_dir: str | os.PathLike | None = None,
-             workers: int = 1, trust_code: bool = False, progress: bool = True) -> tuple[dict[str, Any], Path]:
+             workers: int = 1, trust_code: bool = False, progress: bool = True,
+             executor: Executor | None = None) -> tuple[dict[str, Any], Path]:
     """Evaluate a policy file; returns the result and the path it was written to (never overwriting another).
+    Fish run ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`).
 
     Everything is staged in a hidden folder inside the results folder (one file system, so the moves are
     renames): a v1 file's conversion and the roll-outs. The roll-outs are moved into place first and the
@@ -236,13 +239,14 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
         raise ValueError(f"cannot write to the results folder {store}: {exc.strerror or exc}; "
                          "pass --results with a writable folder") from None
     try:
-        return _evaluate(policy_path, request, source, store, staging, workers, trust_code, progress)
+        return _evaluate(policy_path, request, source, store, staging, executor or LocalExecutor(workers), trust_code,
+                         progress)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
 def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source: str | os.PathLike | None,
-              store: Path, staging: Path, workers: int, trust_code: bool, progress: bool) -> tuple[dict[str, Any], Path]:
+              store: Path, staging: Path, executor: Executor, trust_code: bool, progress: bool) -> tuple[dict[str, Any], Path]:
     policy: Policy = load(policy_path, trust_code, convert_to=staging / "policy.safetensors")
     worker_file = str(policy.worker_file or policy_path)
     worker_sha = policy.worker_sha256 or policy.sha256
@@ -275,16 +279,9 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
     bar = tqdm(total=total, desc="evaluating", unit="episode", disable=not progress)
     arguments = [(worker_file, worker_sha, trust_code, task, fish_id, episodes, str(root), request.hydrodynamics,
                   request.seed, str(staged_rollouts)) for task, fish_id, episodes in jobs]
-    if workers <= 1:
-        for argument in arguments:
-            records += run_fish(*argument)
-            bar.update(len(argument[5]))
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(run_fish, *argument): argument for argument in arguments}
-            for future in as_completed(futures):
-                records += future.result()
-                bar.update(len(futures[future][5]))
+    for outcome in executor.map(run_fish, arguments, shared=[staged_rollouts]):
+        records += outcome.result()
+        bar.update(len(arguments[outcome.index][5]))
     bar.close()
     records.sort(key=lambda record: (record["task"], record["fish_id"], record["episode"]))
     revision, dataset_sha = dataset_identity(root)

@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +31,8 @@ from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summ
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
+from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, midline_heading
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
@@ -380,24 +380,23 @@ def _extract_into(recording: Path, out_dir: Path, copies: Mapping[str, Path] | N
 
 def extract_recordings(todo: dict[Path, Path], workers: int | None = None, progress: bool = True,
                        on_done: Callable[[Summary], None] | None = None,
-                       copies: Mapping[Path, Mapping[str, Path]] | None = None, copy_scale: float = 1.0) -> list[str]:
+                       copies: Mapping[Path, Mapping[str, Path]] | None = None, copy_scale: float = 1.0,
+                       executor: Executor | None = None) -> list[str]:
     """Extract each recording ``todo[recording] -> out_dir``, ``workers`` processes at a time
-    (default: all cores). One broken recording does not stop the others: returns one
+    (default: all cores) or on ``executor``. One broken recording does not stop the others: returns one
     ``"<recording>: <reason>"`` per failure. ``on_done`` sees each finished fish's summary.
     ``copies[recording]`` asks for seekable copies of its views (see :func:`extract_recording`)."""
     copies = copies or {}
     failures = []
-    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
-    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_extract_into, recording, out_dir, copies.get(recording), copy_scale): recording for recording, out_dir in todo.items()}
-        for future in as_completed(futures):
-            try:
-                summary = future.result()
-            except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
-                failures.append(f"{futures[future]}: {exc}")
-            else:
-                if on_done is not None:
-                    on_done(summary)
+    executor = executor or LocalExecutor(workers)
+    recordings = list(todo)
+    arguments = [(recording, todo[recording], copies.get(recording), copy_scale) for recording in recordings]
+    shared = sorted({Path(out_dir).parent for out_dir in todo.values()})
+    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar:
+        for outcome in executor.map(_extract_into, arguments, shared=shared):
+            if outcome.error is not None:  # one broken recording must not stop the others
+                failures.append(f"{recordings[outcome.index]}: {outcome.error}")
+            elif on_done is not None:
+                on_done(outcome.value)
             bar.update()
     return sorted(failures)

@@ -11,10 +11,8 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 
 import cv2
@@ -22,6 +20,8 @@ import numpy as np
 from tqdm import tqdm
 
 from v2sf_data.contracts import SPECIES, STATIONS, frame_to_time, make_fish_id
+from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.files import partial_path
 from v2sf_data.recording import (FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VIDEO, TRUTH_FILE, Camera, Generator,
                                  RecordingInfo, Tank)
@@ -138,9 +138,10 @@ def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER
 def synthesize_set(out: str | os.PathLike, settings: SynthSettings, species: tuple[str, ...] = SPECIES,
                    workers: int | None = None, progress: bool = True,
                    make: Callable[[Path, SynthRequest], Path] | None = None,
-                   done: Callable[[Path, SynthRequest], bool] | None = None) -> list[Path]:
+                   done: Callable[[Path, SynthRequest], bool] | None = None,
+                   executor: Executor | None = None) -> list[Path]:
     """Make every recording of ``settings`` under ``out`` (finished ones are kept), ``workers``
-    processes at a time (default: all cores); returns the recording folders in request order.
+    processes at a time (default: all cores) or on ``executor``; returns the recording folders in request order.
     ``make(out, request)`` / ``done(out, request)`` replace :func:`synthesize` and the completion
     check for another layout (:mod:`v2sf_data.synth.release`)."""
     out = Path(out)
@@ -148,18 +149,11 @@ def synthesize_set(out: str | os.PathLike, settings: SynthSettings, species: tup
     done = done or (lambda root, request: is_complete(recording_dir(root, request)))
     requests = settings.requests(tuple(species))
     todo = [request for request in requests if not done(out, request)]
-    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
+    executor = executor or LocalExecutor(workers)
     with tqdm(total=len(todo), unit="fish", desc="synth", disable=not progress) as bar:
-        if workers == 1:
-            for request in todo:
-                bar.set_postfix_str(recording_dir(out, request).name)
-                make(out, request)
-                bar.update()
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                for future in as_completed([pool.submit(make, out, request) for request in todo]):
-                    bar.set_postfix_str(future.result().name)
-                    bar.update()
+        for outcome in executor.map(make, [(out, request) for request in todo], shared=[out]):
+            bar.set_postfix_str(outcome.result().name)
+            bar.update()
     return [recording_dir(out, request) for request in requests]
 
 

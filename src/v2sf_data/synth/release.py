@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from v2sf_data.contracts import SPECIES
+from v2sf_data.executors import Executor
 from v2sf_data.files import write_text_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO
 from v2sf_data.release import RAW_VIDEO_DIR, release_video_name
@@ -64,11 +65,11 @@ def _readme(settings: SynthSettings) -> str:
 
 
 def synthesize_release(out: str | os.PathLike, settings: SynthSettings, species: tuple[str, ...] = SPECIES,
-                       workers: int | None = None, progress: bool = True) -> list[Path]:
+                       workers: int | None = None, progress: bool = True, executor: Executor | None = None) -> list[Path]:
     """Make a release-shaped synthetic set under ``out`` (finished fish kept); returns the truth folders."""
     out = Path(out)
     folders = synthesize_set(out, settings, species, workers, progress,
-                             make=synthesize_release_fish, done=is_release_fish_complete)
+                             make=synthesize_release_fish, done=is_release_fish_complete, executor=executor)
     if not (out / CARD_FILE).is_file():
         write_text_atomic(out / CARD_FILE, _readme(settings))
     return [truth_dir(out, request) for request in settings.requests(tuple(species))] if folders else []
