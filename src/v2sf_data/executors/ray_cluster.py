@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from itertools import islice
@@ -36,10 +37,27 @@ MARKER_PREFIX = ".v2sf-shared-"
 """Marker files the driver writes into each shared output folder for the duration of a map."""
 
 
+MARKER_WAIT_S = 60.0
+"""How long a worker that sees a shared folder waits for the driver's marker in it (a network file system
+may show a new file to other machines only once their cached view of the folder expires)."""
+
+
+def _sees(marker: str) -> bool:
+    """Whether this node sees ``marker``: at once when its folder is missing here, else within :data:`MARKER_WAIT_S`."""
+    deadline = time.monotonic() + MARKER_WAIT_S
+    while os.path.isdir(os.path.dirname(marker)):
+        if os.path.isfile(marker):
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(1.0)
+    return False
+
+
 def _run_job(job: Callable[..., Any], argument: tuple, markers: list[str], driver_cwd: str) -> Any:
     """The Ray task around every job: check the shared folders, then run ``job(*argument)``."""
     for marker in markers:
-        if not os.path.isfile(marker):
+        if not _sees(marker):
             raise SharedFolderError(f"node {socket.gethostname()} cannot see {os.path.dirname(marker)}: --executor ray "
                                     "needs the input and output folders on a file system every node mounts at the "
                                     "same path (docs/scaling.md)")
