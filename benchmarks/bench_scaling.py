@@ -84,12 +84,13 @@ def main() -> None:
     fish_ids = {recording: RecordingInfo.load(recording).fish_id for recording in recordings}
     work = Path(tempfile.mkdtemp(prefix="bench-scaling-"))
     try:
-        builds, evaluations = {}, {}
+        builds, evaluations, datasets = {}, {}, []
         policy = save_cpg_baseline(work / "cpg.safetensors")
         for name, workers in CONFIGS:
             key = f"{name} {workers}"
             out = work / f"dataset-{name}-{workers}"
             (out / BUILD_DIR).mkdir(parents=True)
+            datasets.append(out)
             with make_executor(name, workers) as executor:
                 start, cpu_start = time.perf_counter(), _cpu_s()
                 failures = extract_recordings({recording: out / BUILD_DIR / fish_ids[recording] for recording in recordings},
@@ -97,7 +98,8 @@ def main() -> None:
                 extracted, cpu_extracted = time.perf_counter(), _cpu_s()
                 build_dataset(recordings, out, progress=False, executor=executor)  # extraction cached: the driver's part
                 built, cpu_built = time.perf_counter(), _cpu_s()
-                result, _ = evaluate(policy, EvaluationRequest(episodes=args.episodes), source=out,
+                # every evaluation reads the first build's folder: a result records its dataset's path
+                result, _ = evaluate(policy, EvaluationRequest(episodes=args.episodes), source=datasets[0],
                                      results_dir=work / f"results-{name}-{workers}", progress=False, executor=executor)
                 evaluated, cpu_evaluated = time.perf_counter(), _cpu_s()
             assert not failures, failures

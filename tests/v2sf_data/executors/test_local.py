@@ -1,5 +1,5 @@
 """The executor interface and the local process pool: every job's outcome exactly once, and workers that die
-with their parent (``kill -9`` of a real ``v2sf-data build`` and ``v2sf-eval submit``)."""
+with their parent (``kill -9`` of a real ``v2sf-data build``; ``v2sf-eval submit`` maps its fish on the same pool)."""
 
 import operator
 import os
@@ -122,14 +122,4 @@ def _assert_all_gone(children: dict[int, str]) -> None:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 def test_no_worker_or_tracker_outlives_a_killed_build(tiny_recordings, tmp_path):
     command = [str(BIN / "v2sf-data"), "build", *map(str, tiny_recordings), str(tmp_path / "dataset"), "--workers", "2"]
-    _assert_all_gone(_kill_once_the_pool_runs(command))
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_no_worker_or_tracker_outlives_a_killed_submit(tiny_dataset, tmp_path):
-    from v2sf_eval.baselines import save_cpg_baseline
-
-    policy = save_cpg_baseline(tmp_path / "cpg.safetensors")
-    command = [str(BIN / "v2sf-eval"), "submit", str(policy), "--source", str(tiny_dataset), "--results",
-               str(tmp_path / "results"), "--task", "free_swimming", "--workers", "2", "--quiet"]
     _assert_all_gone(_kill_once_the_pool_runs(command))
