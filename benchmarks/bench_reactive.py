@@ -5,12 +5,13 @@
 Per fish of the dataset, under each fluid model:
 1. open-loop own gait (zero CPG action, 10 s from the fish's first Task 2 episode, the last 5 s measured):
    speed (BL/s), stride (BL per beat of the fitted tail-beat frequency) against the fish's own (median
-   speed over its clean frames), and the Strouhal number f A / U with A the simulated peak-to-peak
-   lateral excursion of the caudal-fin base about the body's own line, per beat (median);
+   speed over its clean frames), and the Strouhal number f A / U with A as the literature measures it: the
+   peak-to-peak sideways excursion of the caudal fin's trailing edge in the world, per beat (median);
 2. blow-ups in ``--random-steps`` uniform-random control steps on all hinges (a blown-up episode is reset);
 3. with ``--sweep``, speed against the wave's frequency (0.6-1.4x the fish's own) for three body forms;
-4. with ``--recordings``, the synthetic fish's own Strouhal number (the same excursion measured on the
-   truth's midlines, its frequency and speed);
+4. with ``--recordings``, the synthetic fish's own Strouhal number (the same amplitude measured on the
+   truth's midlines and its body plan's caudal fin, over its cruising beats, with its cruising frequency and
+   speed);
 5. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
 """
@@ -26,7 +27,10 @@ import numpy as np
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake
 from loaders import list_fish
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, parse_fish_id
+from v2sf_data.synth.kinematics import Behaviour
+from v2sf_data.synth.species import BODY_PLANS
+from v2sf_data.synth.truth import Truth
 from v2sf_sim.controllers import CPGController
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
@@ -35,14 +39,28 @@ from v2sf_sim.twin import load_twin
 MODELS = ("reactive", "panel", "inertia_box")
 
 
-def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
-    """(T,) signed distance of the caudal-fin base from the straight line fitted through each midline (BL)."""
-    out = np.empty(len(midlines))
-    for index, points in enumerate(midlines):
-        centre = points.mean(axis=0)
-        direction = np.linalg.svd(points - centre)[2][0]
-        out[index] = (points[-1] - centre) @ np.array([-direction[1], direction[0]])
-    return out / body_length_m
+def trailing_edge_amplitude_bl(midlines: np.ndarray, centroids: np.ndarray, fin_length_bl: float,
+                               body_length_m: float, frequency_hz: float, dt_s: float,
+                               keep: np.ndarray | None = None) -> float:
+    """Strouhal's A: the peak-to-peak sideways excursion (BL) of the caudal fin's trailing edge in the world,
+    across the line the centroid travels over each beat; the median over the beats (only beats wholly in
+    ``keep (T,)`` when given).
+
+    ``midlines (T, n, 2)`` run snout to caudal-fin base (m); the trailing edge lies ``fin_length_bl`` behind the
+    base along the last segment; ``centroids (T, 2)`` (m)."""
+    base, before = midlines[:, -1], midlines[:, -2]
+    direction = (base - before) / np.linalg.norm(base - before, axis=1, keepdims=True)
+    edge = base + fin_length_bl * body_length_m * direction
+    beat = max(int(round(1 / frequency_hz / dt_s)), 2)
+    amplitudes = []
+    for start in range(0, len(edge) - beat, beat):
+        if keep is not None and not keep[start:start + beat].all():
+            continue
+        travel = centroids[start + beat] - centroids[start]
+        travel = travel / max(np.linalg.norm(travel), 1e-12)
+        across = np.array([-travel[1], travel[0]])
+        amplitudes.append(np.ptp((edge[start:start + beat] - centroids[start]) @ across))
+    return float(np.median(amplitudes)) / body_length_m if amplitudes else float("nan")
 
 
 def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0
@@ -62,12 +80,12 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
         positions.append(batch.state.position[0].copy())
         midlines.append(batch.state.midline[0].copy())
     frequency, length = batch.controller.values[0, 1], batch.fish.body_length_m
+    fin_length_bl = batch.fish.fins["caudal"]["length_bl"]
     batch.close()
     positions = np.array(positions[steps // 2:])
     speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length
-    excursion = tail_excursion_bl(np.array(midlines[steps // 2:]), length)
-    beat = max(int(round(1 / frequency / CONTROL_DT_S)), 2)
-    amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
+    amplitude = trailing_edge_amplitude_bl(np.array(midlines[steps // 2:]), positions, fin_length_bl, length,
+                                           frequency, CONTROL_DT_S)
     return speed, frequency, amplitude
 
 
@@ -105,17 +123,25 @@ def main() -> None:
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
     args = parser.parse_args()
     if args.recordings:
-        print("| fish | truth: tail-fin excursion (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
+        print("| fish | truth, cruising: trailing-edge amplitude (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
         for path in sorted(Path(args.recordings).glob("*/*/truth.npz")):
-            truth = np.load(path)
-            length = float(truth["body_length_m"])
-            frequency = float(np.median(truth["tail_beat_hz"]))
-            speed = float(np.median(truth["speed_m_s"])) / length
-            dt = float(truth["t_s"][1] - truth["t_s"][0])
-            excursion = tail_excursion_bl(truth["midline_m"][:, ::5, :2], length)
-            beat = max(int(round(1 / frequency / dt)), 2)
-            amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
-            print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f} |")
+            truth = Truth.load(path)
+            cruising = truth.behaviour == Behaviour.CRUISE
+            note = ""
+            if cruising.sum() < cruising.size // 10:
+                cruising, note = np.ones_like(cruising), " (too little cruising: all beats)"
+            length = truth.body_length_m
+            frequency = float(np.median(truth.tail_beat_hz[cruising]))
+            speed = float(np.median(truth.speed_m_s[cruising])) / length
+            fin = BODY_PLANS[parse_fish_id(path.parent.name)[0]].caudal_fin.length
+            def amplitude_over(keep):
+                return trailing_edge_amplitude_bl(truth.midline_m[:, :, :2], truth.centroid_m[:, :2], fin, length,
+                                                  frequency, float(truth.t_s[1] - truth.t_s[0]), keep)
+
+            amplitude = amplitude_over(cruising)
+            if not np.isfinite(amplitude):
+                amplitude, note = amplitude_over(None), " (no whole beat cruising: all beats)"
+            print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f}{note} |")
         print()
     if args.skip_simulation:
         return

@@ -1,5 +1,7 @@
 """The panel model against a direct computation on the mesh triangles, its caps, and inertia_box."""
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -17,10 +19,10 @@ def trout(tmp_path_factory):
     return plan_asset("brown_trout", 0.2, tmp_path_factory.mktemp("trout"))
 
 
-def _drag_on(asset, velocity):
+def _drag_on(asset, velocity, preset=PAPER_PANELS):
     """Total drag force on the fish at rest pose translating at ``velocity`` (m/s), by the panel model."""
     fish = load_fish_model(asset)
-    hydro = PanelHydrodynamics(fish)
+    hydro = PanelHydrodynamics(fish, preset)
     data = mujoco.MjData(fish.model)
     data.qvel[:3] = velocity
     mujoco.mj_step1(fish.model, data)
@@ -58,6 +60,29 @@ def test_translation_drag_matches_the_triangles_and_opposes_motion(trout, veloci
     assert force @ velocity < 0
     # merged panels: the normal term is quadratic in v.n, so merging triangles within 30 degrees around the axis and 15 degrees along it costs a few per cent
     np.testing.assert_allclose(force, direct, rtol=0.06, atol=0.03 * np.linalg.norm(direct))
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.tuples(*[st.floats(-0.3, 0.3)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3))
+def test_crossflow_drag_takes_the_normal_term_from_the_flow_across_the_body_only(trout, velocity):
+    velocity = np.array(velocity)
+    fish = load_fish_model(trout)
+    mesh = trimesh.load_mesh(fish.mesh_path)
+    normals, areas = mesh.face_normals, mesh.area_faces
+    across = normals * [0.0, 1.0, 1.0]  # the bones lie along the canonical x axis at rest
+    v_c = across @ velocity
+    v_t = velocity[None, :] - (normals @ velocity)[:, None] * normals
+    direct = -0.5 * 1000 * (areas[:, None] * (np.abs(v_c)[:, None] * v_c[:, None] * across
+                                              + 0.01 * np.linalg.norm(v_t, axis=1)[:, None] * v_t)).sum(axis=0)
+    crossflow = replace(PAPER_PANELS, crossflow=True)
+    force = _drag_on(trout, velocity, crossflow)
+    assert force @ velocity < 0
+    np.testing.assert_allclose(force, direct, rtol=0.06, atol=0.03 * np.linalg.norm(direct))
+    # gliding head first, only friction is left; the paper's panels add plate-like drag on the nose and tail
+    glide = np.array([0.2, 0.0, 0.0])
+    friction = _drag_on(trout, glide, replace(PAPER_PANELS, normal_coefficient=0.0))
+    np.testing.assert_allclose(_drag_on(trout, glide, crossflow), friction, rtol=1e-9, atol=1e-12)
+    assert np.linalg.norm(_drag_on(trout, glide)) > 1.5 * np.linalg.norm(friction)
 
 
 def test_speed_is_capped_relative_to_the_body_length(trout):

@@ -41,6 +41,10 @@ class PanelPreset:
     normal_coefficient: float = 1.0
     tangential_coefficient: float = 0.01
     density: float = WATER_DENSITY
+    crossflow: bool = False
+    """The normal term from the flow across each bone's axis only (the crossflow principle of slender-body
+    theory: flow along the body makes friction, not pressure); the paper's panels take it from the whole flow,
+    so a gliding fish's nose and tail panels drag like plates facing the flow."""
     momentum_cap: float = 0.5
     """A bone's drag force is at most this fraction of its momentum per physics step."""
     max_speed_bl_s: float = 1.5
@@ -110,7 +114,7 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
 
     Scalar arithmetic only (no temporary arrays): this runs every physics step. Returns 1 when the
     speed cap bound, else 0."""
-    density, c_n, c_t = coefficients[0], coefficients[1], coefficients[2]
+    density, c_n, c_t, crossflow = coefficients[0], coefficients[1], coefficients[2], coefficients[3] > 0
     momentum_cap, max_speed, timestep = caps[0], caps[1], caps[2]
     n_bones = body_ids.shape[0]
     linear = np.empty((n_bones, 3))  # velocity of each bone's centre of mass (world)
@@ -163,6 +167,10 @@ def _panel_drag(xipos, xmat, cvel, root_com, qvel, body_ids, body_mass, body_ine
         tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
         vt = np.sqrt(tx * tx + ty * ty + tz * tz)
         scale = -0.5 * density * panel_area[p]
+        if crossflow:  # the normal's part across the bone's axis (not renormalised: the projected area shrinks)
+            along = nx * r[0] + ny * r[3] + nz * r[6]
+            nx, ny, nz = nx - along * r[0], ny - along * r[3], nz - along * r[6]
+            vn = vx * nx + vy * ny + vz * nz
         normal_part = scale * c_n * abs(vn) * vn
         tangential_part = scale * c_t * vt
         fx = normal_part * nx + tangential_part * tx
@@ -231,7 +239,8 @@ class PanelHydrodynamics:
         self._body_ids = fish.bone_body_ids.astype(np.int64)
         self._mass = model.body_mass[self._body_ids].copy()
         self._inertia = model.body_inertia[self._body_ids].copy()
-        self._coefficients = np.array([preset.density, preset.normal_coefficient, preset.tangential_coefficient])
+        self._coefficients = np.array([preset.density, preset.normal_coefficient, preset.tangential_coefficient,
+                                       float(preset.crossflow)])
         self._caps = np.array([preset.momentum_cap, preset.max_speed_bl_s * fish.body_length_m, model.opt.timestep])
         self._model = model
         self._root = int(fish.bone_body_ids[0])

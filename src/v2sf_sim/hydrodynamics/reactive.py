@@ -76,8 +76,10 @@ class ReactivePreset:
     substeps: int = 2
     """MuJoCo steps per physics step of the preset: the explicit velocity products of a large added mass
     need a finer step than the drag (at 1/120 s uniform random actions diverged on most body plans)."""
-    resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0))
-    """The drag: the paper's panels, with the speed cap raised to a runaway guard (BL/s) far above swimming."""
+    resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0, crossflow=True))
+    """The drag: the paper's panels with their normal term from the crossflow only (slender-body theory's
+    resistive force; friction along the body), and the speed cap raised to a runaway guard (BL/s) far above
+    swimming."""
 
 
 REACTIVE = ReactivePreset()
@@ -248,7 +250,7 @@ class ReactiveHydrodynamics:
     """Elongated-body reactive forces with added mass in the dynamics, plus resistive panels, on one fish."""
 
     name = "reactive"
-    version = "1.0"
+    version = "1.1"
 
     def __init__(self, fish: FishModel, preset: ReactivePreset = REACTIVE, mesh: trimesh.Trimesh | None = None) -> None:
         self.preset = preset
