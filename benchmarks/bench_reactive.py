@@ -12,13 +12,16 @@ Per fish of the dataset, under each fluid model:
 4. with ``--recordings``, the synthetic fish's own Strouhal number (the same amplitude measured on the
    truth's midlines and its body plan's caudal fin, over its cruising beats, with its cruising frequency and
    speed);
-5. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
+5. with ``--size-range``, the same own-gait stride and Strouhal number for the 30 body-plan fish of 1.6-31 cm
+   (each with a gait drawn from its species' ranges; see ``plan_own_gait``);
+6. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,13 +30,16 @@ import numpy as np
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake
 from loaders import list_fish
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, parse_fish_id
-from v2sf_data.synth.kinematics import Behaviour
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, STATIONS, parse_fish_id
+from v2sf_data.synth.kinematics import Behaviour, Swim, curvature, draw_individual, midline
 from v2sf_data.synth.species import BODY_PLANS
 from v2sf_data.synth.truth import Truth
-from v2sf_sim.controllers import CPGController
+from v2sf_sim.assets.synthetic import plan_asset, size_range_set
+from v2sf_sim.calibration import calibrate, joint_decoder
+from v2sf_sim.controllers import CPGController, fit_cpg
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
+from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
 MODELS = ("reactive", "panel", "inertia_box")
@@ -89,6 +95,77 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     return speed, frequency, amplitude
 
 
+def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
+                  seconds: float) -> dict:
+    """A body-plan fish of the size-range set with a gait of its own: an individual drawn from its species'
+    ranges (seeded by its index), 10 s of its cruising curvature, the CPG fitted to it exactly as the build
+    fits a dataset twin's, and that wave played open loop (started at the fish's own speed) under each model.
+    Returns the fish's own stride and Strouhal number and, per model, the twin's stride and Strouhal number."""
+    plan = BODY_PLANS[species]
+    fish = draw_individual(plan, length_m, np.random.default_rng(1000 + fish_index))
+    speed = fish.stride_bl * fish.cruise_hz * length_m
+    t = np.arange(round(seconds / CONTROL_DT_S)) * CONTROL_DT_S
+    n = len(t)
+    swim = Swim(t=t, centroid=np.column_stack([speed * t, np.zeros(n), np.zeros(n)]), heading=np.zeros(n),
+                phase=2 * np.pi * fish.cruise_hz * t, tail_beat_hz=np.full(n, fish.cruise_hz),
+                amplitude=np.full(n, fish.tail_amplitude), bias=np.zeros(n),
+                behaviour=np.full(n, int(Behaviour.CRUISE), np.int8), speed_m_s=np.full(n, speed))
+    kappa = curvature(plan, fish, swim, STATIONS)
+    fin = plan.caudal_fin.length
+    own = {"stride": fish.stride_bl, "St": fish.cruise_hz * trailing_edge_amplitude_bl(
+        midline(plan, fish, swim)[:, :, :2], swim.centroid[:, :2], fin, length_m, fish.cruise_hz, CONTROL_DT_S)
+        / (fish.stride_bl * fish.cruise_hz)}
+    params = fit_cpg(kappa, np.ones(n, bool))
+    asset = plan_asset(species, length_m, folder, caudal_fin=True)
+    model_fish = load_fish_model(asset)
+    decoder = joint_decoder(calibrate(model_fish).phi)
+    limit = model_fish.joint_range_rad
+    for model in models:
+        sim = FishSimulator(asset, 1, model)
+        controller = CPGController(params, 1)
+        controller.reset(0, kappa[0])
+        ctrl = np.zeros((1, sim.model.nu))
+        qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
+        qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = np.clip(decoder @ kappa[0], -limit, limit)
+        qvel[0] = speed  # the snout points along +x at rest
+        sim.reset(0, qpos, qvel)
+        positions, midlines = [], []
+        for _ in range(n):
+            ctrl[0, model_fish.lateral_actuators] = np.clip(decoder @ controller.step(np.zeros((1, 3)))[0], -limit, limit)
+            sim.step(ctrl)
+            state = sim.body_state()
+            positions.append(state.position[0].copy())
+            midlines.append(state.midline[0].copy())
+        sim.close()
+        positions = np.array(positions[n // 2:])
+        twin_speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length_m
+        amplitude = trailing_edge_amplitude_bl(np.array(midlines[n // 2:]), positions, fin, length_m,
+                                               params.frequency_hz, CONTROL_DT_S)
+        own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
+    return own
+
+
+def size_range(models: tuple[str, ...], seconds: float) -> None:
+    """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
+    print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
+    print("|---|---|---|---|" + "---|---|" * len(models))
+    ratios = {m: [] for m in models}
+    with tempfile.TemporaryDirectory() as folder:
+        for index, (fish_id, species, length) in enumerate(size_range_set()):
+            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds)
+            cells = []
+            for m in models:
+                stride, strouhal = own[m]
+                ratios[m].append(stride / own["stride"])
+                cells.append(f"{stride:.3f} ({stride / own['stride']:.2f}) | {strouhal:.2f}")
+            print(f"| {fish_id} | {length * 100:.1f} | {own['stride']:.2f} | {own['St']:.2f} | " + " | ".join(cells) + " |",
+                  flush=True)
+    for m in models:
+        r = np.array(ratios[m])
+        print(f"\n{m}: stride / own stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
+              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
+
+
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
 """Multiples of the fish's own tail-beat frequency."""
 
@@ -118,6 +195,8 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=300)
     parser.add_argument("--recordings", default=None, help="the synthetic recordings (with truth.npz) of the dataset")
     parser.add_argument("--skip-simulation", action="store_true", help="only the truth's Strouhal numbers")
+    parser.add_argument("--size-range", action="store_true",
+                        help="only the own-gait table of the 30 body-plan fish of the size-range set (1.6-31 cm)")
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
@@ -144,6 +223,9 @@ def main() -> None:
             print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f}{note} |")
         print()
     if args.skip_simulation:
+        return
+    if args.size_range:
+        size_range(MODELS, args.swim_seconds)
         return
     if args.sweep is not None:
         sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds)

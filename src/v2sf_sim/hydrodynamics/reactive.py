@@ -41,7 +41,9 @@ How it is computed, and why:
 - Two MuJoCo steps per physics step (``substeps``): with one, uniform random actions still
   diverged on some body plans.
 
-The resistive part is the panel model (skin friction along the body, crossflow drag), so
+The resistive part is the panel model with its normal term from the crossflow only (skin
+friction along the body, pressure drag from the flow across it, as in Taylor's resistive
+theory; the paper's panels also make a gliding fish's nose and tail drag like plates), so
 gliding, turning and braking keep their drag. Its per-bone momentum caps apply to the
 drag alone; the reactive force is never capped. Its speed cap becomes a runaway guard at
 ``max_speed_bl_s`` (far above swimming), counted when it binds.
