@@ -53,7 +53,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     if frequency_scale != 1.0:
         frequency = batch.twin.cpg.frequency_hz * frequency_scale
         batch.controller = CPGController(replace(batch.twin.cpg, frequency_hz=frequency,
-                                                 frequency_bounds_hz=(frequency, frequency)), 1)
+                                                 frequency_bounds_hz=(frequency, frequency)), 1, batch.decode)
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []

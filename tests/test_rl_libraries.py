@@ -24,12 +24,12 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import VecNormalize
 
 import v2sf_sim  # noqa: F401  (registers the environments)
-from v2sf_data.contracts import FREE_SWIMMING, TASKS
+from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_eval.importers import from_sb3, from_sequential, from_skrl
 from v2sf_eval.policy import ANY_FISH, PolicyMetadata, load, save
 from v2sf_sim.controllers import ACTION_SPACES
 from v2sf_sim.envs import ENVIRONMENT_IDS
-from v2sf_sim.envs.batch import BENCHMARK_TASKS
+from v2sf_sim.tasks.trajectory_following import BENCHMARK_TASKS
 from v2sf_sim.envs.vector import FishVectorEnv
 from v2sf_sim.sb3_vec_env import SB3VecEnv
 
@@ -71,7 +71,8 @@ def observations(tiny_dataset, fish_id):
 
 
 def make(task, space, dataset, fish_id):
-    return gym.make(ENVIRONMENT_IDS[task], fish_id=fish_id, action_space=space, source=dataset, preset=SHORT)
+    preset = SHORT if task == TRAJECTORY_FOLLOWING else None  # Task 2 has no preset
+    return gym.make(ENVIRONMENT_IDS[task], fish_id=fish_id, action_space=space, source=dataset, preset=preset)
 
 
 def assert_same_actions(network, expected, observations):

@@ -13,8 +13,7 @@ from pathlib import Path
 
 from leaderboard import exports, html, markdown, plots
 from leaderboard.collect import Collection, collect, read_folder
-from leaderboard.tables import TASK_TITLES, TaskTable, station_profile, submission_tasks, task_tables
-from v2sf_data.contracts import TRAJECTORY_FOLLOWING
+from leaderboard.tables import COMPLETION, TASK_TITLES, TaskTable, station_profile, submission_tasks, task_tables
 from v2sf_data.files import write_text_atomic
 
 FORMATS: tuple[str, ...] = ("html", "md", "csv", "json")
@@ -32,7 +31,7 @@ def _figures(collection: Collection, tables: Iterable[TaskTable]) -> tuple[dict[
         if not table.rows:
             continue
         shown = []
-        if table.task == TRAJECTORY_FOLLOWING:
+        if COMPLETION in table.columns:  # a task scored on success gets its fidelity-vs-success figure
             path = f"{html.PLOTS_DIR}/{table.task}-fidelity-vs-success.svg"
             files[path] = plots.fidelity_vs_success_svg(table)
             shown.append((path, "Completion rate against W1(κ) and against the frequency error, per submission (95% intervals); "

@@ -50,6 +50,23 @@ BENCHMARK_EPISODES = EpisodePreset()
 
 
 @dataclass(frozen=True)
+class EpisodeRule:
+    """Where one task's episodes may start and how many fish of a species take part."""
+
+    path_measured: bool
+    """Every frame of the window needs a measured position."""
+    min_clean_fraction: float
+    """Fraction of the window's frames that must be clean (1: all of them)."""
+    fish_per_species: int
+
+
+def episode_rules(preset: EpisodePreset = BENCHMARK_EPISODES) -> dict[str, EpisodeRule]:
+    """Each benchmark task's episode rule (see the module docstring), in the order of ``TASKS``."""
+    return {TRAJECTORY_FOLLOWING: EpisodeRule(True, preset.min_clean_fraction, preset.trajectory_fish_per_species),
+            FREE_SWIMMING: EpisodeRule(False, 1.0, preset.free_swimming_fish_per_species)}
+
+
+@dataclass(frozen=True)
 class Window:
     """One episode: frames ``[start_frame, end_frame)`` of a fish's 30 Hz behaviour."""
 
@@ -74,12 +91,10 @@ def valid_starts(task: str, path_measured: np.ndarray, clean: np.ndarray,
     path_measured, clean = np.asarray(path_measured, bool), np.asarray(clean, bool)
     if len(clean) < EPISODE_FRAMES:
         return np.zeros(0, dtype=np.int64)
-    n_clean = _window_sums(clean, EPISODE_FRAMES)
-    if task == FREE_SWIMMING:
-        ok = n_clean == EPISODE_FRAMES
-    else:
-        ok = (_window_sums(path_measured, EPISODE_FRAMES) == EPISODE_FRAMES) & (
-            n_clean >= preset.min_clean_fraction * EPISODE_FRAMES)
+    rule = episode_rules(preset)[task]
+    ok = _window_sums(clean, EPISODE_FRAMES) >= rule.min_clean_fraction * EPISODE_FRAMES
+    if rule.path_measured:
+        ok &= _window_sums(path_measured, EPISODE_FRAMES) == EPISODE_FRAMES
     return np.flatnonzero(ok)
 
 
@@ -120,10 +135,9 @@ def select_benchmark_fish(fish: Iterable[FishEpisodes],
                           preset: EpisodePreset = BENCHMARK_EPISODES) -> dict[str, set[str]]:
     """The fish ids of each task's benchmark set: per species, most clean frames first."""
     fish = list(fish)
-    per_species = {TRAJECTORY_FOLLOWING: preset.trajectory_fish_per_species,
-                   FREE_SWIMMING: preset.free_swimming_fish_per_species}
     chosen: dict[str, set[str]] = {}
-    for task, count in per_species.items():
+    for task, rule in episode_rules(preset).items():
+        count = rule.fish_per_species
         taken: dict[str, int] = {}
         chosen[task] = set()
         for candidate in sorted((f for f in fish if f.episodes.get(task, 0) > 0), key=lambda f: (-f.n_clean, f.fish_id)):

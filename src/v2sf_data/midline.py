@@ -39,6 +39,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 
 from v2sf_data.contracts import STATIONS
+from v2sf_data.planar import arc_length
 
 SPLINE_DEGREE = 5
 """Quintic: curvature (a second derivative) stays smooth between knots."""
@@ -189,7 +190,7 @@ def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) ->
     """Curvature at ``stations`` from tricube-weighted quadratic fits of x(s), y(s) (``points`` in BL)."""
     smoothed = points.copy()
     smoothed[1:-1] = (points[:-2] + points[1:-1] + points[2:]) / 3  # arc length of the noise-free line, nearly
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(smoothed, axis=0), axis=1))])
+    along = arc_length(smoothed)
     if along[-1] <= 0:
         raise ValueError("midline has zero length")
     spacing = along[-1] / (len(points) - 1)

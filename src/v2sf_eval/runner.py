@@ -37,8 +37,9 @@ import torch
 from tqdm import tqdm
 
 from loaders import dataset_root, list_fish
-from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS
 from v2sf_data.embedded import v2sf_home
+from v2sf_data.planar import unwrap_finite
 from v2sf_eval import statistics
 from v2sf_eval.metrics import PathProgress, Trajectory, episode_metrics
 from v2sf_eval.policy import Policy, PolicyError, load
@@ -48,6 +49,7 @@ from v2sf_eval.results.store import result_path, write_result
 from v2sf_eval.rollout import Rollout
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.tasks import task_type
 from v2sf_sim.twin import FishTwin, load_twin
 
 ROLLOUTS_DIR = "rollouts"
@@ -164,17 +166,17 @@ def _spec_mismatch(expected: Mapping[str, Any], actual: Mapping[str, Any]) -> st
 
 
 def _snapshot(batch: FishBatch, index: int) -> dict[str, Any]:
-    state, data = batch.state, batch.sim.data[index]
-    bones = batch.fish.bone_body_ids
+    state = batch.state
+    bone_position, bone_quaternion = batch.fish.bone_poses(batch.sim.data[index])
     return {"xy": state.position[index].copy(), "heading": float(state.heading[index]),
             "curvature": state.curvature[index].copy(), "phase": float(batch.phase[index]),
             "end_distance": float(np.linalg.norm(batch.reference[index, -1] - state.position[index])),
-            "bone_position": data.xpos[bones].copy(), "bone_quaternion": data.xquat[bones].copy()}
+            "bone_position": bone_position, "bone_quaternion": bone_quaternion}
 
 
 def _real_window(twin: FishTwin, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     end = min(start + EPISODE_FRAMES, len(twin.xy_m))
-    return twin.xy_m[start:end], np.unwrap(twin.heading_rad[start:end]), twin.curvature[start:end]
+    return twin.xy_m[start:end], unwrap_finite(twin.heading_rad[start:end]), twin.curvature[start:end]
 
 
 def _score(task: str, twin: FishTwin, start: int, trace: list[dict[str, Any]], batch: FishBatch, index: int) -> dict[str, float]:
@@ -186,10 +188,10 @@ def _score(task: str, twin: FishTwin, start: int, trace: list[dict[str, Any]], b
                               for column in curvature.T]) if clean.any() else curvature
     real = Trajectory(xy, heading, filled, CONTROL_DT_S)
     window = trace[:EPISODE_FRAMES]
-    sim = Trajectory(_series(window, "xy"), np.unwrap(_series(window, "heading")), _series(window, "curvature"),
+    sim = Trajectory(_series(window, "xy"), unwrap_finite(_series(window, "heading")), _series(window, "curvature"),
                      CONTROL_DT_S)
     progress = None
-    if task == TRAJECTORY_FOLLOWING:
+    if batch.task.scores_completion:
         progress = PathProgress(_series(trace, "phase") / length, _series(trace, "end_distance") / length,
                                 float(batch.reference_arc[index, -1] / length))
     return episode_metrics(sim, real, length, progress=progress)
@@ -314,7 +316,7 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
 
 
 def _episodes(root: Path, task: str, fish_id: str, limit: int | None) -> list[int]:
-    count = len(load_twin(fish_id, root).episode_starts[task])
+    count = len(load_twin(fish_id, root).episode_starts[task_type(task).episodes_of])
     return list(range(count if limit is None else min(limit, count)))
 
 

@@ -52,6 +52,7 @@ import trimesh
 from v2sf_data.contracts import CONTROL_RATE_HZ, N_STATIONS, STATIONS
 from v2sf_data.files import partial_path
 from v2sf_data.midline import midline_heading
+from v2sf_data.planar import arc_length, rotation_2d, unwrap_finite
 from v2sf_data.video import av1_clip
 from v2sf_eval.rollout import Rollout
 
@@ -146,8 +147,7 @@ def midline_from_curvature(kappa_bl: np.ndarray, centre_bl: np.ndarray, heading_
     segments = (tangent[:, 1:] + tangent[:, :-1]) / 2 * step[None, :, None]
     points = np.concatenate([np.zeros((n, 1, 2)), np.cumsum(segments, axis=1)], axis=1)
     turn = heading - midline_heading(points)
-    c, s = np.cos(turn), np.sin(turn)
-    rotation = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (N, 2, 2)
+    rotation = rotation_2d(turn)  # (N, 2, 2)
     points = points - points.mean(axis=1, keepdims=True)
     return np.einsum("nij,nkj->nki", rotation, points) + centre[:, None, :]
 
@@ -181,23 +181,11 @@ def _check_files(rollouts: Sequence[Rollout]) -> None:
                     "(or evaluate the policy again) before logging it to rerun")
 
 
-def _unwrap_finite(angle: np.ndarray) -> np.ndarray:
-    """``np.unwrap`` over the finite entries only (NaN stays NaN and does not poison the rest)."""
-    out = np.full(np.shape(angle), np.nan)
-    finite = np.isfinite(angle)
-    out[finite] = np.unwrap(np.asarray(angle)[finite])
-    return out
-
-
 def _speed(xy: np.ndarray, t_s: np.ndarray) -> np.ndarray:
     """(N,) speed along a path ``xy (N, 2)`` sampled at ``t_s (N,)`` (units of xy per s)."""
     if len(xy) < 2:
         return np.zeros(len(xy))
     return np.linalg.norm(np.gradient(xy, t_s, axis=0), axis=1)
-
-
-def _arc_length(xy: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
 
 
 def _xyzw(quaternion_wxyz: np.ndarray) -> np.ndarray:
@@ -408,10 +396,10 @@ class _Episode:
         values = {
             "sim": (self.sim_time, SIM_COLOUR, {
                 "speed": _speed(r.sim_xy_bl, r.t_s), "phase": r.sim_phase_bl,
-                "heading": _unwrap_finite(r.sim_heading_rad)}),
+                "heading": unwrap_finite(r.sim_heading_rad)}),
             "real": (self.real_time, REAL_COLOUR, {
-                "speed": _speed(r.real_xy_bl, self.real_t_s), "phase": _arc_length(r.real_xy_bl),
-                "heading": _unwrap_finite(r.real_heading_rad)}),
+                "speed": _speed(r.real_xy_bl, self.real_t_s), "phase": arc_length(r.real_xy_bl),
+                "heading": unwrap_finite(r.real_heading_rad)}),
         }
         for source, (time, colour, quantities) in values.items():
             for quantity in QUANTITIES:

@@ -29,6 +29,7 @@ from v2sf_data.files import write_text_atomic
 
 from v2sf_data.contracts import STATIONS
 from v2sf_data.midline import curvature_of_chains
+from v2sf_data.planar import arc_length
 from v2sf_sim.physics import FishModel
 
 
@@ -73,7 +74,7 @@ def anchor_stations(fish: FishModel) -> np.ndarray:
     data = mujoco.MjData(fish.model)
     mujoco.mj_kinematics(fish.model, data)
     points = fish.midline(data)
-    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    along = arc_length(points)
     return along[1:-1] / along[-1]
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import mujoco
@@ -97,6 +98,57 @@ class FishModel:
     @property
     def joint_range_rad(self) -> float:
         return float(np.radians(self.preset.joint_range_deg))
+
+    @cached_property
+    def lateral_qpos(self) -> np.ndarray:
+        """(n_bones - 1,) qpos addresses of the yaw hinges, head to tail."""
+        return self.model.jnt_qposadr[self.yaw_joint_ids]
+
+    def com_xy(self, data: mujoco.MjData) -> np.ndarray:
+        """(2,) the whole fish's centre of mass seen from above (m)."""
+        return data.subtree_com[self.bone_body_ids[0], :2]
+
+    def head_velocity_xy(self, data: mujoco.MjData) -> np.ndarray:
+        """(2,) the head bone's velocity seen from above (m/s)."""
+        return data.qvel[:2]
+
+    def yaw_rate(self, data: mujoco.MjData) -> float:
+        """The head bone's turning rate about the world z axis (rad/s)."""
+        return data.xmat[self.bone_body_ids[0], 6:9] @ data.qvel[3:6]  # local angular velocity -> world z
+
+    def lateral_angles(self, data: mujoco.MjData) -> np.ndarray:
+        """(n_bones - 1,) the yaw-hinge angles (rad), head to tail."""
+        return data.qpos[self.lateral_qpos]
+
+    def bone_poses(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """Each bone's centre (n_bones, 3) (m) and orientation (n_bones, 4) (w, x, y, z), head first (copies)."""
+        return data.xpos[self.bone_body_ids].copy(), data.xquat[self.bone_body_ids].copy()
+
+    def bent_pose(self, lateral_rad: np.ndarray) -> np.ndarray:
+        """(nq,) the rest pose with the yaw hinges at ``lateral_rad (n_bones - 1,)`` (rad)."""
+        qpos = self.model.qpos0.copy()
+        qpos[self.lateral_qpos] = lateral_rad
+        return qpos
+
+    @staticmethod
+    def turned(qpos: np.ndarray, angle_rad: float) -> np.ndarray:
+        """``qpos`` with the free head bone turned by ``angle_rad`` about the world z axis (in place, returned)."""
+        quaternion = np.empty(4)
+        mujoco.mju_mulQuat(quaternion, np.array([np.cos(angle_rad / 2), 0.0, 0.0, np.sin(angle_rad / 2)]), qpos[3:7])
+        qpos[3:7] = quaternion
+        return qpos
+
+    @staticmethod
+    def shifted(qpos: np.ndarray, offset_xy: np.ndarray) -> np.ndarray:
+        """``qpos`` with the free head bone moved by ``offset_xy (2,)`` (m) (in place, returned)."""
+        qpos[:2] += offset_xy
+        return qpos
+
+    def gliding(self, velocity_xy: np.ndarray) -> np.ndarray:
+        """(nv,) the joint velocities of a body gliding unbent at ``velocity_xy (2,)`` (m/s)."""
+        qvel = np.zeros(self.model.nv)
+        qvel[:2] = velocity_xy
+        return qvel
 
     def midline(self, data: mujoco.MjData) -> np.ndarray:
         """(n_bones + 1, 2) the top-view midline of ``data`` (m): snout, the yaw-hinge anchors, caudal-fin base."""

@@ -102,17 +102,15 @@ class FishSimulator:
     def body_state(self) -> BodyState:
         """What the tasks read of every environment, in one pass."""
         fish, n = self.fish, self.n_envs
-        root = fish.bone_body_ids[0]
-        lateral_qpos = self.model.jnt_qposadr[fish.yaw_joint_ids]
         midlines = np.empty((n, fish.n_bones + 1, 2))
         com, velocity, yaw_rate = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
         lateral = np.empty((n, fish.n_bones - 1))
         for index, data in enumerate(self.data):
             midlines[index] = fish.midline(data)
-            com[index] = data.subtree_com[root, :2]
-            velocity[index] = data.qvel[:2]
-            yaw_rate[index] = data.xmat[root, 6:9] @ data.qvel[3:6]  # local angular velocity -> world z
-            lateral[index] = data.qpos[lateral_qpos]
+            com[index] = fish.com_xy(data)
+            velocity[index] = fish.head_velocity_xy(data)
+            yaw_rate[index] = fish.yaw_rate(data)
+            lateral[index] = fish.lateral_angles(data)
         finite = np.isfinite(midlines).all(axis=(1, 2))
         curvature = np.full((n, N_STATIONS), np.nan)
         if finite.any():

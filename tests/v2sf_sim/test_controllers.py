@@ -11,8 +11,14 @@ from v2sf_data.locomotion import tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, curvature_of_chains
 from v2sf_sim.assets.synthetic import plan_asset
 from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, analytic_phi, calibrate, joint_decoder
-from v2sf_sim.controllers import CPGController, JointController, fit_cpg
+from v2sf_sim.controllers import (ACTION_SPACES, ControllerInputs, CPGController, CurvatureDecoder, JointController,
+                                  StartingShape, fit_cpg, make_controller)
 from v2sf_sim.physics import load_fish_model
+
+
+def _identity(kappa):
+    """A decoding that leaves the target curvature as it is, so ``step`` returns the generated curvature."""
+    return kappa
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +116,8 @@ def test_the_cpg_fit_measures_frequency_as_the_benchmark_does():
 def test_zero_action_replays_the_fitted_wave():
     _, kappa = _wave(1.5)
     params = fit_cpg(kappa, np.ones(len(kappa), bool))
-    controller = CPGController(params, n_envs=1)
-    controller.reset(0, kappa[0])
+    controller = CPGController(params, n_envs=1, decode=_identity)
+    controller.reset(0, StartingShape(kappa[0], np.zeros(0)))
     generated = np.array([controller.step(np.zeros((1, 3)))[0] for _ in range(150)])
     assert np.abs(generated - kappa[1:151]).max() < 0.15
 
@@ -121,7 +127,7 @@ def test_zero_action_replays_the_fitted_wave():
 def test_cpg_values_stay_inside_their_fitted_bounds(actions):
     _, kappa = _wave(1.8)
     params = fit_cpg(kappa + np.random.default_rng(0).normal(0, 0.1, kappa.shape), np.ones(len(kappa), bool))
-    controller = CPGController(params, n_envs=1)
+    controller = CPGController(params, n_envs=1, decode=_identity)
     for action in actions:
         controller.step(np.array([action]))
         assert np.all(controller.values >= params.lower() - 1e-12) and np.all(controller.values <= params.upper() + 1e-12)
@@ -145,3 +151,25 @@ def test_joint_actions_scale_to_the_range(bass):
     assert JointController(bass, 1, dofs="all").action_size == 3 * (bass.n_bones - 1)
     with pytest.raises(ValueError, match="dofs must be"):
         JointController(bass, 1, dofs="pitch")
+
+
+def test_every_action_space_keeps_one_contract(bass):
+    """One reset signature; every step gives (n_envs, nu) hinge targets within the joint range, the curvature
+    controllers' targets being their curvature decoded by the fish's calibration."""
+    from v2sf_data.blm import fit_blm
+
+    decode = CurvatureDecoder(bass, joint_decoder(calibrate(bass).phi))
+    _, kappa = _wave(1.5)
+    blm = fit_blm(kappa, np.ones(len(kappa), bool), n_modes=3)
+    params = fit_cpg(kappa, np.ones(len(kappa), bool))
+    start = StartingShape(kappa[0], decode(kappa[:1])[0])
+    for name in ACTION_SPACES:
+        controller = make_controller(name, ControllerInputs(bass, 2, decode, blm, lambda: params))
+        controller.reset(1, start)
+        targets = controller.step(np.full((2, controller.action_size), 0.3))
+        assert targets.shape == (2, bass.model.nu)
+        assert np.all(np.abs(targets) <= bass.joint_range_rad + 1e-12)
+        if hasattr(controller, "curvature"):
+            np.testing.assert_allclose(targets, decode(controller.curvature()))
+    with pytest.raises(ValueError, match="unknown action_space 'torque'; choose one of blm, joint, cpg"):
+        make_controller("torque", ControllerInputs(bass, 1, decode, blm, lambda: params))

@@ -35,6 +35,7 @@ from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
 from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, midline_heading
+from v2sf_data.planar import unwrap_finite
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
 from v2sf_data.video import seekable_writer, video_info
@@ -315,21 +316,13 @@ def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.nda
         mixed = np.where(gap & on_right.reshape(shape), values[right], mixed)
         return np.where(dropped.reshape(shape), np.nan, mixed)
 
-    unwrapped = _unwrap_with_gaps(heading_rad)
+    unwrapped = unwrap_finite(heading_rad)
     heading = np.angle(np.exp(1j * interpolate(unwrapped)))
     q_left, q_right = quality[left], quality[right]
     quality_30 = np.where(on_right, q_right, np.where(on_left | (q_left != Quality.OK), q_left, q_right)).astype(np.int8)
     quality_30[dropped] = Quality.NO_BLOB
     xy, velocity = _smooth_path(interpolate(centroid_m), max(3, int(round(path_window_s * CONTROL_RATE_HZ)) | 1))
     return Behavior(grid - t_s[0], xy, heading, np.linalg.norm(velocity, axis=1), interpolate(kappa_bl), quality_30)
-
-
-def _unwrap_with_gaps(angle: np.ndarray) -> np.ndarray:
-    """``np.unwrap`` over the finite samples, NaN kept in place."""
-    angle = np.asarray(angle, float).copy()
-    finite = np.isfinite(angle)
-    angle[finite] = np.unwrap(angle[finite])
-    return angle
 
 
 def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:

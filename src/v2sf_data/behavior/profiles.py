@@ -34,6 +34,7 @@ import numpy as np
 
 from v2sf_data.behavior.tracking import ViewTrack
 from v2sf_data.files import load_npz, save_npz_atomic
+from v2sf_data.planar import arc_length
 
 PROFILES_FILE = "profiles.npz"
 """Where extraction keeps a fish's profiles, beside ``behavior.parquet``."""
@@ -96,7 +97,7 @@ def half_extent_profile(track: ViewTrack, frames: np.ndarray, stations: np.ndarr
     profiles = []
     for index in np.flatnonzero(frames):
         points = track.midline_px[index]
-        along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+        along = arc_length(points)
         half = np.where(track.half_width_px[index] > 0, track.half_width_px[index] + edge_px, 0.0)
         length = along[-1] + 2 * edge_px
         profiles.append(np.interp(stations * length - edge_px, along, half) / length)

@@ -17,6 +17,8 @@ import cv2
 import numpy as np
 import trimesh
 
+from v2sf_data.planar import rotation_2d
+
 SILHOUETTE_PX = 400
 """Length of the rendered silhouette (px) before alignment."""
 _SUBPIXEL_BITS = 4
@@ -61,9 +63,9 @@ def _similarity(source: np.ndarray, target: np.ndarray, flip_x: bool, flip_y: bo
     scale = np.sqrt(area_t / area_s)
     rotation = angle_t - angle_s
     flip = np.diag([-1.0 if flip_x else 1.0, -1.0 if flip_y else 1.0])
-    turn = np.array([[np.cos(angle_s), -np.sin(angle_s)], [np.sin(angle_s), np.cos(angle_s)]])
+    turn = rotation_2d(angle_s)
     flip_in_axes = turn @ flip @ turn.T  # flips about the source's own principal axes
-    rotate = np.array([[np.cos(rotation), -np.sin(rotation)], [np.sin(rotation), np.cos(rotation)]])
+    rotate = rotation_2d(rotation)
     linear = scale * rotate @ flip_in_axes
     return np.column_stack([linear, ct - linear @ cs])
 

@@ -1,17 +1,62 @@
-"""The action spaces a policy can act in: ``joint``, ``blm`` and ``cpg``.
+"""The action spaces a policy can act in: ``joint``, ``blm`` and ``cpg``, behind one contract.
 
-Each controller keeps the per-environment state of its action space for a batch of
-environments: ``reset(index, ...)`` for one environment, ``step(action (n_envs, k))``
-for all, and ``state()`` for the part of the observation a policy needs to act in it.
-``blm`` and ``cpg`` produce a target curvature (20 stations), decoded to yaw-hinge
-targets by the fish's calibration; ``joint`` gives hinge targets directly.
+Every controller (:class:`~v2sf_sim.controllers.contract.Controller`) keeps the
+per-environment state of its action space for a batch of environments:
+``reset(index, start)`` for one environment, ``step(action (n_envs, k))`` turning every
+action into hinge targets ``(n_envs, nu)`` rad, and ``state()`` for the part of the
+observation a policy needs to act in it. ``blm`` and ``cpg`` make a target curvature (20
+stations) and decode it inside the controller through the fish's calibration; ``joint``
+gives hinge targets directly. :func:`make_controller` builds one by name.
 """
 
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from v2sf_data.blm import BLM
 from v2sf_sim.controllers.blm import BLMController
+from v2sf_sim.controllers.contract import Controller, CurvatureDecoder, StartingShape
 from v2sf_sim.controllers.cpg import CPGController, CPGParams, fit_cpg
 from v2sf_sim.controllers.joint import JointController
+from v2sf_sim.physics import FishModel
 
-ACTION_SPACES = ("blm", "joint", "cpg")
+
+@dataclass(frozen=True)
+class ControllerInputs:
+    """What any controller of a fish may be built from."""
+
+    fish: FishModel
+    n_envs: int
+    decode: CurvatureDecoder
+    """The fish's curvature-to-hinge decoding (its calibration)."""
+    blm: BLM
+    cpg: Callable[[], CPGParams]
+    """The fish's fitted travelling wave, asked for only by the ``cpg`` controller (it may be fitted on demand)."""
+    joint_dofs: str = "lateral"
+    """``joint`` only: ``lateral`` or ``all`` hinges."""
+
+
+_FACTORIES: dict[str, Callable[[ControllerInputs], Controller]] = {
+    "blm": lambda inputs: BLMController(inputs.blm, inputs.n_envs, inputs.decode),
+    "joint": lambda inputs: JointController(inputs.fish, inputs.n_envs, inputs.joint_dofs),
+    "cpg": lambda inputs: CPGController(inputs.cpg(), inputs.n_envs, inputs.decode),
+}
+ACTION_SPACES: tuple[str, ...] = tuple(_FACTORIES)
 """The controllers by name; ``blm`` (the paper's) is the default."""
 
-__all__ = ["ACTION_SPACES", "BLMController", "CPGController", "CPGParams", "JointController", "fit_cpg"]
+
+def check_action_space(name: str) -> str:
+    """``name`` if it is an action space, else a ``ValueError`` listing them."""
+    if name not in _FACTORIES:
+        raise ValueError(f"unknown action_space {name!r}; choose one of {', '.join(ACTION_SPACES)}")
+    return name
+
+
+def make_controller(name: str, inputs: ControllerInputs) -> Controller:
+    """The controller of action space ``name`` for ``inputs.n_envs`` environments of ``inputs.fish``."""
+    return _FACTORIES[check_action_space(name)](inputs)
+
+
+__all__ = ["ACTION_SPACES", "BLMController", "CPGController", "CPGParams", "Controller", "ControllerInputs",
+           "CurvatureDecoder", "JointController", "StartingShape", "check_action_space", "fit_cpg", "make_controller"]

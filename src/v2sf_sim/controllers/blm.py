@@ -7,30 +7,38 @@ shape, decoded to yaw-hinge targets by the fish's calibration (:mod:`v2sf_sim.ca
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from v2sf_data.blm import BLM
+from v2sf_sim.controllers.contract import StartingShape
 
 
 class BLMController:
-    """The coefficients of a batch of environments; ``step`` gives each one's target curvature."""
+    """The coefficients of a batch of environments; ``step`` gives each one's hinge targets."""
 
     name = "blm"
 
-    def __init__(self, blm: BLM, n_envs: int) -> None:
-        self.blm = blm
+    def __init__(self, blm: BLM, n_envs: int, decode: Callable[[np.ndarray], np.ndarray]) -> None:
+        """``decode``: target curvature ``(n, 20)`` kappa*BL to hinge targets ``(n, nu)`` rad."""
+        self.blm, self.decode = blm, decode
         self.action_size = blm.n_modes
         self.coefficients = np.zeros((n_envs, blm.n_modes))
 
-    def reset(self, index: int, kappa: np.ndarray | None = None) -> None:
-        """Start environment ``index`` at the coefficients of ``kappa (20,)`` (default: the mean shape)."""
-        a = np.zeros(self.blm.n_modes) if kappa is None else self.blm.encode(np.asarray(kappa)[None])[0]
+    def reset(self, index: int, start: StartingShape) -> None:
+        """Start environment ``index`` at the coefficients of the starting curvature (within +-a_max)."""
+        a = self.blm.encode(np.asarray(start.curvature)[None])[0]
         self.coefficients[index] = np.clip(a, -self.blm.a_max, self.blm.a_max)
 
-    def step(self, action: np.ndarray) -> np.ndarray:
-        """Apply ``action (n_envs, d)`` in [-1, 1]; returns (n_envs, 20) kappa*BL."""
-        self.coefficients = self.blm.step(self.coefficients, np.clip(action, -1, 1))
+    def curvature(self) -> np.ndarray:
+        """(n_envs, 20) the target kappa*BL now."""
         return self.blm.decode(self.coefficients)
+
+    def step(self, action: np.ndarray) -> np.ndarray:
+        """Apply ``action (n_envs, d)`` in [-1, 1]; returns (n_envs, nu) hinge targets (rad)."""
+        self.coefficients = self.blm.step(self.coefficients, np.clip(action, -1, 1))
+        return self.decode(self.curvature())
 
     def state(self) -> np.ndarray:
         """(n_envs, d) coefficients over their bounds a_max."""

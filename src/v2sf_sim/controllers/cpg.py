@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, EPISODE_FRAMES, N_STATIONS
 from v2sf_data.files import write_text_atomic
 from v2sf_data.locomotion import tail_beat_frequency
+from v2sf_sim.controllers.contract import StartingShape
 
 
 @dataclass(frozen=True)
@@ -131,13 +133,15 @@ def fit_cpg(kappa: np.ndarray, clean: np.ndarray, preset: CPGPreset = PAPER_CPG)
 
 
 class CPGController:
-    """The generator for a batch of environments; ``step`` gives each one's target curvature."""
+    """The generator for a batch of environments; ``step`` gives each one's hinge targets."""
 
     name = "cpg"
     action_size = 3
 
-    def __init__(self, params: CPGParams, n_envs: int, preset: CPGPreset = PAPER_CPG) -> None:
-        self.params, self.preset = params, preset
+    def __init__(self, params: CPGParams, n_envs: int, decode: Callable[[np.ndarray], np.ndarray],
+                 preset: CPGPreset = PAPER_CPG) -> None:
+        """``decode``: target curvature ``(n, 20)`` kappa*BL to hinge targets ``(n, nu)`` rad."""
+        self.params, self.preset, self.decode = params, preset, decode
         self._amplitude, self._phase_lag = np.array(params.amplitude), np.array(params.phase_rad)
         self._bias = np.array(params.bias)
         self._lower, self._upper = params.lower(), params.upper()
@@ -146,10 +150,11 @@ class CPGController:
         """(n_envs, 3) amplitude scale, frequency (Hz), bias offset."""
         self.phase = np.zeros(n_envs)
 
-    def reset(self, index: int, kappa: np.ndarray | None = None) -> None:
-        """Start environment ``index`` at the fish's own gait, in the wave phase that best matches ``kappa (20,)``."""
+    def reset(self, index: int, start: StartingShape) -> None:
+        """Start environment ``index`` at the fish's own gait, in the wave phase that best matches the starting
+        curvature."""
         self.values[index] = self.params.base()
-        self.phase[index] = 0.0 if kappa is None else self.phase_of(kappa)
+        self.phase[index] = self.phase_of(start.curvature)
 
     def phase_of(self, kappa: np.ndarray) -> float:
         """The phase phi whose wave is nearest (least squares) to the curvature ``kappa (20,)``."""
@@ -164,10 +169,11 @@ class CPGController:
         return scale[:, None] * self._amplitude[None, :] * wave + self._bias[None, :] + offset[:, None]
 
     def step(self, action: np.ndarray) -> np.ndarray:
-        """Apply ``action (n_envs, 3)`` in [-1, 1], advance the phase one control step; returns (n_envs, 20) kappa*BL."""
+        """Apply ``action (n_envs, 3)`` in [-1, 1], advance the phase one control step; returns (n_envs, nu) hinge
+        targets (rad) of the new :meth:`curvature`."""
         self.values = np.clip(self.values + np.clip(action, -1, 1) * self._step, self._lower, self._upper)
         self.phase = np.mod(self.phase + 2 * np.pi * self.values[:, 1] * CONTROL_DT_S, 2 * np.pi)
-        return self.curvature()
+        return self.decode(self.curvature())
 
     def state(self) -> np.ndarray:
         """(n_envs, 5): the three values normalised to [-1, 1] within their bounds, sin and cos of the phase."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from v2sf_sim.controllers.contract import StartingShape
 from v2sf_sim.physics import FishModel
 
 JOINT_DOFS = ("lateral", "all")
@@ -27,8 +28,9 @@ class JointController:
         self.action_size = len(self.actuators)
         self.targets = np.zeros((n_envs, fish.model.nu))
 
-    def reset(self, index: int, ctrl: np.ndarray) -> None:
-        self.targets[index] = ctrl
+    def reset(self, index: int, start: StartingShape) -> None:
+        """Start environment ``index`` holding the starting shape's hinge targets."""
+        self.targets[index] = start.hinge_targets
 
     def step(self, action: np.ndarray) -> np.ndarray:
         """(n_envs, nu) hinge targets (rad) from ``action (n_envs, k)``."""
@@ -36,4 +38,5 @@ class JointController:
         return self.targets.copy()
 
     def state(self) -> np.ndarray:
+        """(n_envs, 0): the hinge angles are observed already."""
         return np.zeros((len(self.targets), 0))

@@ -1,16 +1,17 @@
-"""The benchmark environments and their registration (``import v2sf_sim`` registers them)."""
+"""The benchmark environments; importing :mod:`v2sf_sim.tasks` registers every task's with gymnasium."""
 
-import gymnasium as gym
+from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
+from v2sf_sim.tasks import task_names, task_type
 
-TRAJECTORY_FOLLOWING_ID = "V2SF/TrajectoryFollowing-v0"
-FREE_SWIM_ID = "V2SF/FreeSwim-v0"
-ENVIRONMENT_IDS = {"trajectory_following": TRAJECTORY_FOLLOWING_ID, "free_swimming": FREE_SWIM_ID}
+TRAJECTORY_FOLLOWING_ID = task_type(TRAJECTORY_FOLLOWING).env_id
+FREE_SWIM_ID = task_type(FREE_SWIMMING).env_id
+ENVIRONMENT_IDS = {name: task_type(name).env_id for name in task_names()}
+"""The benchmark's environments by task name."""
 
 
 def register() -> None:
-    """Register both environments with gymnasium (idempotent)."""
-    for env_id, name, vector in ((TRAJECTORY_FOLLOWING_ID, "TrajectoryFollowingEnv", "trajectory_following_vector"),
-                                 (FREE_SWIM_ID, "FreeSwimEnv", "free_swim_vector")):
-        if env_id not in gym.registry:
-            gym.register(env_id, entry_point=f"v2sf_sim.envs.env:{name}",
-                         vector_entry_point=f"v2sf_sim.envs.vector:{vector}")
+    """Register every task's environment with gymnasium (done on import; idempotent)."""
+    from v2sf_sim.tasks import register_task
+
+    for name in task_names():
+        register_task(task_type(name))

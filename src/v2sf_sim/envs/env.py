@@ -1,7 +1,7 @@
 """The benchmark's tasks as gymnasium environments (one fish, one environment).
 
-``V2SF/TrajectoryFollowing-v0`` (Task 1) and ``V2SF/FreeSwim-v0`` (Task 2), registered
-on import of ``v2sf_sim``::
+Every registered task (:mod:`v2sf_sim.tasks`: ``V2SF/TrajectoryFollowing-v0`` for Task 1,
+``V2SF/FreeSwim-v0`` for Task 2) is registered with gymnasium on import of ``v2sf_sim``::
 
     import gymnasium as gym
     import v2sf_sim  # registers the environments
@@ -11,36 +11,49 @@ on import of ``v2sf_sim``::
     observation, info = env.reset(seed=0)          # info["observation_spec"]: the layout
     observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-``reset(seed=..., options={"episode": k})`` starts the fish's fixed episode ``k`` of the
-task (default: one drawn from ``seed``). Every step's ``info`` holds what the evaluator
-scores: ``curvature`` (20 stations, kappa*BL, by the video's estimator),
-``position_bl``, ``heading_rad``, ``phase_bl``, ``t_s``, ``speed_guard_steps``, ``blowup`` and ``completed``.
+Each task's docstring is its spec (description, action space, observation space, rewards,
+starting state, episode end, arguments, version history). ``reset(seed=...,
+options={"episode": k})`` starts the fish's fixed episode ``k`` of the task (default: one
+drawn from ``seed``). Every step's ``info`` holds what the evaluator scores:
+``curvature`` (20 stations, kappa*BL, by the video's estimator), ``position_bl``,
+``heading_rad``, ``phase_bl``, ``t_s``, ``speed_guard_steps``, ``blowup``, ``completed``
+and the reward's terms, ``reward_terms``.
+
+## Arguments
+
+| argument | values | default |
+|---|---|---|
+| `fish_id` | a fish of the dataset with an asset | the task's first benchmark fish |
+| `action_space` | `blm`, `joint`, `cpg` | `blm` |
+| `source` | dataset folder, hub repo id, `"hub"`, or None for the embedded default set | None |
+| `hydrodynamics` | `panel`, `reactive` (experimental), `inertia_box` (`docs/simulation.md`) | `panel` |
+| `joint_dofs` | `lateral` (yaw hinges) or `all` (yaw, pitch, roll of every joint), `joint` only | `lateral` |
+| `preset` | the task's own preset (Task 1: `TaskPreset`) | the task's default |
 """
 
 from __future__ import annotations
 
 import copy
-import os
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
-from v2sf_sim.envs.batch import BENCHMARK_TASKS, FishBatch, TaskPreset
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
+from v2sf_sim.envs.arguments import EnvArguments
+from v2sf_sim.envs.batch import FishBatch
 
 
 class FishEnv(gym.Env[np.ndarray, np.ndarray]):
-    """One environment of ``task`` (see the module docstring for the keyword arguments)."""
+    """One environment of the registered task ``task`` (its spec: the task's docstring, :mod:`v2sf_sim.tasks`;
+    keyword arguments: :class:`~v2sf_sim.envs.arguments.EnvArguments`)."""
 
     metadata = {"render_modes": []}
 
-    def __init__(self, task: str, fish_id: str | None = None, action_space: str = "blm",
-                 source: str | os.PathLike | None = None, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
-                 joint_dofs: str = "lateral", preset: TaskPreset = BENCHMARK_TASKS) -> None:
-        self.batch = FishBatch(task, fish_id, action_space, source, hydrodynamics, n_envs=1, joint_dofs=joint_dofs,
-                               preset=preset)
+    def __init__(self, task: str, **keywords: Any) -> None:
+        arguments = EnvArguments.from_keywords(f"the {task} environment", keywords)
+        self.batch = FishBatch(task, arguments.fish_id, arguments.action_space, arguments.source,
+                               arguments.hydrodynamics, n_envs=1, joint_dofs=arguments.joint_dofs,
+                               preset=arguments.preset)
         self.observation_space = self.batch.observation_space
         self.action_space = self.batch.action_space
         self.fish_id, self.task = self.batch.twin.fish_id, task
@@ -61,21 +74,11 @@ class FishEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.batch.observe()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def _info(self) -> dict[str, Any]:
-        return {key: value[0].copy() if value.ndim > 1 else value[0].item() for key, value in self.batch.info().items()}
+        info = self.batch.info()
+        terms = info.pop("reward_terms")
+        return {**{key: value[0].copy() if value.ndim > 1 else value[0].item() for key, value in info.items()},
+                "reward_terms": {name: float(term[0]) for name, term in terms.items()}}
 
     def close(self) -> None:
         self.batch.close()
 
-
-class TrajectoryFollowingEnv(FishEnv):
-    """Task 1: follow 5 s of the fish's own path, re-rooted at the reset pose."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(TRAJECTORY_FOLLOWING, **kwargs)
-
-
-class FreeSwimEnv(FishEnv):
-    """Task 2: swim freely for 5 s from a real initial state (no reward)."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(FREE_SWIMMING, **kwargs)

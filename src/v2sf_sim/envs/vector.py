@@ -9,7 +9,6 @@ its first observation with reward 0. ``info`` holds arrays over the batch.
 from __future__ import annotations
 
 import copy
-import os
 from typing import Any
 
 import gymnasium as gym
@@ -17,20 +16,21 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
+from v2sf_sim.envs.arguments import EnvArguments
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 
 
 class FishVectorEnv(gym.vector.VectorEnv):
-    """``num_envs`` environments of ``task`` on one fish (keyword arguments as :class:`~v2sf_sim.envs.env.FishEnv`)."""
+    """``num_envs`` environments of ``task`` on one fish, the simulator's batch split over ``threads`` (default:
+    every core); the other keyword arguments are exactly the single environment's
+    (:class:`~v2sf_sim.envs.arguments.EnvArguments`)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, task: str, num_envs: int = 16, fish_id: str | None = None, action_space: str = "blm",
-                 source: str | os.PathLike | None = None, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
-                 threads: int | None = None, joint_dofs: str = "lateral", **_: Any) -> None:
-        self.batch = FishBatch(task, fish_id, action_space, source, hydrodynamics, num_envs, threads, joint_dofs)
+    def __init__(self, task: str, num_envs: int = 16, threads: int | None = None, **keywords: Any) -> None:
+        arguments = EnvArguments.from_keywords(f"the {task} vector environment", keywords)
+        self.batch = FishBatch(task, arguments.fish_id, arguments.action_space, arguments.source,
+                               arguments.hydrodynamics, num_envs, threads, arguments.joint_dofs, arguments.preset)
         self.num_envs = num_envs
         self.single_observation_space = self.batch.observation_space
         self.single_action_space = self.batch.action_space
@@ -61,12 +61,3 @@ class FishVectorEnv(gym.vector.VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         self.batch.close()
 
-
-def trajectory_following_vector(num_envs: int = 16, **kwargs: Any) -> FishVectorEnv:
-    """The vector entry point of ``V2SF/TrajectoryFollowing-v0`` (``gym.make_vec(..., vectorization_mode="vector_entry_point")``)."""
-    return FishVectorEnv(TRAJECTORY_FOLLOWING, num_envs, **kwargs)
-
-
-def free_swim_vector(num_envs: int = 16, **kwargs: Any) -> FishVectorEnv:
-    """The vector entry point of ``V2SF/FreeSwim-v0``."""
-    return FishVectorEnv(FREE_SWIMMING, num_envs, **kwargs)

@@ -1,0 +1,39 @@
+"""The keyword arguments of every environment, declared once (single and vector environments alike)."""
+
+from __future__ import annotations
+
+import difflib
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
+
+
+@dataclass(frozen=True)
+class EnvArguments:
+    """What an environment is made of, besides its task."""
+
+    fish_id: str | None = None
+    """A fish of the dataset with an asset (default: the task's first benchmark fish)."""
+    action_space: str = "blm"
+    """``blm``, ``joint`` or ``cpg`` (:mod:`v2sf_sim.controllers`)."""
+    source: str | os.PathLike | None = None
+    """Dataset folder, hub repo id, ``"hub"``, or None for the embedded default set."""
+    hydrodynamics: str = DEFAULT_HYDRODYNAMICS
+    """``panel``, ``reactive`` (experimental) or ``inertia_box`` (``docs/simulation.md``)."""
+    joint_dofs: str = "lateral"
+    """``joint`` only: ``lateral`` (yaw hinges) or ``all`` (yaw, pitch, roll of every joint)."""
+    preset: object | None = None
+    """The task's own preset (Task 1: a ``TaskPreset``); None: the task's default."""
+
+    @classmethod
+    def from_keywords(cls, where: str, keywords: Mapping[str, object]) -> EnvArguments:
+        """The arguments in ``keywords``; an unknown name is a ``TypeError`` naming the closest valid one."""
+        names = [field.name for field in fields(cls)]
+        for name in keywords:
+            if name not in names:
+                close = difflib.get_close_matches(name, names, n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise TypeError(f"{where} got an unknown keyword argument {name!r}; {hint}(arguments: {', '.join(names)})")
+        return cls(**keywords)

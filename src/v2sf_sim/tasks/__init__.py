@@ -1,0 +1,57 @@
+"""The benchmark's tasks, one module each, and the registry the rest of the toolkit asks.
+
+>>> task_type("trajectory_following").env_id
+'V2SF/TrajectoryFollowing-v0'
+>>> task_type("free_swim")
+Traceback (most recent call last):
+...
+ValueError: unknown task 'free_swim'; did you mean 'free_swimming'? (tasks: trajectory_following, free_swimming)
+
+A new task is one module with a :class:`~v2sf_sim.tasks.task.Task` subclass and one
+``register_task(TheTask)`` line (which also registers its gymnasium environment); its
+episodes start from the fixed episodes of the dataset task it names in ``episodes_of``.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+import gymnasium as gym
+
+from v2sf_sim.tasks.free_swimming import FreeSwimming
+from v2sf_sim.tasks.task import Task
+from v2sf_sim.tasks.trajectory_following import TrajectoryFollowing
+
+_REGISTRY: dict[str, type[Task]] = {}
+
+
+def register_task(task: type[Task]) -> type[Task]:
+    """Add ``task`` to the registry and its environment to gymnasium's (both idempotent)."""
+    known = _REGISTRY.get(task.name)
+    if known is not None and known is not task:
+        raise ValueError(f"task name {task.name!r} is taken by {known.__module__}.{known.__qualname__}")
+    _REGISTRY[task.name] = task
+    if task.env_id not in gym.registry:
+        gym.register(task.env_id, entry_point="v2sf_sim.envs.env:FishEnv", kwargs={"task": task.name},
+                     vector_entry_point="v2sf_sim.envs.vector:FishVectorEnv")
+    return task
+
+
+def task_names() -> tuple[str, ...]:
+    """Every registered task, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def task_type(name: str) -> type[Task]:
+    """The task registered as ``name``; an unknown name gets the closest one."""
+    if name not in _REGISTRY:
+        close = difflib.get_close_matches(str(name), _REGISTRY, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ValueError(f"unknown task {name!r}; {hint}(tasks: {', '.join(_REGISTRY)})")
+    return _REGISTRY[name]
+
+
+register_task(TrajectoryFollowing)
+register_task(FreeSwimming)
+
+__all__ = ["FreeSwimming", "Task", "TrajectoryFollowing", "register_task", "task_names", "task_type"]
