@@ -17,7 +17,6 @@ import os
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -32,14 +31,10 @@ from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, 
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
-from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
+from v2sf_data.schema import (ASSET_DIR, BUILD_DIR, CARD_FILE, DATA_DIR, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG, Config,
                               dataset_configs, video_path)
+from v2sf_data.stages import BuildStage, StageError, registered_stages, stage_columns
 from v2sf_data.video import VideoError, is_seekable, reencode_video, video_info
-
-STAGE_GROUP = "video2swimfish.build_stages"
-"""Entry points of stages other packages add to the build, each filling the config of its name:
-``stage(extraction_dir, dataset_root, species, fish_id) -> row`` (``assets``: v2sf_sim)."""
-
 
 class BuildError(ValueError):
     """A build that cannot go on; the message names the recordings or files at fault."""
@@ -91,8 +86,13 @@ def _check_out(out: Path) -> None:
 
 def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLike, workers: int | None = None,
                   preset: BuildPreset = DEFAULT_BUILD, license: str | None = None, progress: bool = True,
-                  keep_going: bool = False, problems: Sequence[str] = ()) -> BuildReport:
+                  keep_going: bool = False, problems: Sequence[str] = (),
+                  stages: Sequence[BuildStage] | None = None) -> BuildReport:
     """Build (or finish building) the dataset folder ``out`` from recording folders.
+
+    ``stages``: the per-fish stages of other packages, each filling its config (default: every registered
+    one, :func:`~v2sf_data.stages.registered_stages`, which fails when the ``assets`` stage is not installed;
+    ``()`` builds the dataset without them).
 
     ``license`` is written into the card (default: ``cc-by-4.0`` for synthetic recordings,
     ``unknown`` otherwise). Raises :class:`BuildError` naming every recording that could
@@ -105,6 +105,10 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
         raise BuildError("no recordings to build from")
     out = Path(out)
     _check_out(out)
+    try:
+        stages = registered_stages() if stages is None else tuple(stages)
+    except StageError as exc:
+        raise BuildError(str(exc)) from None
     infos = {recording: RecordingInfo.load(recording) for recording in recordings}
     ids = [info.fish_id for info in infos.values()]
     twice = sorted({fish_id for fish_id in ids if ids.count(fish_id) > 1})
@@ -142,13 +146,19 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                       {task: sum(w.task == task for w in f.windows) for task in TASKS}) for f in fish],
         preset.episodes)
 
-    stages = {entry.name: entry.load() for entry in entry_points(group=STAGE_GROUP)}
-    configs = dataset_configs(preset.blm.n_modes, with_assets=ASSETS_CONFIG in stages)
+    configs: dict[str, Config] = {**dataset_configs(preset.blm.n_modes), **{stage.config.name: stage.config for stage in stages}}
     tables = {FISH: _fish_columns(fish, chosen), FRAMES: _frame_columns(fish), WINDOWS_CONFIG: _window_columns(fish)}
-    if ASSETS_CONFIG in stages:
-        rows = [stages[ASSETS_CONFIG](folders[f.recording], out, f.info.species, f.info.fish_id)
-                for f in tqdm(fish, desc="assets", unit="fish", disable=not progress)]
-        tables[ASSETS_CONFIG] = {column.name: [row[column.name] for row in rows] for column in configs[ASSETS_CONFIG].columns}
+    for stage in stages:
+        rows = [stage.row(folders[f.recording], out, f.info.species, f.info.fish_id)
+                for f in tqdm(fish, desc=stage.config.name, unit="fish", disable=not progress)]
+        try:
+            tables[stage.config.name] = stage_columns(stage, rows, [f.info.fish_id for f in fish])
+        except StageError as exc:
+            raise BuildError(str(exc)) from None
+    written = {configs[name].path for name in tables}
+    for table in (out / DATA_DIR).glob("*.parquet"):  # an earlier build's table (of a stage left out this time)
+        if table.relative_to(out).as_posix() not in written:
+            table.unlink()
     for name, columns in tables.items():
         (out / configs[name].path).parent.mkdir(parents=True, exist_ok=True)
         write_parquet_atomic(out / configs[name].path, configs[name].to_arrow(columns))

@@ -23,7 +23,7 @@ from v2sf_data.behavior.canonical import CROP_FILE, FAINT_MASK_FILE, MASK_FILE
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.files import write_text_atomic
-from v2sf_data.schema import asset_folder
+from v2sf_data.schema import ASSETS, asset_folder
 from v2sf_sim.assets.backends import GeometricBackend, MeshBackend, profiles_from_mesh
 from v2sf_sim.assets.export import MESH_GLB, MJCF_FILE, SKELETON_FILE, write_asset
 from v2sf_sim.assets.fidelity import silhouette_fit
@@ -135,26 +135,33 @@ def write_controller_files(asset_dir: Path, extraction_dir: Path) -> tuple[Calib
     return calibration, cpg
 
 
-def build_stage(extraction_dir: Path, dataset_root: Path, species: str, fish_id: str) -> dict[str, object]:
-    """The ``assets`` stage of ``v2sf-data build``: the fish's asset under ``assets/<species>/<fish_id>/``
-    and its row of the ``assets`` config (a fish without an asset gets a row saying why)."""
-    folder = asset_folder(species, fish_id)
-    try:
-        report = make_asset(extraction_dir, Path(dataset_root) / folder)
-    except ValueError as exc:
-        warnings = Summary.load(Path(extraction_dir) / SUMMARY_FILE).warnings
-        why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
-        return {"fish_id": fish_id, "skeleton": None, "mjcf": None, "mesh": None, "calibration": None,
-                "phi_condition": None, "phi_source": None, "cpg_params": None, "cpg_frequency_hz": None,
-                "template": None, "n_bones": 0,
-                "mass_kg": None, "coverage": None, "silhouette_iou": None, "stage1_passed": False, "failures": why}
-    skeleton = report.skeleton
-    calibration, cpg = write_controller_files(Path(dataset_root) / folder, Path(extraction_dir))
-    return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
-            "mesh": f"{folder}/{MESH_GLB}", "calibration": f"{folder}/{CALIBRATION_FILE}",
-            "phi_condition": calibration.condition_number, "phi_source": calibration.source,
-            "cpg_params": f"{folder}/{CPG_FILE}", "cpg_frequency_hz": cpg.frequency_hz,
-            "template": skeleton["template"], "n_bones": report.n_bones,
-            "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
-            "silhouette_iou": (skeleton.get("silhouette") or {}).get("affine_iou"),
-            "stage1_passed": report.passed, "failures": report.failures}
+class AssetsStage:
+    """The ``assets`` stage of ``v2sf-data build`` (:class:`v2sf_data.stages.BuildStage`): each fish's asset
+    under ``assets/<species>/<fish_id>/`` and its row of the ``assets`` config."""
+
+    config = ASSETS
+
+    def row(self, extraction_dir: Path, dataset_root: Path, species: str, fish_id: str) -> dict[str, object]:
+        """The fish's row (a fish without an asset gets a row saying why, its other columns null)."""
+        folder = asset_folder(species, fish_id)
+        try:
+            report = make_asset(extraction_dir, Path(dataset_root) / folder)
+        except ValueError as exc:
+            warnings = Summary.load(Path(extraction_dir) / SUMMARY_FILE).warnings
+            why = [warning for warning in warnings if warning.startswith("no body profiles")] or [str(exc)]
+            return {**dict.fromkeys(column.name for column in self.config.columns),
+                    "fish_id": fish_id, "n_bones": 0, "stage1_passed": False, "failures": why}
+        skeleton = report.skeleton
+        calibration, cpg = write_controller_files(Path(dataset_root) / folder, Path(extraction_dir))
+        return {"fish_id": fish_id, "skeleton": f"{folder}/{SKELETON_FILE}", "mjcf": f"{folder}/{MJCF_FILE}",
+                "mesh": f"{folder}/{MESH_GLB}", "calibration": f"{folder}/{CALIBRATION_FILE}",
+                "phi_condition": calibration.condition_number, "phi_source": calibration.source,
+                "cpg_params": f"{folder}/{CPG_FILE}", "cpg_frequency_hz": cpg.frequency_hz,
+                "template": skeleton["template"], "n_bones": report.n_bones,
+                "mass_kg": skeleton["mass_kg"], "coverage": skeleton["verification"]["coverage"],
+                "silhouette_iou": (skeleton.get("silhouette") or {}).get("affine_iou"),
+                "stage1_passed": report.passed, "failures": report.failures}
+
+
+ASSETS_STAGE = AssetsStage()
+"""What the ``video2swimfish.build_stages`` entry point ``assets`` names."""

@@ -7,6 +7,12 @@ action into hinge targets ``(n_envs, nu)`` rad, and ``state()`` for the part of 
 observation a policy needs to act in it. ``blm`` and ``cpg`` make a target curvature (20
 stations) and decode it inside the controller through the fish's calibration; ``joint``
 gives hinge targets directly. :func:`make_controller` builds one by name.
+
+| action_space | size | meaning |
+|---|---|---|
+| `blm` | n_modes | `a_{t+1} = clip(a_t + a_hat * delta_a_max, -a_max, a_max)` in the fish's own PCA space (4 modes), decoded to yaw targets by Phi |
+| `joint` | n_lateral | hinge targets over +-45 deg: the yaw hinges (``joint_dofs="lateral"``), or 3 x n_lateral with ``joint_dofs="all"`` (yaw, pitch, roll per joint) |
+| `cpg` | 3 | [dA, df, db]: steps of the amplitude scale, frequency and bias of the fish's fitted travelling wave, within bounds fitted from its own windows; zero = the fish's own gait |
 """
 
 from __future__ import annotations
