@@ -220,6 +220,7 @@ def test_a_third_task_is_one_module_and_one_line(tiny_dataset, fish_id, monkeypa
     assert "hold_station" in task_names()
     env = gym.make("V2SF/HoldStation-v0", fish_id=fish_id, source=tiny_dataset, action_space="cpg")
     check_env(env.unwrapped, skip_render_check=True)
+    env.reset(seed=0)
     _, reward, _, _, info = env.step(np.zeros(3))
     assert reward == info["reward_terms"]["station"] < 0
     env.close()
