@@ -4,8 +4,8 @@ Each lives here once; paths, midlines, references and headings everywhere use th
 
 >>> arc_length(np.array([[0.0, 0.0], [3.0, 4.0], [3.0, 5.0]]))
 array([0., 5., 6.])
->>> rotation_2d(np.pi / 2) @ np.array([1.0, 0.0])
-array([6.123234e-17, 1.000000e+00])
+>>> np.round(rotation_2d(np.pi / 2) @ np.array([1.0, 0.0]), 12)
+array([0., 1.])
 >>> unwrap_finite(np.array([3.0, np.nan, -3.0]))
 array([3.        ,        nan, 3.28318531])
 """
