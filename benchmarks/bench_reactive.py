@@ -36,7 +36,7 @@ from v2sf_data.synth.species import BODY_PLANS
 from v2sf_data.synth.truth import Truth
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
 from v2sf_sim.calibration import calibrate, joint_decoder
-from v2sf_sim.controllers import CPGController, fit_cpg
+from v2sf_sim.controllers import CPGController, CurvatureDecoder, StartingShape, fit_cpg
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator
@@ -118,21 +118,19 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     params = fit_cpg(kappa, np.ones(n, bool))
     asset = plan_asset(species, length_m, folder, caudal_fin=True)
     model_fish = load_fish_model(asset)
-    decoder = joint_decoder(calibrate(model_fish).phi)
-    limit = model_fish.joint_range_rad
+    decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
+    start = decode(kappa[:1])[0]
     for model in models:
         sim = FishSimulator(asset, 1, model)
-        controller = CPGController(params, 1)
-        controller.reset(0, kappa[0])
-        ctrl = np.zeros((1, sim.model.nu))
+        controller = CPGController(params, 1, decode)
+        controller.reset(0, StartingShape(kappa[0], start))
         qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
-        qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = np.clip(decoder @ kappa[0], -limit, limit)
+        qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
         qvel[0] = speed  # the snout points along +x at rest
         sim.reset(0, qpos, qvel)
         positions, midlines = [], []
         for _ in range(n):
-            ctrl[0, model_fish.lateral_actuators] = np.clip(decoder @ controller.step(np.zeros((1, 3)))[0], -limit, limit)
-            sim.step(ctrl)
+            sim.step(controller.step(np.zeros((1, 3))))
             state = sim.body_state()
             positions.append(state.position[0].copy())
             midlines.append(state.midline[0].copy())
