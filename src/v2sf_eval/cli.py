@@ -89,7 +89,7 @@ def _submit(args: argparse.Namespace) -> None:
     request = EvaluationRequest(tasks=tasks, fish=tuple(args.fish) if args.fish else None, episodes=args.episodes,
                                 seed=args.seed, hydrodynamics=args.hydrodynamics)
     result, path = evaluate(args.policy, request, source=args.source, results_dir=args.results, workers=args.workers,
-                            trust_code=args.trust_code, progress=not args.quiet)
+                            trust_code=args.trust_code, sandbox=not args.no_sandbox, progress=not args.quiet)
     print(summary(result))
     print(f"\nresult: {path}")
     if args.rerun:
@@ -106,7 +106,7 @@ def _show(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from v2sf_eval.policy import describe, load
 
-    print(describe(load(args.policy, args.trust_code)))
+    print(describe(load(args.policy, trust_code=True, sandbox=False)))  # loading runs nothing, programs included
     print("valid: the file loads, names registered architectures and a known task and action space")
 
 
@@ -265,15 +265,18 @@ def build_parser() -> argparse.ArgumentParser:
     submit.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
     submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default), reactive (elongated-body "
                         "thrust, experimental) or inertia_box; see docs/simulation.md")
-    submit.add_argument("--trust-code", action="store_true", help="allow TorchScript (runs the file's code in a worker process)")
+    submit.add_argument("--trust-code", action="store_true", help="allow TorchScript and torch.export programs (runs the "
+                        "file's code in a bubblewrap sandbox: no network, no files of yours, time and memory limits)")
+    submit.add_argument("--no-sandbox", action="store_true", help="with --trust-code, run a program WITHOUT the sandbox "
+                        "where bubblewrap is missing (it can then read and write whatever you can)")
     submit.add_argument("--quiet", action="store_true", help="no progress bar")
 
     show = add_command(commands, "show", _show, "Print the summary of a result file.")
     show.add_argument("result", type=Path, help="a result JSON from 'v2sf-eval submit'")
 
     validate = add_command(commands, "validate", _validate, "Check a policy file without running it.")
-    validate.add_argument("policy", type=Path)
-    validate.add_argument("--trust-code", action="store_true", help="also load TorchScript (in a worker process)")
+    validate.add_argument("policy", type=Path, help="policy file; a program (TorchScript) is described from its "
+                          "sidecar <file>.json, never run")
 
     view = add_command(commands, "view", _view, "Write a rerun recording of a result's roll-outs against the real fish.")
     view.add_argument("result", type=Path)

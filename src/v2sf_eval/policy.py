@@ -67,6 +67,8 @@ ACTIVATIONS = {"elu": nn.ELU, "tanh": nn.Tanh, "relu": nn.ReLU, "leaky_relu": nn
 """Hidden-layer activations by name (each with its torch defaults)."""
 SQUASHES = ("none", "tanh")
 """What is applied to the last layer's output: nothing (PPO's mean) or tanh (SAC's squashed mean)."""
+PROGRAM_FORMATS = ("torchscript", "exported")
+"""Formats of files that hold code (:mod:`v2sf_eval.program_policy`), the kinds :func:`program_kind` names."""
 FLOAT64_PARAMETERS = frozenset({"observation_mean", "observation_std"})
 """Parameters stored as float64 (safetensors ``F64``); every other one is float32 (``F32``)."""
 
@@ -369,10 +371,13 @@ def read_policy_file(path: Path, limits: PolicyLimits) -> bytes:
         raise PolicyError(f"{path}: cannot read it: {exc.strerror or exc}") from None
 
 
-def load(path: str | os.PathLike, trust_code: bool = False, *, expected_sha256: str | None = None,
-         convert_to: str | os.PathLike | None = None, limits: PolicyLimits = LIMITS) -> Policy:
-    """Read and check a policy file; nothing in it runs unless it is a program and ``trust_code``.
+def load(path: str | os.PathLike, trust_code: bool = False, *, sandbox: bool = True,
+         expected_sha256: str | None = None, convert_to: str | os.PathLike | None = None,
+         limits: PolicyLimits = LIMITS) -> Policy:
+    """Read and check a policy file; nothing in it runs here.
 
+    A program (TorchScript, ``torch.export``) is refused unless ``trust_code``; its actor then runs it at its
+    first call, in the bubblewrap sandbox (refused here when there is none) or, with ``sandbox=False``, without.
     ``expected_sha256``: refuse the file unless its bytes have this hash (workers pass the parent's).
     ``convert_to``: where a v1 file's v2 conversion is kept for workers (default: a temporary file, removed)."""
     path = Path(path)
@@ -390,19 +395,26 @@ def load(path: str | os.PathLike, trust_code: bool = False, *, expected_sha256: 
     if path.suffix == POLICY_SUFFIX:  # named as a v2 file but not one: read no further
         raise PolicyError(f"{path} is not a safetensors file (its first bytes are no safetensors header); "
                           "write policies with v2sf_eval.policy.save")
-    from v2sf_eval.program_policy import program_kind, scripted_policy
+    from v2sf_eval.program_policy import program_kind, program_policy
 
     kind = program_kind(path)
     if kind is not None:
         label = "TorchScript" if kind == "torchscript" else "an exported program (torch.export)"
         if not trust_code:
             raise PolicyError(f"{path} is {label}, which runs arbitrary code; pass --trust-code to run it "
-                              f"in a separate worker process, or save it in the safe format (v2sf_eval.policy.save)")
-        warnings.warn(f"{path}: running {label} from the submission in a worker process", stacklevel=2)
-        return scripted_policy(path, sha, kind)
+                              f"in a sandbox, or save it in the safe format (v2sf_eval.policy.save)")
+        return program_policy(path, sha, kind, sandboxed=sandbox)
+    if not _looks_like_torch_save(data):
+        raise PolicyError(f"{path} is not a policy file: neither safetensors, a torch.save file (v1) nor a program; "
+                          "write policies with v2sf_eval.policy.save")
     from v2sf_eval.legacy_policy import convert_legacy  # a child process unpickles, never this one
 
     return convert_legacy(path, sha, convert_to, limits)
+
+
+def _looks_like_torch_save(data: bytes) -> bool:
+    """Whether ``data`` starts as a ``torch.save`` file does: a zip archive or a pickle (protocol 2 or later)."""
+    return data[:4] == b"PK\x03\x04" or data[:1] == b"\x80"
 
 
 def read_v2(data: bytes, path: Path, sha: str, limits: PolicyLimits = LIMITS) -> Policy:
@@ -464,12 +476,18 @@ def _checked_header(header: Any, path: Path,
     for key in ("tasks", "action_space", "metadata", "networks"):
         if key not in header:
             raise PolicyError(f"{path}: missing {key!r}")
-    if not isinstance(header["tasks"], list):
-        raise PolicyError(f"{path}: tasks must be a list")
+    if not isinstance(header["tasks"], list) or not all(isinstance(task, str) for task in header["tasks"]):
+        raise PolicyError(f"{path}: tasks must be a list of task names")
+    if not isinstance(header["action_space"], str):
+        raise PolicyError(f"{path}: action_space must be a string, one of {', '.join(ACTION_SPACES)}")
     check_header(list(header["tasks"]), header["action_space"])
     meta = header["metadata"]
-    if not isinstance(meta, dict) or not meta.get("name"):
-        raise PolicyError(f"{path}: metadata must give at least a name")
+    if not isinstance(meta, dict) or not isinstance(meta.get("name"), str) or not meta["name"]:
+        raise PolicyError(f"{path}: metadata must give at least a name (a string)")
+    try:
+        _checked_metadata(meta)
+    except PolicyError as exc:
+        raise PolicyError(f"{path}: {exc}") from None
     networks = header["networks"]
     if not isinstance(networks, dict) or not networks:
         raise PolicyError(f"{path}: 'networks' must map fish ids (or '*') to networks")
@@ -480,21 +498,67 @@ def _checked_header(header: Any, path: Path,
         if not isinstance(entry, dict):
             raise PolicyError(f"{path}: network {key!r} is not a mapping")
         try:
+            check_observation_spec(entry.get("observation_spec"))
             checked[str(key)] = (entry, architecture_shapes(entry.get("architecture", {}), limits))
         except PolicyError as exc:
             raise PolicyError(f"{path}: network {key!r}: {exc}") from None
     return checked
 
 
+_METADATA_TEXT = ("name", "method", "licence")
+MAX_TEXT_CHARS = 200
+"""Longest name, method, licence or author a header may give."""
+
+
+def _checked_metadata(meta: Mapping[str, Any]) -> PolicyMetadata:
+    """The header's ``metadata`` with every value of its documented type; ``PolicyError`` saying which is not."""
+    unknown = sorted(set(meta) - {*_METADATA_TEXT, "authors", "training_steps", "seeds"})
+    if unknown:
+        raise PolicyError(f"metadata: unknown key(s) {unknown}; known: name, authors, method, licence, "
+                          "training_steps, seeds")
+    for key in _METADATA_TEXT:
+        if key in meta and not (isinstance(meta[key], str) and len(meta[key]) <= MAX_TEXT_CHARS):
+            raise PolicyError(f"metadata: {key} must be a string of at most {MAX_TEXT_CHARS} characters, "
+                              f"got {meta[key]!r:.60}")
+    authors = meta.get("authors", [])
+    if not isinstance(authors, list) or not all(isinstance(a, str) and len(a) <= MAX_TEXT_CHARS for a in authors):
+        raise PolicyError(f"metadata: authors must be a list of strings, got {authors!r:.60}")
+    steps, seeds = meta.get("training_steps", 0), meta.get("seeds", [])
+    if not _is_int(steps) or steps < 0:
+        raise PolicyError(f"metadata: training_steps must be an integer >= 0, got {steps!r:.60}")
+    if not isinstance(seeds, list) or not all(_is_int(seed) for seed in seeds):
+        raise PolicyError(f"metadata: seeds must be a list of integers, got {seeds!r:.60}")
+    return PolicyMetadata(name=meta["name"], authors=tuple(authors), method=meta.get("method", "unknown"),
+                          licence=meta.get("licence", "unknown"), training_steps=steps, seeds=tuple(seeds))
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def check_observation_spec(spec: Any) -> None:
+    """``PolicyError`` unless ``spec`` is null or an environment's ``info["observation_spec"]`` in shape:
+    ``{"fields": [{"name": str, "size": int}, ...], "action_size": int, "task": str, ...}``."""
+    if spec is None:
+        return
+    if not isinstance(spec, dict):
+        raise PolicyError(f"observation_spec must be an object (the environment's info['observation_spec']) or "
+                          f"null, got {type(spec).__name__}")
+    fields = spec.get("fields", [])
+    if not isinstance(fields, list) or not all(
+            isinstance(f, dict) and isinstance(f.get("name"), str) and _is_int(f.get("size")) for f in fields):
+        raise PolicyError("observation_spec.fields must be a list of {\"name\": str, \"size\": int}")
+    if "action_size" in spec and not _is_int(spec["action_size"]):
+        raise PolicyError(f"observation_spec.action_size must be an integer, got {spec['action_size']!r:.40}")
+    if "task" in spec and spec["task"] not in TASKS:
+        raise PolicyError(f"observation_spec.task must be one of {', '.join(TASKS)}, got {spec['task']!r:.40}")
+
+
 def _policy(header: Mapping[str, Any], actors: dict[str, Actor], sha: str, path: Path, kind: str) -> Policy:
-    meta = header["metadata"]
     try:
-        metadata = PolicyMetadata(name=str(meta["name"]), authors=tuple(str(a) for a in meta.get("authors", ())),
-                                  method=str(meta.get("method", "unknown")), licence=str(meta.get("licence", "unknown")),
-                                  training_steps=int(meta.get("training_steps", 0)),
-                                  seeds=tuple(int(seed) for seed in meta.get("seeds", ())))
-    except (TypeError, ValueError) as exc:
-        raise PolicyError(f"{path}: metadata: {exc}") from None
+        metadata = _checked_metadata(header["metadata"])
+    except PolicyError as exc:
+        raise PolicyError(f"{path}: {exc}") from None
     return Policy(tuple(header["tasks"]), header["action_space"], metadata, actors, sha, path, format=kind)
 
 
@@ -507,4 +571,7 @@ def describe(policy: Policy) -> str:
           file=buffer)
     print(f"  tasks {', '.join(policy.tasks)}; action space {policy.action_space}; "
           f"networks for {', '.join(sorted(policy.actors))}", file=buffer)
+    if policy.format in PROGRAM_FORMATS:
+        print(f"  a program: nothing of it was run; its header is from {policy.path.name}.json beside it (if any); "
+              "'v2sf-eval submit --trust-code' runs it in a bubblewrap sandbox", file=buffer)
     return buffer.getvalue().rstrip("\n")

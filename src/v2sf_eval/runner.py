@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import socket
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
@@ -89,11 +90,23 @@ def _series(records: list[dict[str, Any]], key: str) -> np.ndarray:
 
 
 def run_fish(policy_path: str, policy_sha256: str, trust_code: bool, task: str, fish_id: str, episodes: Sequence[int],
-             source: str, hydrodynamics: str, seed: int, rollout_dir: str | None) -> list[dict[str, Any]]:
+             source: str, hydrodynamics: str, seed: int, rollout_dir: str | None,
+             sandbox: bool = True) -> list[dict[str, Any]]:
     """Every requested episode of one fish and task, as result records (roll-outs saved to ``rollout_dir``);
-    the policy file must still have the sha256 the parent took."""
+    the policy file must still have the sha256 the parent took. A program policy's worker is stopped on every
+    exit path."""
     torch.manual_seed(seed)
-    policy = load(policy_path, trust_code, expected_sha256=policy_sha256)
+    policy = load(policy_path, trust_code, sandbox=sandbox, expected_sha256=policy_sha256)
+    try:
+        return _run_fish(policy, task, fish_id, episodes, source, hydrodynamics, rollout_dir)
+    finally:
+        for actor in policy.actors.values():
+            if hasattr(actor, "close"):
+                actor.close()
+
+
+def _run_fish(policy: Policy, task: str, fish_id: str, episodes: Sequence[int], source: str, hydrodynamics: str,
+              rollout_dir: str | None) -> list[dict[str, Any]]:
     twin = load_twin(fish_id, source)
     if twin.asset_dir is None:
         return [_record(task, fish_id, twin.record.species, episode, STATUS_FAILED,
@@ -146,8 +159,6 @@ def run_fish(policy_path: str, policy_sha256: str, trust_code: bool, task: str, 
             rollout = _rollout(task, twin, episode, start, status[index], reasons[index], traces[index], batch, index)
             rollout.save(Path(rollout_dir) / rollout.file_name)
     batch.close()
-    if hasattr(actor, "close"):
-        actor.close()
     return records
 
 
@@ -219,7 +230,8 @@ def _rollout(task: str, twin: FishTwin, episode: int, start: int, status: str, r
 
 def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = EvaluationRequest(),
              source: str | os.PathLike | None = None, results_dir: str | os.PathLike | None = None,
-             workers: int = 1, trust_code: bool = False, progress: bool = True) -> tuple[dict[str, Any], Path]:
+             workers: int = 1, trust_code: bool = False, progress: bool = True,
+             sandbox: bool = True) -> tuple[dict[str, Any], Path]:
     """Evaluate a policy file; returns the result and the path it was written to (never overwriting another).
 
     Everything is staged in a hidden folder inside the results folder (one file system, so the moves are
@@ -229,21 +241,53 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {sorted(HYDRODYNAMICS)}")
     store = Path(results_dir or default_results_dir())
+    if store.exists() and not store.is_dir():
+        raise ValueError(f"{store}: is a file, not a results folder; pass --results with a folder")
     try:
         store.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=store))
+        remove_dead_staging(store)
+        staging = Path(tempfile.mkdtemp(prefix=_staging_prefix(os.getpid()), dir=store))
     except OSError as exc:
         raise ValueError(f"cannot write to the results folder {store}: {exc.strerror or exc}; "
                          "pass --results with a writable folder") from None
     try:
-        return _evaluate(policy_path, request, source, store, staging, workers, trust_code, progress)
+        return _evaluate(policy_path, request, source, store, staging, workers, trust_code, progress, sandbox)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def _staging_prefix(pid: int | None = None) -> str:
+    """``.staging-<host>-<pid>-``: whose run a staging folder is (``.staging-<host>-`` without ``pid``)."""
+    return f"{STAGING_PREFIX}{socket.gethostname()}-" + ("" if pid is None else f"{pid}-")
+
+
+def remove_dead_staging(store: Path) -> list[Path]:
+    """Remove the staging folders in ``store`` left by runs on this machine whose process is gone (killed with
+    SIGKILL, which no cleanup survives); return them. Folders of live processes or other machines are kept."""
+    removed = []
+    here = _staging_prefix()
+    for folder in store.glob(f"{here}*"):
+        pid = folder.name[len(here):].split("-", 1)[0]
+        if folder.is_dir() and pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
 def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source: str | os.PathLike | None,
-              store: Path, staging: Path, workers: int, trust_code: bool, progress: bool) -> tuple[dict[str, Any], Path]:
-    policy: Policy = load(policy_path, trust_code, convert_to=staging / "policy.safetensors")
+              store: Path, staging: Path, workers: int, trust_code: bool, progress: bool,
+              sandbox: bool) -> tuple[dict[str, Any], Path]:
+    policy: Policy = load(policy_path, trust_code, sandbox=sandbox, convert_to=staging / "policy.safetensors")
     worker_file = str(policy.worker_file or policy_path)
     worker_sha = policy.worker_sha256 or policy.sha256
     root = dataset_root(source)
@@ -274,7 +318,7 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
     total = sum(len(episodes) for *_, episodes in jobs)
     bar = tqdm(total=total, desc="evaluating", unit="episode", disable=not progress)
     arguments = [(worker_file, worker_sha, trust_code, task, fish_id, episodes, str(root), request.hydrodynamics,
-                  request.seed, str(staged_rollouts)) for task, fish_id, episodes in jobs]
+                  request.seed, str(staged_rollouts), sandbox) for task, fish_id, episodes in jobs]
     if workers <= 1:
         for argument in arguments:
             records += run_fish(*argument)

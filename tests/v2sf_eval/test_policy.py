@@ -247,20 +247,21 @@ def test_a_damaged_v1_file_is_named_by_the_child(tmp_path):
         load(tmp_path / "old.pt")
 
 
-def test_torchscript_needs_trust_and_runs_in_a_worker(tmp_path):
+def test_torchscript_needs_trust_and_runs_in_a_sandboxed_worker_started_at_its_first_action(tmp_path):
     scripted = torch.jit.script(torch.nn.Linear(5, 2))
     path = tmp_path / "scripted.pt"
     scripted.save(str(path))
     with pytest.raises(PolicyError, match="--trust-code"):
         load(path)
-    with pytest.warns(UserWarning, match="TorchScript"):
-        policy = load(path, trust_code=True)
+    policy = load(path, trust_code=True)
     actor = policy.actor_for("bluegill_001")
+    assert actor.pid is None  # loading ran nothing
     observation = np.ones((3, 5), dtype=np.float32)
     with torch.no_grad():
         expected = scripted(torch.as_tensor(observation)).numpy()
-    np.testing.assert_allclose(actor.act(observation, 2), expected, atol=1e-6)
-    assert actor._process.pid != os.getpid()
+    with pytest.warns(UserWarning, match="bubblewrap sandbox"):
+        np.testing.assert_allclose(actor.act(observation, 2), expected, atol=1e-6)
+    assert actor.pid != os.getpid()
     actor.close()
 
 
@@ -273,12 +274,12 @@ def test_an_exported_program_needs_trust_and_takes_its_header_from_beside_it(tmp
     with pytest.raises(PolicyError, match="exported program"):
         load(path)
     (tmp_path / "policy.pt2.json").write_text('{"tasks": ["free_swimming"], "action_space": "cpg", "name": "exp"}')
-    with pytest.warns(UserWarning, match="exported program"):
-        policy = load(path, trust_code=True)
+    policy = load(path, trust_code=True)
     assert policy.tasks == ("free_swimming",) and policy.action_space == "cpg" and policy.format == "exported"
     observation = np.ones((5, 4), dtype=np.float32)
     with torch.no_grad():
         expected = network(torch.as_tensor(observation)).numpy()
     actor = policy.actor_for("any_001")
-    np.testing.assert_allclose(actor.act(observation, 3), expected, atol=1e-6)
+    with pytest.warns(UserWarning, match="sandbox"):
+        np.testing.assert_allclose(actor.act(observation, 3), expected, atol=1e-6)
     actor.close()
