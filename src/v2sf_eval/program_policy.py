@@ -33,7 +33,7 @@ import numpy as np
 from v2sf_data.contracts import TASKS
 from v2sf_eval import program_worker
 from v2sf_eval.policy import ANY_FISH, Policy, PolicyError, PolicyMetadata, check_header
-from v2sf_eval.sandbox import sandbox_problem, sandboxed_command
+from v2sf_eval.sandbox import die_with_parent, sandbox_problem, sandboxed_command
 
 SIDECAR_SUFFIX = ".json"
 MAX_SIDECAR_BYTES = 65536
@@ -155,7 +155,7 @@ class ProgramActor:
         self._stderr = tempfile.TemporaryFile()
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
                                          start_new_session=True, cwd=tempfile.gettempdir(),
-                                         preexec_fn=None if self.sandboxed else _die_with_parent)
+                                         preexec_fn=None if self.sandboxed else die_with_parent)
         weakref.finalize(self, _stop, self._process)
         os.set_blocking(self._process.stdout.fileno(), False)
         header = self._receive(time.monotonic() + limits.load_timeout_s, LOADING, 0)[0]
@@ -241,7 +241,7 @@ class ProgramActor:
 
     def _fail(self, reason: str) -> None:
         self._failure = f"program policy {self.path.name}: {reason}"
-        self.close()
+        _stop(self._process)
         raise ProgramFailure(self._failure)
 
     def close(self) -> None:
@@ -257,14 +257,6 @@ class ProgramActor:
             process.wait(timeout=5)
         except subprocess.TimeoutExpired:
             _stop(process)
-
-
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Without a sandbox: ask Linux to kill the worker when its parent dies (``PR_SET_PDEATHSIG``)."""
-    import ctypes
-
-    PR_SET_PDEATHSIG = 1
-    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def program_policy(path: Path, sha: str, kind: str, sandboxed: bool = True,

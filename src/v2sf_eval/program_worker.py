@@ -113,8 +113,11 @@ def _serve(kind: str, path: str, reply: BinaryIO, requests: BinaryIO) -> None:  
 
 
 def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return f"{type(exc).__name__}: {text[:300]}"
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if lines and "TorchScript interpreter" in lines[0]:  # its own traceback first, the cause on the last line
+        lines = lines[-1:]
+    text = " ".join(lines) or type(exc).__name__
+    return (text if text.startswith(type(exc).__name__) else f"{type(exc).__name__}: {text}")[:300]
 
 
 def main(argv: list[str]) -> int:  # pragma: no cover - the worker process

@@ -34,7 +34,7 @@ def _python_paths() -> list[str]:
     paths = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(sys.executable).parent)}
     paths |= {value for key, value in sysconfig.get_paths().items() if key in ("stdlib", "platstdlib", "purelib", "platlib")}
     paths |= {entry for entry in sys.path if entry and Path(entry).is_dir()}
-    return sorted(path for path in paths if Path(path).exists())
+    return sorted({str(Path(path).resolve()) for path in paths if Path(path).exists()})
 
 
 def sandboxed_command(command: Sequence[str], read_only: dict[str, str], scratch_bytes: int) -> list[str]:
@@ -67,3 +67,13 @@ def sandbox_problem() -> str | None:
         return (f"bubblewrap does not start a sandbox here ({lines[-1] if lines else f'exit {done.returncode}'}); "
                 "it needs unprivileged user namespaces (sysctl kernel.unprivileged_userns_clone=1)")
     return None
+
+
+def die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
+    """Ask Linux to kill this process when its parent dies (``PR_SET_PDEATHSIG``), for a worker run without bubblewrap
+    (which does the same for the sandbox with ``--die-with-parent``); a ``preexec_fn``."""
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)
