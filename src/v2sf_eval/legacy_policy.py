@@ -26,6 +26,8 @@ TORCH_FLOOR = "2.10"
 """The oldest torch whose ``weights_only`` unpickler the converter trusts (CVE-2025-32434, CVE-2026-24747)."""
 CONVERT_TIMEOUT_S = 120.0
 """Seconds the child may take before it is killed."""
+CONVERT_MEMORY_BYTES = 4 * 2**30
+"""Address space the child may map (importing torch maps about 0.7 GiB)."""
 LEGACY_VERSION = 1
 CONVERTED_VERSION = 2
 HEADER_KEY = "video2swimfish.policy"
@@ -43,6 +45,10 @@ def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: 
         policy.worker_file = policy.worker_sha256 = None
         return policy
     target = Path(convert_to)
+    unpacked = _unpacked_bytes(path)
+    if unpacked > limits.max_file_bytes:
+        raise PolicyError(f"{path}: its archive unpacks to {unpacked:,} bytes, over the limit of "
+                          f"{limits.max_file_bytes:,} for a policy file")
     try:
         done = subprocess.run([sys.executable, "-I", "-m", __name__, str(path), str(target)], capture_output=True,
                               text=True, timeout=CONVERT_TIMEOUT_S, stdin=subprocess.DEVNULL)
@@ -61,6 +67,26 @@ def convert_legacy(path: Path, sha: str, convert_to: str | Path | None, limits: 
     return policy
 
 
+def _unpacked_bytes(path: Path) -> int:
+    """What the entries of the zip archive ``path`` (a ``torch.save`` file) declare they unpack to (0 if not a zip)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return sum(entry.file_size for entry in archive.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError):
+        return 0
+
+
+def _unpickler_reason(exc: BaseException) -> str:
+    """The line of a ``torch.load`` error that says what the unpickler refused (not its advice to drop the check)."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    if lines and lines[0].startswith("Weights only load failed"):
+        advice = ("Check the documentation", "Please file an issue", "Re-running", "You can use")
+        lines = [line for line in lines[1:] if not line.startswith(advice)]
+    return (lines[0] if lines else type(exc).__name__)[:300]
+
+
 class ConversionError(ValueError):
     """Why the child refused a file (one line for the parent)."""
 
@@ -75,13 +101,16 @@ def _convert(source: Path, target: Path) -> None:  # runs in the child process
     try:
         payload = torch.load(source, map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - whatever the unpickler says, it is one line for the parent
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ConversionError(f"{source}: refused by torch.load(weights_only=True), so nothing of it ran: "
-                              f"{first[:300]}. Save policies with v2sf_eval.policy.save (safetensors)") from None
+                              f"{_unpickler_reason(exc).rstrip('.')}. Save policies with v2sf_eval.policy.save (safetensors)") from None
     networks = payload.get("networks") if isinstance(payload, dict) else None
-    if not isinstance(networks, dict) or not all(isinstance(entry, dict) for entry in networks.values()):
+    if not isinstance(networks, dict):
         raise ConversionError(f"{source}: not a video2swimfish.policy file (no 'networks' mapping); "
                               "save it with v2sf_eval.policy.save")
+    for key, entry in networks.items():
+        if not isinstance(entry, dict):
+            raise ConversionError(f"{source}: network {key!r} must be a mapping with architecture and state_dict, "
+                                  f"got {type(entry).__name__}")
     tensors = {}
     for key, entry in networks.items():
         state = entry.get("state_dict", {})
@@ -103,10 +132,17 @@ def _convert(source: Path, target: Path) -> None:  # runs in the child process
 
 def main(argv: list[str]) -> int:  # pragma: no cover - the child process
     """``SRC DST``: convert the v1 file SRC to DST; one error line on stderr and status 2 if refused."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (CONVERT_MEMORY_BYTES, CONVERT_MEMORY_BYTES))
     try:
         _convert(Path(argv[0]), Path(argv[1]))
     except ConversionError as exc:
         print(str(exc).replace("\n", " "), file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{argv[0]}: reading it needs more than {CONVERT_MEMORY_BYTES:,} bytes of memory; save the policy "
+              "with v2sf_eval.policy.save", file=sys.stderr)
         return 2
     return 0
 

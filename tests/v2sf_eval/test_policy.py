@@ -144,7 +144,7 @@ def test_pickles_that_would_run_code_are_refused_and_nothing_runs(tmp_path, wrap
         "refused by torch.load\\(weights_only=True\\), so nothing of it ran"
     with pytest.raises(PolicyError, match=refusal) as error:
         load(path)
-    assert "\n" not in str(error.value)
+    assert "\n" not in str(error.value) and "weights_only` set to `False`" not in str(error.value)
     assert not marker.exists()
 
 
@@ -224,10 +224,33 @@ def _change_header(path, change):
     (lambda h, t: h["networks"]["*"]["architecture"].update(name="transformer"), "unknown architecture 'transformer'"),
     (lambda h, t: h["networks"]["*"]["architecture"].update(hidden=3), "unknown settings \\['hidden'\\]"),
     (lambda h, t: t.pop("*/mean.0.bias"), "missing \\['\\*/mean.0.bias'\\]"),
+    (lambda h, t: h["networks"].update({"*": "not a dict"}), "network '\\*' is not a mapping"),
+    (lambda h, t: h["metadata"].update(authors=5), "authors must be a list of strings, got 5"),
+    (lambda h, t: h["metadata"].update(seeds=["a"]), "seeds must be a list of integers"),
+    (lambda h, t: h["metadata"].update(training_steps=1.5), "training_steps must be an integer"),
+    (lambda h, t: h["networks"]["*"].update(observation_spec=[4]), "observation_spec must be an object"),
+    (lambda h, t: h["networks"]["*"].update(observation_spec={"fields": [{"name": 1}]}), "observation_spec.fields"),
+    (lambda h, t: h.update(tasks=[1]), "tasks must be a list of task names"),
+    (lambda h, t: h.update(action_space=["blm"]), "action_space must be a string"),
 ])
 def test_damaged_files_are_named(tmp_path, change, message):
     with pytest.raises(PolicyError, match=message):
         load(_change_header(small_policy(tmp_path), change))
+
+
+def test_a_text_file_named_pt_and_an_archive_that_unpacks_too_large_are_refused_before_any_child(tmp_path, monkeypatch):
+    monkeypatch.setattr("v2sf_eval.legacy_policy.subprocess.run", None)  # no child may be started
+    text = tmp_path / "notes.pt"
+    text.write_text("e" * 200)
+    with pytest.raises(PolicyError, match="notes.pt is not a policy file"):
+        load(text)
+    bomb = tmp_path / "bomb.pt"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("archive/data.pkl", b"\x80\x02}q\x00.")
+        archive.writestr("archive/data/0", bytes(2**21))
+    assert bomb.stat().st_size < 2**14
+    with pytest.raises(PolicyError, match="bomb.pt: its archive unpacks to 2,097,1.. bytes, over the limit of 1,048,576"):
+        load(bomb, limits=PolicyLimits(max_file_bytes=2**20))
 
 
 def test_a_safetensors_file_without_the_header_is_named(tmp_path):
