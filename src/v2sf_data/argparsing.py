@@ -2,7 +2,8 @@
 
 Each tool builds a :class:`CommandParser` with subcommands and hands it to :func:`run`:
 bad arguments end with exit code 2 and one line on stderr, errors in the data a
-command reads end with exit code 1 and one line naming the problem.
+command reads end with exit code 1 and one line naming the problem. Anything else that
+goes wrong also ends in one line (exit code 1), and ``--debug`` shows its traceback.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def make_parser(prog: str, description: str) -> tuple[CommandParser, argparse._S
     """A top-level parser with ``--version`` and a required subcommand."""
     parser = CommandParser(prog=prog, description=description)
     parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error (default: one line)")
     subcommands = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND", required=True)
     return parser, subcommands
 
@@ -47,8 +49,20 @@ def run(parser: CommandParser, argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.handler(args) or 0)
     except (ValueError, OSError) as exc:
+        if getattr(args, "debug", False):
+            raise
         print(f"{parser.prog} {args.command}: error: {exc}", file=sys.stderr)
         return DATA_ERROR
+    except Exception as exc:  # noqa: BLE001 - one line, the traceback only when asked
+        if getattr(args, "debug", False):
+            raise
+        print(f"{parser.prog} {args.command}: error: {type(exc).__name__}: {_one_line(exc)} "
+              f"(run '{parser.prog} --debug {args.command} ...' for the traceback)", file=sys.stderr)
+        return DATA_ERROR
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:2000]
 
 
 def positive_float(text: str) -> float:

@@ -130,7 +130,13 @@ def _view_rollouts(result_path: Path, out: Path, *, episode: int | None = None, 
     files = sorted(folder.glob("*.npz")) if folder.is_dir() else []
     if not files:
         raise ValueError(f"{folder}: no roll-outs kept for {result_path}; run 'v2sf-eval submit' again")
-    rollouts = [Rollout.load(file) for file in files]
+    rollouts = []
+    for file in files:
+        try:
+            rollouts.append(Rollout.load(file))
+        except Exception as exc:  # noqa: BLE001 - a replaced or damaged file may fail in any way numpy fails
+            raise ValueError(f"{file}: not a roll-out written by 'v2sf-eval submit' ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]}); run 'v2sf-eval submit' again") from None
     for label, wanted, value_of in (("task", [task] if task else None, lambda r: r.task),
                                     ("fish", fish, lambda r: r.fish_id),
                                     ("episode", None if episode is None else [episode], lambda r: r.episode)):

@@ -12,7 +12,9 @@ and seed.
 from __future__ import annotations
 
 import copy
+import math
 import re
+from datetime import datetime
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -56,6 +58,27 @@ EPISODE_METRICS: tuple[str, ...] = (
 SUMMARY_METRICS: tuple[str, ...] = (n.COMPLETION_RATE, n.BLOWUP_RATE, *n.FIDELITY_METRICS)
 """The aggregated metrics: the two rates over every episode, the fidelity metrics over
 the episodes that ran to their end."""
+
+UNIT_INTERVAL = (0.0, 1.0)
+NON_NEGATIVE = (0.0, math.inf)
+METRIC_RANGES: Mapping[str, tuple[float, float]] = {
+    n.COMPLETED: UNIT_INTERVAL, n.BLOWUP: UNIT_INTERVAL, n.COMPLETION_RATE: UNIT_INTERVAL, n.BLOWUP_RATE: UNIT_INTERVAL,
+    n.PHASE_MONOTONICITY: UNIT_INTERVAL, n.HEADING_STABILITY: UNIT_INTERVAL,
+    **{name: NON_NEGATIVE for name in (n.FRECHET_DIST_BL, n.WASSERSTEIN_CURVATURE, *n.WASSERSTEIN_STATIONS,
+                                       n.DOMINANT_FREQ_HZ, n.DOMINANT_FREQ_ERROR_HZ, n.TAILBEAT_FREQ_HZ,
+                                       n.TAILBEAT_FREQ_ERROR_HZ, n.SWIM_SPEED_BL_S, n.SWIM_SPEED_ERROR,
+                                       n.REAL_DOMINANT_FREQ_HZ, n.REAL_TAILBEAT_FREQ_HZ, n.REAL_SWIM_SPEED_BL_S)},
+}
+"""The closed interval every value of each metric lies in (episode values, means, interval ends, IQMs):
+distances, frequencies, speeds and errors are >= 0, rates, fractions and 0/1 flags in [0, 1]."""
+MAX_N_RESAMPLES = 100_000
+"""Most bootstrap resamples a result may ask the leaderboard to recompute (the evaluator uses 10,000)."""
+MAX_EPISODES = 100_000
+"""Most episode records in one result (the full benchmark has 360)."""
+MAX_TEXT_CHARS = 1000
+"""Longest string of any field (names, reasons, notes)."""
+MAX_LIST_ITEMS = 10_000
+"""Longest list other than the episodes (authors, seeds, fish, notes)."""
 
 SHA256_PATTERN = re.compile(r"^[0-9a-f]{64}$")
 UTC_PATTERN = re.compile(r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z$")
@@ -311,6 +334,12 @@ def _check(value: Json, node: Node, path: str) -> Iterator[str]:
             expected = " or ".join("integer" if t is int else "number" if t is float else "string" for t in node.types)
             yield f"{here}: expected {expected}, got {type(value).__name__} {value!r:.40}"
             return
+        if isinstance(value, str) and len(value) > MAX_TEXT_CHARS:
+            yield f"{here}: a string of {len(value):,} characters, over the limit of {MAX_TEXT_CHARS:,}"
+            return
+        if isinstance(value, float) and not math.isfinite(value):
+            yield f"{here}: {value!r} is not a finite number"
+            return
         if node.choices and value not in node.choices:
             yield f"{here}: {value!r} is not one of {', '.join(node.choices)}"
         if node.pattern is not None and not node.pattern.match(value):
@@ -322,6 +351,10 @@ def _check(value: Json, node: Node, path: str) -> Iterator[str]:
             return
         if node.non_empty and not value:
             yield f"{here}: must not be empty ({node.meaning})"
+        limit = MAX_EPISODES if path == "episodes" else MAX_LIST_ITEMS
+        if len(value) > limit:
+            yield f"{here}: {len(value):,} items, over the limit of {limit:,}"
+            return
         for index, item in enumerate(value):
             yield from _check(item, node.item, f"{path}[{index}]")
         return
@@ -356,6 +389,16 @@ def _check_consistency(obj: Mapping[str, Json]) -> list[str]:
     for key in ("n_resamples", "episodes_per_fish"):
         if settings[key] < 1:
             problems.append(f"evaluation.{key}: must be >= 1, got {settings[key]!r}")
+    if settings["n_resamples"] > MAX_N_RESAMPLES:
+        problems.append(f"evaluation.n_resamples: {settings['n_resamples']!r} is over the limit of {MAX_N_RESAMPLES:,} "
+                        "(the evaluator uses 10,000)")
+    try:
+        datetime.fromisoformat(obj["timing"]["finished_utc"])
+    except ValueError:
+        problems.append(f"timing.finished_utc: {obj['timing']['finished_utc']!r} is not a real date and time")
+    if obj["timing"]["wall_time_s"] < 0:
+        problems.append(f"timing.wall_time_s: must be >= 0, got {obj['timing']['wall_time_s']!r}")
+    problems += _out_of_range(obj)
     tasks, fish = set(settings["tasks"]), set(settings["fish"])
     seen: set[tuple[str, str, int]] = set()
     for index, episode in enumerate(obj["episodes"]):
@@ -378,6 +421,35 @@ def _check_consistency(obj: Mapping[str, Json]) -> list[str]:
             problems.append(f"{where}: a second record of {key[0]} episode {key[2]} of {key[1]}")
         seen.add(key)
     return problems
+
+
+def _out_of_range(obj: Mapping[str, Json]) -> list[str]:
+    """Values outside their metric's :data:`METRIC_RANGES` and negative counts (the first 20)."""
+    problems = []
+
+    def check(value: Any, metric: str, where: str) -> None:
+        low, high = METRIC_RANGES.get(metric, (-math.inf, math.inf))
+        if value is not None and not low <= value <= high:
+            problems.append(f"{where}: {value!r} is outside the valid range [{low:g}, {high:g}] of {metric}")
+
+    for index, episode in enumerate(obj["episodes"]):
+        for metric, value in episode["metrics"].items():
+            check(value, metric, f"episodes[{index}].metrics.{metric}")
+    for task, block in obj["aggregates"].items():
+        tables = {"overall": block["overall"], **{f"per_species.{k}": v for k, v in block["per_species"].items()},
+                  **{f"per_fish.{k}": v for k, v in block["per_fish"].items()}}
+        for label, table in tables.items():
+            for metric, statistic in table.items():
+                where = f"aggregates.{task}.{label}.{metric}"
+                for key in ("mean", "ci_low", "ci_high"):
+                    check(statistic[key], metric, f"{where}.{key}")
+                if statistic["n"] < 0 or statistic["n_fish"] < 0:
+                    problems.append(f"{where}: negative counts")
+        for metric, value in block["iqm_across_fish"].items():
+            check(value, metric, f"aggregates.{task}.iqm_across_fish.{metric}")
+        if any(count < 0 for count in block["counts"].values()):
+            problems.append(f"aggregates.{task}.counts: negative counts")
+    return problems[:20]
 
 
 def field_paths(node: Node = RESULT, path: str = "") -> Iterator[tuple[str, str]]:

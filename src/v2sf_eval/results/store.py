@@ -22,6 +22,8 @@ import numpy as np
 from v2sf_eval.results.schema import migrate_result, validate_result
 
 RESULT_SUFFIX = ".json"
+MAX_RESULT_BYTES = 64 * 2**20
+"""Largest result file read (a full benchmark's result is about 1 MB)."""
 HASH_CHARS = 16
 """Hex digits of each hash in a result's file name."""
 TIMING = "timing"
@@ -111,16 +113,30 @@ def read_result(path: str | os.PathLike) -> dict[str, Any]:
     ``schema.migrate_result``; the file is left as it is); ``ValueError`` naming the file
     and every problem."""
     path = Path(path)
-    try:
-        result = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no such result file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: not JSON ({exc})") from None
+    result = read_result_json(path)
     problems = validate_result(result)
     if problems:
         raise ValueError(f"{path}: not a valid result: " + "; ".join(problems))
     return migrate_result(result)
+
+
+def read_result_json(path: str | os.PathLike, max_bytes: int = MAX_RESULT_BYTES) -> Any:
+    """The parsed JSON of the result file ``path``, unchecked; ``ValueError`` naming the file when it is missing,
+    not a file, over ``max_bytes``, not UTF-8 or not JSON (nested too deeply included)."""
+    path = Path(path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such result file")
+    if not path.is_file():
+        raise ValueError(f"{path}: not a file (a result is a JSON file)")
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise ValueError(f"{path}: {size:,} bytes, over the limit of {max_bytes:,} for a result file")
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"{path}: not a result: its JSON is nested too deeply to read") from None
 
 
 def list_results(store_dir: str | os.PathLike) -> list[Path]:
