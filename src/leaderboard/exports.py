@@ -20,11 +20,14 @@ LEADERBOARD_FORMAT_VERSION = 2
 better direction."""
 CSV_COLUMNS: tuple[str, ...] = (
     "submission", "name", "method", "task", "ranked", "fish_covered", "fish_total", "episodes_covered", "episodes_total",
-    "level", "group", "metric", "better", "mean", "ci_low", "ci_high", "n", "n_fish", "best",
+    "level", "group", "metric", "better", "mean", "ci_low", "ci_high", "n", "n_fish", "best", "verified",
 )
 """Columns of ``leaderboard.csv``: one row per submission, task, level, group and metric. ``ranked``: 1 when
 the submission covers the whole benchmark of the task (the others are partial runs, never best); ``better``:
-``higher``, ``lower`` or empty (a raw value whose target is the real fish's own)."""
+``higher``, ``lower`` or empty (a raw value whose target is the real fish's own); ``verified``: 1 when a re-run of
+a sample of its episodes matched (``--verify``). A text field that a spreadsheet would take for a formula (it
+starts with ``=``, ``+``, ``-``, ``@``, a tab or a carriage return) is written with a leading ``'``."""
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 LEVEL_OVERALL, LEVEL_SPECIES, LEVEL_FISH, LEVEL_IQM = "overall", "species", "fish", "iqm_across_fish"
 LEVELS = ((LEVEL_OVERALL, None), (LEVEL_SPECIES, "per_species"), (LEVEL_FISH, "per_fish"))
 SUBMISSION_BLOCKS = ("policy", "dataset", "simulator", "code", "evaluation", "notes", "aggregates")
@@ -55,7 +58,8 @@ def board_json(collection: Collection, tables: Sequence[TaskTable]) -> dict[str,
             for table in tables
         },
         "submissions": [
-            {"submission": s.id, "file": s.file, **{block: s.result[block] for block in SUBMISSION_BLOCKS}}
+            {"submission": s.id, "file": s.file, "verification": s.verification,
+             **{block: s.result[block] for block in SUBMISSION_BLOCKS}}
             for s in collection.submissions
         ],
         "rejected": [{"file": r.file, "reasons": list(r.reasons)} for r in collection.rejected],
@@ -65,7 +69,7 @@ def board_json(collection: Collection, tables: Sequence[TaskTable]) -> dict[str,
 
 def _row(row: Row) -> dict[str, Any]:
     """One table row as JSON: its cells, IQM, counts and coverage."""
-    return {"submission": row.submission, "name": row.name, "method": row.method,
+    return {"submission": row.submission, "name": row.name, "method": row.method, "verified": row.verified,
             "cells": {metric: cell.__dict__ for metric, cell in row.cells.items()},
             "iqm_across_fish": row.iqm, "counts": row.counts, "coverage": row.coverage.__dict__}
 
@@ -86,6 +90,7 @@ def csv_rows(collection: Collection, tables: Sequence[TaskTable]) -> list[dict[s
         for task in sorted(submission.aggregates):
             covered, ranked = coverage[(task, submission.id)]
             base = {"submission": submission.id, "name": submission.name, "method": submission.method, "task": task,
+                    "verified": int(submission.verified),
                     "ranked": int(ranked), "fish_covered": covered.fish, "fish_total": covered.fish_total,
                     "episodes_covered": covered.episodes, "episodes_total": covered.episodes_total}
             block = submission.aggregates[task]
@@ -109,5 +114,11 @@ def csv_text(rows: Sequence[dict[str, Any]]) -> str:
     writer = csv.DictWriter(buffer, fieldnames=CSV_COLUMNS, lineterminator="\n")
     writer.writeheader()
     for row in rows:
-        writer.writerow({key: "" if row[key] is None else repr(row[key]) if isinstance(row[key], float) else row[key] for key in CSV_COLUMNS})
+        writer.writerow({key: "" if row[key] is None else repr(row[key]) if isinstance(row[key], float)
+                         else _inert(row[key]) for key in CSV_COLUMNS})
     return buffer.getvalue()
+
+
+def _inert(value: Any) -> Any:
+    """A text ``value`` a spreadsheet cannot run as a formula (a leading ``'`` where it would); others as they are."""
+    return f"'{value}" if isinstance(value, str) and value.startswith(FORMULA_STARTS) else value

@@ -182,6 +182,8 @@ def _board(table: TaskTable, rows: Sequence[Row], ranked: bool) -> str:
     lines = []
     for rank, row in enumerate(rows, 1):
         link = f'<a href="{submission_page_path(row.submission)}">{escape(row.name)}</a>'
+        if row.verified:
+            link += ' <span class="verified" title="a re-run of its episodes matched">✓</span>'
         cells = "".join(_interval_cell(row.cells[c.metric], c.metric) for c in table.columns)
         blowups = f'{row.counts["blowup"]}/{row.counts["episodes"]}'
         number = f'<td data-value="{rank}">{rank}</td>' if ranked else ""
@@ -225,6 +227,7 @@ def submission_page(submission: Submission, figures: Mapping[str, str]) -> str:
         "simulator": f'{simulator["name"]} {simulator["version"]}, hydrodynamics {simulator["hydrodynamics"]["name"]} {simulator["hydrodynamics"]["version"]}',
         "code": result["code"]["version"], "evaluation seed": str(result["evaluation"]["seed"]),
         "episodes per fish": str(result["evaluation"]["episodes_per_fish"]), "result file": submission.file,
+        "verification": submission.verification,
     }
     body = ['<p><a href="../index.html">&larr; leaderboard</a></p>', f"<h1>{escape(submission.name)}</h1>",
             "<dl>" + "".join(f"<dt>{escape(k)}</dt><dd>{escape(v)}</dd>" for k, v in facts.items()) + "</dl>"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import html
+import re
 from collections.abc import Sequence
 
 from leaderboard.collect import Collection, Submission
@@ -35,8 +37,13 @@ INTRO = ("Each cell: mean over fish (each fish weighs the same) with its 95% boo
 SUPERSEDED_TITLE = "Superseded (another result of the same policy is shown: a complete run before a partial one, then the latest)"
 
 
+MARKDOWN_PUNCTUATION = re.compile(r"([\\`*_{}\[\]()#+!|~$-])")
+
+
 def _escape(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
+    """``text`` as literal Markdown: its punctuation backslash-escaped, ``<``, ``>`` and ``&`` as HTML entities (so
+    no tag, link, emphasis or table cell comes out of a user's string), one line."""
+    return html.escape(MARKDOWN_PUNCTUATION.sub(r"\\\1", " ".join(str(text).split())), quote=False)
 
 
 def _cell(cell: Cell) -> str:
@@ -75,7 +82,8 @@ def task_section(table: TaskTable) -> list[str]:
 def _board(table: TaskTable, rows: Sequence[Row], ranked: bool) -> list[str]:
     """The ranked table (with ``#``) or the partial runs' table (no rank, no marks), with coverage."""
     header = [*(["#"] if ranked else []), "submission", "method", COVERAGE_HEADING, *(c.heading for c in table.columns), BLOWUPS_HEADING]
-    body = [[*([str(rank)] if ranked else []), f"{_escape(row.name)} (`{row.submission}`)", _escape(row.method), row.coverage.label,
+    body = [[*([str(rank)] if ranked else []), f"{_escape(row.name)} (`{row.submission}`){' ✓' if row.verified else ''}",
+             _escape(row.method), row.coverage.label,
              *(_cell(row.cells[c.metric]) for c in table.columns), f"{row.counts['blowup']}/{row.counts['episodes']}"]
             for rank, row in enumerate(rows, 1)]
     return _table(header, body) + [""]
@@ -87,7 +95,7 @@ def submission_section(submission: Submission) -> list[str]:
     lines = [f"### {_escape(submission.name)} (`{submission.id}`)", "",
              f"Method {_escape(policy['method'])}, action space {_escape(policy['action_space'])}, "
              f"by {_escape(', '.join(policy['authors']) or 'unknown')}, licence {_escape(policy['licence'])}, "
-             f"{policy['training_steps']} training steps, file `{submission.file}`.", ""]
+             f"{policy['training_steps']} training steps, file `{submission.file}`; {_escape(submission.verification)}.", ""]
     for task in submission_tasks(submission):
         columns = (*TASK_COLUMNS[task], *BREAKDOWN_EXTRA)
         for level, label in (("per_species", "species"), ("per_fish", "fish")):
@@ -114,7 +122,7 @@ def render_markdown(collection: Collection, tables: Sequence[TaskTable]) -> str:
             lines += submission_section(submission) + [""]
     if collection.rejected:
         lines += ["## Rejected files", ""]
-        lines += [f"- `{r.file}`: " + "; ".join(_escape(reason) for reason in r.reasons) for r in collection.rejected] + [""]
+        lines += [f"- {_escape(r.file)}: " + "; ".join(_escape(reason) for reason in r.reasons) for r in collection.rejected] + [""]
     if collection.superseded:
         lines += [f"## {SUPERSEDED_TITLE}", ""]
         lines += [f"- `{s.file}`: superseded by `{s.by}`" for s in collection.superseded] + [""]

@@ -30,6 +30,12 @@ def figure_svg(figure: Figure) -> str:
     return buffer.getvalue()
 
 
+def plain_text(text: str) -> str:
+    """``text`` as matplotlib draws it literally: every ``$`` escaped, so no mathtext is parsed from a user's string
+    (``$\\undefinedmacro$`` would fail the figure, ``$5 and $10`` would be set as math)."""
+    return str(text).replace("$", r"\$")
+
+
 def _errors(cell: Cell) -> tuple[float, float]:
     return (cell.mean - cell.ci_low, cell.ci_high - cell.mean)
 
@@ -47,8 +53,8 @@ def fidelity_vs_success_svg(table: TaskTable) -> str:
                 if x.mean is None or y.mean is None:
                     continue
                 ax.errorbar(x.mean, y.mean, xerr=[[v] for v in _errors(x)], yerr=[[v] for v in _errors(y)],
-                            fmt="o", color=f"C{index % 10}", capsize=2, label=f"{row.name} ({row.method})")
-                ax.annotate(row.name, (x.mean, y.mean), textcoords="offset points", xytext=(4, 4), fontsize=7)
+                            fmt="o", color=f"C{index % 10}", capsize=2, label=plain_text(f"{row.name} ({row.method})"))
+                ax.annotate(plain_text(row.name), (x.mean, y.mean), textcoords="offset points", xytext=(4, 4), fontsize=7)
             reference = [(r.values[column.metric], r.values[COMPLETION.metric], r.method) for r in table.reference_rows
                          if column.metric in r.values and COMPLETION.metric in r.values]
             if reference:
@@ -76,13 +82,14 @@ def station_profiles_svg(title: str, profiles: Sequence[tuple[str, Sequence[Cell
             points = [(x, c) for x, c in zip(STATIONS, cells) if c.mean is not None]
             if not points:
                 continue
-            ax.plot([p[0] for p in points], [p[1].mean for p in points], marker=".", color=f"C{index % 10}", label=label)
+            ax.plot([p[0] for p in points], [p[1].mean for p in points], marker=".", color=f"C{index % 10}",
+                    label=plain_text(label))
             if len(profiles) == 1:
                 ax.fill_between([p[0] for p in points], [p[1].ci_low for p in points], [p[1].ci_high for p in points],
                                 color=f"C{index % 10}", alpha=0.2, label="95% interval")
         ax.set_xlabel("station along the body (head = 0, tail = 1)")
         ax.set_ylabel("W1 of κ·BL")
-        ax.set_title(title)
+        ax.set_title(plain_text(title))
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)

@@ -77,11 +77,21 @@ def render(collection: Collection, formats: Iterable[str] = FORMATS) -> dict[str
 
 
 def build(results_dir: str | os.PathLike, out_dir: str | os.PathLike, formats: Iterable[str] = FORMATS,
-          physics: str | None = None) -> tuple[Collection, list[Path]]:
+          physics: str | None = None, *, dataset: str | None = None, verify: str | os.PathLike | None = None,
+          source: str | os.PathLike | None = None, verify_fish: int = 1,
+          verify_seed: int | None = None) -> tuple[Collection, list[Path]]:
     """Read ``results_dir``, write the leaderboard into ``out_dir``; return what was
     collected and the written paths (sorted). ``physics``: the hydrodynamics to rank (``name version``;
-    default: that of most results)."""
-    collection = collect(read_folder(results_dir), physics)
+    default: that of most results); ``dataset``: the dataset sha256 to rank (default: the majority's).
+    ``verify``: a folder of policy files; every episode of ``verify_fish`` random fish per task of each result is
+    re-run on ``source`` (:mod:`leaderboard.verification`)."""
+    files = read_folder(results_dir)
+    verdicts = {}
+    if verify is not None:
+        from leaderboard.verification import verify_files
+
+        verdicts = verify_files(files, verify, source, verify_fish, verify_seed)
+    collection = collect(files, physics, verdicts, dataset)
     files = render(collection, formats)
     out = Path(out_dir)
     written = []

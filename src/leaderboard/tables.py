@@ -88,7 +88,8 @@ COVERAGE_HEADING = "coverage"
 """The column saying how much of the benchmark a row's numbers come from (fish, episodes)."""
 BLOWUPS_HEADING = "blow-ups ↓"
 LEGEND = ("↑ higher is better, ↓ lower is better; coverage: benchmark fish and episodes with a record "
-          "(failed episodes count as failures, never as gaps).")
+          "(failed episodes count as failures, never as gaps); ✓: verified, a re-run of a sample of its episodes "
+          "from its policy file gave the same records (v2sf-leaderboard build --verify).")
 RANK_COLUMN: Mapping[str, Column] = {TRAJECTORY_FOLLOWING: COMPLETION, FREE_SWIMMING: FRECHET}
 """The column that orders each table's rows (ties broken by name, then id)."""
 
@@ -116,6 +117,8 @@ class Row:
     iqm: Mapping[str, float | None]
     counts: Mapping[str, int]
     coverage: Coverage
+    verified: bool = False
+    """Whether a re-run of a sample of its episodes from its policy file matched (``--verify``)."""
 
 
 @dataclass(frozen=True)
@@ -187,7 +190,8 @@ def task_table(task: str, submissions: Sequence[Submission], reference: Mapping[
         cells = {column.metric: _cell(block["overall"].get(column.metric)) for column in columns}
         cells[BLOWUPS.metric] = _cell(block["overall"].get(BLOWUPS.metric))
         coverage = submission.coverage.get(task) or coverage_of(submission.result, task, sizes)
-        row = Row(submission.id, submission.name, submission.method, cells, dict(block["iqm_across_fish"]), dict(block["counts"]), coverage)
+        row = Row(submission.id, submission.name, submission.method, cells, dict(block["iqm_across_fish"]), dict(block["counts"]), coverage,
+                  submission.verified)
         (rows if coverage.complete else partial).append(row)
     for column in columns:
         index = best_row([(r.cells[column.metric].mean, r.cells[column.metric].ci_low, r.cells[column.metric].ci_high) for r in rows],
@@ -195,7 +199,7 @@ def task_table(task: str, submissions: Sequence[Submission], reference: Mapping[
         if index is not None:
             row = rows[index]
             marked = {**row.cells, column.metric: Cell(**{**row.cells[column.metric].__dict__, "best": True})}
-            rows[index] = Row(row.submission, row.name, row.method, marked, row.iqm, row.counts, row.coverage)
+            rows[index] = Row(row.submission, row.name, row.method, marked, row.iqm, row.counts, row.coverage, row.verified)
     rows.sort(key=lambda row: _rank_key(row, RANK_COLUMN[task]))
     partial.sort(key=lambda row: _rank_key(row, RANK_COLUMN[task]))
     tables = paper_tables() if reference is None else reference

@@ -57,17 +57,25 @@ def test_bad_files_are_rejected_with_their_reason(three, make_result):
     assert "dataset.revision: missing" in reasons["b.json"]
     assert "aggregates.free_swimming.overall.frechet_dist_bl.mean: stored" in reasons["c.json"]
     assert "recomputed from the episodes" in reasons["c.json"]
-    assert f"dataset.sha256 {'e' * 12}... differs from {'d' * 12}... of the majority (2 of 3 valid files)" in reasons["d.json"]
+    assert (f"dataset.sha256 {'e' * 12}... is not the board's: the board ranks {'d' * 12}..., the dataset of most "
+            "policies (2 of 3)") in reasons["d.json"]
     assert reasons["e.json"] == "not JSON (oops)"
     assert {s.file for s in collection.submissions} == {"f.json", "g.json"}
 
 
-def test_the_dataset_majority_ignores_invalid_files(make_result):
+def test_the_dataset_majority_ignores_invalid_files_and_a_forged_id_cannot_win_a_tie(make_result):
     files = {"a.json": make_result(1, dataset_sha256="a" * 64), "b.json": make_result(2, dataset_sha256="b" * 64),
              "c.json": make_result(3, dataset_sha256="b" * 64) | {"schema_version": 9}}
     collection = collect(files)
-    assert collection.dataset_sha256 == "a" * 64  # a tie (1:1 among valid files) goes to the smaller hash
-    assert [r.file for r in collection.rejected] == ["b.json", "c.json"]
+    assert collection.dataset_sha256 is None  # a tie (1:1 among valid files) is no majority, whatever the ids
+    assert [r.file for r in collection.rejected] == ["a.json", "b.json", "c.json"]
+    assert "no dataset has a majority of policies (a tie" in collection.rejected[0].reasons[0]
+    assert collect(files, dataset="b" * 64).dataset_sha256 == "b" * 64
+    # many files of one policy count once: the forger's copies do not outvote two honest policies
+    honest = {f"h{seed}.json": make_result(seed, dataset_sha256="d" * 64) for seed in (4, 5)}
+    forged = {f"f{k}.json": make_result(6, dataset_sha256="0" * 64, finished_utc=f"2026-01-0{k + 1}T00:00:00Z")
+              for k in range(3)}
+    assert collect(honest | forged).dataset_sha256 == "d" * 64
 
 
 def test_two_results_of_one_policy_are_shown_once_latest_first(make_result):

@@ -47,7 +47,7 @@ def test_what_is_shown_rejected_and_superseded(site):
     _, collection, _ = site
     assert len(collection.submissions) == N_POLICIES + 1
     assert sorted(r.file for r in collection.rejected)[-1] == "truncated.json"
-    assert any("differs from" in " ".join(r.reasons) for r in collection.rejected)
+    assert any("is not the board's" in " ".join(r.reasons) for r in collection.rejected)
     assert len(collection.superseded) == 1
     rerun = [s for s in collection.submissions if s.name == "rerun"]
     assert rerun[0].result["timing"]["finished_utc"] == "2026-02-01T00:00:00Z"
