@@ -98,14 +98,27 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     ``unknown`` otherwise). Raises :class:`BuildError` naming every recording that could
     not be extracted, after extracting all the others (their outputs are kept); with
     ``keep_going`` the dataset is built from the others instead and the failures join
-    ``problems`` (inputs already left out) in the report and the card.
+    ``problems`` (inputs already left out) in the report and the card. A ``recording.json`` that cannot be read
+    is such a failure too, found before any extraction (every one of them listed).
     """
     recordings = list(dict.fromkeys(Path(recording) for recording in recordings))
     if not recordings:
         raise BuildError("no recordings to build from")
     out = Path(out)
     _check_out(out)
-    infos = {recording: RecordingInfo.load(recording) for recording in recordings}
+    infos, unreadable = {}, []
+    for recording in recordings:
+        try:
+            infos[recording] = RecordingInfo.load(recording)
+        except (ValueError, TypeError, AttributeError, OSError, RecursionError) as exc:  # every one of them listed
+            unreadable.append(f"{recording}: {exc}" if str(recording) not in str(exc) else str(exc))
+    if unreadable and not keep_going:
+        raise BuildError(f"{len(unreadable)} of {len(recordings)} recordings cannot be read (fix or remove them and "
+                         "run the build again):\n  " + "\n  ".join(unreadable))
+    problems = [*problems, *(f"{line}; left out" for line in unreadable)]
+    recordings = list(infos)
+    if not recordings:
+        raise BuildError("no recording could be read:\n  " + "\n  ".join(problems))
     ids = [info.fish_id for info in infos.values()]
     twice = sorted({fish_id for fish_id in ids if ids.count(fish_id) > 1})
     if twice:

@@ -113,6 +113,16 @@ def _recordings(paths: list[Path]) -> list[Path]:
     return _folders_with(paths, "recording.json", "pass a recording folder or a recordings root")
 
 
+def _without_description(paths: list[Path]) -> list[str]:
+    """A line for each folder among or below ``paths`` that holds a recording's videos but no ``recording.json``."""
+    from v2sf_data.recording import FRONT_VIDEO, RECORDING_FILE, TOP_VIDEO
+
+    folders = {video.parent for path in paths if path.is_dir() for name in (TOP_VIDEO, FRONT_VIDEO)
+               for video in [path / name, *path.glob(f"**/{name}")] if video.is_file() and ".partial" not in str(video)}
+    return [f"{folder}: videos but no {RECORDING_FILE} (write it, e.g. from 'v2sf-data synth'); left out"
+            for folder in sorted(folders) if not (folder / RECORDING_FILE).is_file()]
+
+
 def _summary_line(summary) -> str:
     frequency = "n/a" if summary.dominant_freq_hz is None else f"{summary.dominant_freq_hz:.2f} Hz"
     tail_beat = "n/a" if summary.tailbeat_freq_hz is None else f"{summary.tailbeat_freq_hz:.2f} Hz"
@@ -191,8 +201,14 @@ def _build(args: argparse.Namespace) -> int:
         if args.species or args.fish:
             raise ValueError(f"--species and --fish select fish of a release root (a folder with data/raw_videos/); "
                              f"{' '.join(map(str, args.recordings))} is not one")
-        report = build_dataset(_recordings(args.recordings), args.out, workers=args.workers, license=args.license,
-                               preset=preset)
+        missing = _without_description(args.recordings)
+        described = [path for path in args.recordings if not _without_description([path]) or
+                     (path / "recording.json").is_file() or any(path.glob("**/recording.json"))]
+        if not described:
+            raise ValueError("no recording to build from:\n  " + "\n  ".join(missing))
+        recordings = _recordings(described)
+        report = build_dataset(recordings, args.out, workers=args.workers, license=args.license, preset=preset,
+                               keep_going=True, problems=missing)
     episodes = ", ".join(f"{count} {task}" for task, count in report.episodes.items())
     print(f"{args.out}: {report.n_fish} fish ({report.extracted} extracted now, the rest cached), episodes: {episodes}")
     print(f"load it with datasets.load_dataset({str(args.out)!r}, 'fish') or loaders.load('fish', source={str(args.out)!r})")

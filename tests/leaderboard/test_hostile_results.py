@@ -6,7 +6,6 @@ import copy
 import csv
 import io
 import json
-import shutil
 
 import pytest
 
@@ -105,12 +104,14 @@ def test_verify_reruns_episodes_from_the_policy_file(tiny_dataset, tmp_path):
     from loaders import list_fish
     from v2sf_eval.baselines import save_cpg_baseline
     from v2sf_eval.runner import EvaluationRequest, evaluate
+    from v2sf_eval.verify import verify_result
 
     policies = tmp_path / "policies"
     policies.mkdir()
     policy = save_cpg_baseline(policies / "cpg.safetensors")
     fish = list_fish(source=tiny_dataset, task="free_swimming")[0].fish_id
-    honest, _ = evaluate(policy, EvaluationRequest(tasks=("free_swimming",), fish=(fish,), episodes=1),
+    request = EvaluationRequest(tasks=("free_swimming",), fish=(fish,), episodes=1, hydrodynamics="inertia_box")
+    honest, _ = evaluate(policy, request,
                          source=tiny_dataset, results_dir=tmp_path / "store", progress=False)
     folder = tmp_path / "results"
     write_result(folder, honest)
@@ -126,7 +127,5 @@ def test_verify_reruns_episodes_from_the_policy_file(tiny_dataset, tmp_path):
     (rejected,) = collection.rejected
     assert "a re-run of its episodes from the policy file differs" in rejected.reasons[0]
     assert f"free_swimming {fish} episode 0: swim_speed_bl_s stored" in rejected.reasons[0]
-    shutil.rmtree(policies)
-    policies.mkdir()
-    unverified, _ = build(folder, tmp_path / "site2", ("json",), verify=policies, source=tiny_dataset)
-    assert "no policy file of sha256" in unverified.submissions[0].verification
+    unverifiable = verify_result(honest, {}, tiny_dataset, honest["dataset"]["sha256"])
+    assert not unverifiable.verified and "no policy file of sha256" in unverifiable.detail

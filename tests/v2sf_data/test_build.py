@@ -1,6 +1,8 @@
 """The dataset build: synth -> build -> plain ``datasets.load_dataset``, against the extractor's own outputs."""
 
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,6 +15,7 @@ import pytest
 
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
 from v2sf_data.blm import BLM, BLM_FILE, load_coefficients
+from v2sf_data import cli as data_cli
 from v2sf_data.build import BuildError, build_dataset
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, N_STATIONS, TASKS
@@ -189,6 +192,32 @@ def test_a_broken_recording_is_named_and_the_others_kept(tiny_recordings, tmp_pa
     with pytest.raises(BuildError, match=r"(?s)1 of 3 recordings could not be extracted.*catfish_009.*not a readable video"):
         build_dataset([*tiny_recordings[:2], broken], out, progress=False)
     assert len(list((out / BUILD_DIR).glob("*/summary.json"))) == 2 and not (out / CARD_FILE).exists()
+
+
+def test_every_broken_recording_is_listed_and_the_others_built(tiny_dataset, tiny_recordings, tmp_path, capsys):
+    root = tmp_path / "recordings"
+    good = [shutil.copytree(recording, root / recording.parent.name / recording.name) for recording in tiny_recordings[:2]]
+    broken = {name: root / "catfish" / name for name in ("catfish_009", "catfish_010", "catfish_011", "catfish_012")}
+    for folder in broken.values():
+        folder.mkdir(parents=True)
+        for video in ("top.mp4", "front.mp4"):
+            (folder / video).write_bytes(b"not a video")
+    info = RecordingInfo.load(tiny_recordings[-1])
+    (broken["catfish_009"] / "recording.json").write_text(info.to_json().replace(info.fish_id, "catfish_009"))
+    (broken["catfish_010"] / "recording.json").write_text("{not json")
+    (broken["catfish_011"] / "recording.json").write_text("[]")
+    with pytest.raises(BuildError, match=r"(?s)2 of 2 recordings cannot be read.*catfish_010.*catfish_011"):
+        build_dataset([broken["catfish_010"], broken["catfish_011"]], tmp_path / "none", progress=False)
+    out = tmp_path / "out"
+    for recording in good:  # their extraction is the tiny dataset's: reuse it
+        shutil.copytree(tiny_dataset / BUILD_DIR / recording.name, out / BUILD_DIR / recording.name)
+    assert data_cli.main(["build", str(root), str(out)]) == 1
+    err = capsys.readouterr().err
+    for name, problem in (("catfish_009", "not a readable video"), ("catfish_010", "not a valid recording description"),
+                          ("catfish_011", "not a valid recording description"), ("catfish_012", "no recording.json")):
+        assert re.search(f"left out: .*{name}.*{problem}", err), (name, err)
+    assert "4 input(s) left out" in err and (out / CARD_FILE).is_file()
+    assert sorted(load(out, "fish")["fish_id"]) == sorted(recording.name for recording in good)
 
 
 def test_push_commits_exactly_the_dataset_files(tiny_dataset):
