@@ -163,11 +163,21 @@ def _extract(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+FIELD_OF_VIEW_M = (1e-3, 1e3)
+"""Widths of view a top video's ``--px-per-m`` may imply (m): from a millimetre to a kilometre."""
+
+
 def _extract_video(args: argparse.Namespace) -> int:
     from v2sf_data.behavior.extract import extract_top_video, save_extraction
     from v2sf_data.video import video_info
 
-    total = video_info(args.video).n_frames
+    info = video_info(args.video)
+    total = info.n_frames
+    field_m = max(info.width, info.height) / args.px_per_m
+    if not FIELD_OF_VIEW_M[0] <= field_m <= FIELD_OF_VIEW_M[1]:
+        raise ValueError(f"--px-per-m {args.px_per_m:g}: the {max(info.width, info.height)} px wide frame of "
+                         f"{args.video} would span {field_m:.3g} m; give the image scale at the fish in pixels per "
+                         f"metre (between {FIELD_OF_VIEW_M[0]:g} and {FIELD_OF_VIEW_M[1]:g} m of view)")
     _check_writable(args.out)
     with tqdm(total=total, unit="frame", desc=f"extract {args.video.name}") as bar:
         extraction = extract_top_video(args.video, args.px_per_m, args.species, args.fish_id or args.video.stem,
