@@ -9,7 +9,6 @@ match their episodes are re-run (the others are rejected anyway).
 from __future__ import annotations
 
 import os
-import random
 from collections.abc import Mapping
 from typing import Any
 
@@ -19,27 +18,19 @@ from v2sf_eval.results import migrate_result, validate_result
 
 def verify_files(files: Mapping[str, Any], policy_dir: str | os.PathLike, source: str | os.PathLike | None = None,
                  fish_per_task: int = 1, seed: int | None = None) -> dict[str, Verdict]:
-    """File name -> verdict for every valid result among ``files`` (:func:`leaderboard.collect.read_folder`), re-run
-    on the dataset ``source`` (default: the embedded set) with the policy files in ``policy_dir`` matched by sha256;
-    ``seed`` fixes which fish are re-run (default: drawn afresh, so nobody can know them in advance)."""
-    from loaders import dataset_root
-    from v2sf_eval.runner import dataset_identity
-    from v2sf_eval.verify import policy_files, verify_result
+    """File name -> verdict for every valid result among ``files`` (:func:`leaderboard.collect.read_folder`),
+    re-run by :func:`v2sf_eval.verify.verify_results` (policy files matched by sha256, dataset ``source``)."""
+    from v2sf_eval.verify import verify_results
 
-    policies = policy_files(policy_dir)
-    root = dataset_root(source)
-    _, dataset_sha = dataset_identity(root)
-    rng = random.Random(seed)
-    verdicts = {}
-    for name in sorted(files):
-        if isinstance(files[name], Unreadable):
+    valid = {}
+    for name, content in files.items():
+        if isinstance(content, Unreadable):
             continue
-        result = migrate_result(files[name])
+        result = migrate_result(content)
         try:
-            if validate_result(result) or aggregate_mismatches(result):
-                continue
+            if not (validate_result(result) or aggregate_mismatches(result)):
+                valid[name] = result
         except Exception:  # noqa: BLE001 - collect rejects it with the reason
             continue
-        outcome = verify_result(result, policies, root, dataset_sha, fish_per_task, rng)
-        verdicts[name] = Verdict(outcome.verified, outcome.detail, outcome.differs)
-    return verdicts
+    outcomes = verify_results(valid, policy_dir, source, fish_per_task, seed)
+    return {name: Verdict(outcome.verified, outcome.detail, outcome.differs) for name, outcome in outcomes.items()}

@@ -51,6 +51,21 @@ def policy_files(folder: str | Path) -> dict[str, Path]:
     return found
 
 
+def verify_results(results: Mapping[str, Mapping[str, Any]], policy_dir: str | Path, source: str | Path | None = None,
+                   fish_per_task: int = 1, seed: int | None = None) -> dict[str, Verification]:
+    """:func:`verify_result` of each valid result (name -> result, current layout) with the policy files in
+    ``policy_dir`` on the dataset ``source`` (default: the embedded set); ``seed`` fixes which fish are re-run
+    (default: drawn afresh, so nobody can know them in advance)."""
+    from loaders import dataset_root
+    from v2sf_eval.runner import dataset_identity
+
+    policies = policy_files(policy_dir)
+    root = dataset_root(source)
+    _, dataset_sha = dataset_identity(root)
+    rng = random.Random(seed)
+    return {name: verify_result(results[name], policies, root, dataset_sha, fish_per_task, rng) for name in sorted(results)}
+
+
 def verify_result(result: Mapping[str, Any], policies: Mapping[str, Path], source: str | Path,
                   dataset_sha256: str, fish_per_task: int = 1, rng: random.Random | None = None) -> Verification:
     """Re-run every episode of ``fish_per_task`` fish of each task of a valid ``result`` (current layout) on the
