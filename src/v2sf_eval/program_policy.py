@@ -123,6 +123,11 @@ def _stop(process: subprocess.Popen) -> None:
         process.wait()
 
 
+def _release(process: subprocess.Popen, stderr) -> None:
+    _stop(process)
+    stderr.close()
+
+
 class ProgramActor:
     """A program policy in its own (sandboxed) process, started at the first call: observations go in through a
     pipe, actions come back; every call has a deadline (:class:`ProgramLimits`)."""
@@ -156,7 +161,7 @@ class ProgramActor:
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
                                          start_new_session=True, cwd=tempfile.gettempdir(),
                                          preexec_fn=None if self.sandboxed else die_with_parent)
-        weakref.finalize(self, _stop, self._process)
+        weakref.finalize(self, _release, self._process, self._stderr)
         os.set_blocking(self._process.stdout.fileno(), False)
         header = self._receive(time.monotonic() + limits.load_timeout_s, LOADING, 0)[0]
         if not header.get("ok"):
@@ -235,9 +240,16 @@ class ProgramActor:
             why = {"SIGXCPU": f", over its CPU-time limit of {self.limits.cpu_time_s} s",
                    "SIGKILL": " (a limit or the system killed it)", "SIGXFSZ": ", over its file-size limit"}.get(name, "")
             return f"its worker died from {name}{why} ({what})"
-        self._stderr.seek(0)
-        tail = [line for line in self._stderr.read()[-4000:].decode(errors="replace").splitlines() if line.strip()]
+        tail = [line for line in self.stderr_tail().splitlines() if line.strip()]
         return f"its worker exited with status {code} ({what})" + (f": {tail[-1][:300]}" if tail else "")
+
+    def stderr_tail(self, size: int = 4000) -> str:
+        """The last ``size`` bytes the worker wrote to its standard error (what the program printed included)."""
+        if self._process is None:
+            return ""
+        self._stderr.seek(0, os.SEEK_END)
+        self._stderr.seek(max(0, self._stderr.tell() - size))
+        return self._stderr.read().decode(errors="replace")
 
     def _fail(self, reason: str) -> None:
         self._failure = f"program policy {self.path.name}: {reason}"

@@ -192,8 +192,7 @@ def test_a_program_over_its_memory_limit_or_answering_nonsense_fails_and_closes_
     with pytest.raises(ProgramFailure, match="3 dimensions"):
         actor.act(-np.ones((2, 3)), 2)
     actor.close()
-    actor._stderr.seek(0)
-    assert b"Traceback" not in actor._stderr.read()  # closing is a clean end of input, not an EOFError
+    assert "Traceback" not in actor.stderr_tail()  # closing is a clean end of input, not an EOFError
 
 
 def test_a_hanging_program_fails_its_fishs_episodes_and_the_run_goes_on(tiny_dataset, tmp_path, monkeypatch):
