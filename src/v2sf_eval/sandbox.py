@@ -30,10 +30,10 @@ INSTALL_HINT = "install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; F
 
 
 def _python_paths() -> list[str]:
-    """The folders the interpreter, its standard library and installed packages live in."""
+    """The folders the interpreter, its standard library and installed packages live in: what ``python -I`` reads
+    (never the current folder, ``PYTHONPATH`` or the user's site-packages, which ``-I`` ignores)."""
     paths = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(sys.executable).parent)}
     paths |= {value for key, value in sysconfig.get_paths().items() if key in ("stdlib", "platstdlib", "purelib", "platlib")}
-    paths |= {entry for entry in sys.path if entry and Path(entry).is_dir()}
     return sorted({str(Path(path).resolve()) for path in paths if Path(path).exists()})
 
 
