@@ -72,10 +72,11 @@ def test_the_dataset_majority_ignores_invalid_files_and_a_forged_id_cannot_win_a
     assert "no dataset has a majority of policies (a tie" in collection.rejected[0].reasons[0]
     assert collect(files, dataset="b" * 64).dataset_sha256 == "b" * 64
     # many files of one policy count once: the forger's copies do not outvote two honest policies
-    honest = {f"h{seed}.json": make_result(seed, dataset_sha256="d" * 64) for seed in (4, 5)}
-    forged = {f"f{k}.json": make_result(6, dataset_sha256="0" * 64, finished_utc=f"2026-01-0{k + 1}T00:00:00Z")
+    honest = {f"h{seed}.json": make_result(seed, dataset_sha256="d" * 64, n_resamples=20) for seed in (4, 5)}
+    forged = make_result(6, dataset_sha256="0" * 64, n_resamples=20)
+    copies = {f"f{k}.json": forged | {"timing": {"wall_time_s": 1.0, "finished_utc": f"2026-01-0{k + 1}T00:00:00Z"}}
               for k in range(3)}
-    assert collect(honest | forged).dataset_sha256 == "d" * 64
+    assert collect(honest | copies).dataset_sha256 == "d" * 64
 
 
 def test_two_results_of_one_policy_are_shown_once_latest_first(make_result):

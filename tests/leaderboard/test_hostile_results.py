@@ -87,8 +87,8 @@ def test_a_forged_result_of_an_honest_policy_does_not_supersede_it(make_result):
 
 def test_user_strings_are_inert_in_markdown_csv_and_figures(make_result, tmp_path):
     folder = tmp_path / "results"
-    for seed, name in enumerate(("$\\undefinedmacro$", "$5 and $10", "<script>alert(1)</script>",
-                                 "<img src=x onerror=alert(1)> | [link](javascript:x)"), 1):
+    for seed, name in enumerate(("$\\undefinedmacro$ or $5 and $10",
+                                 "<script>alert(1)</script><img src=x onerror=alert(1)> | [link](javascript:x)"), 1):
         write_result(folder, make_result(seed, name=name, method="=HYPERLINK(\"http://x\")", n_resamples=50))
     build(folder, tmp_path / "site")
     markdown = (tmp_path / "site" / MARKDOWN_FILE).read_text()
@@ -97,7 +97,7 @@ def test_user_strings_are_inert_in_markdown_csv_and_figures(make_result, tmp_pat
     rows = list(csv.DictReader(io.StringIO((tmp_path / "site" / CSV_FILE).read_text())))
     assert {row["method"] for row in rows} == {"'=HYPERLINK(\"http://x\")"}
     svg = "".join(path.read_text() for path in (tmp_path / "site" / "plots").glob("*.svg"))
-    assert "$5 and $10" in svg and "\\undefinedmacro" in svg  # drawn as the literal text, not as math
+    assert "$\\undefinedmacro$ or $5 and $10" in svg  # drawn as the literal text, not as math
 
 
 def test_verify_reruns_episodes_from_the_policy_file(tiny_dataset, tmp_path):
