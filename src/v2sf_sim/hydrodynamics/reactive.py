@@ -41,7 +41,9 @@ How it is computed, and why:
 - Two MuJoCo steps per physics step (``substeps``): with one, uniform random actions still
   diverged on some body plans.
 
-The resistive part is the panel model (skin friction along the body, crossflow drag), so
+The resistive part is the panel model with its normal term from the crossflow only (skin
+friction along the body, pressure drag from the flow across it, as in Taylor's resistive
+theory; the paper's panels also make a gliding fish's nose and tail drag like plates), so
 gliding, turning and braking keep their drag. Its per-bone momentum caps apply to the
 drag alone; the reactive force is never capped. Its speed cap becomes a runaway guard at
 ``max_speed_bl_s`` (far above swimming), counted when it binds.
@@ -76,8 +78,10 @@ class ReactivePreset:
     substeps: int = 2
     """MuJoCo steps per physics step of the preset: the explicit velocity products of a large added mass
     need a finer step than the drag (at 1/120 s uniform random actions diverged on most body plans)."""
-    resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0))
-    """The drag: the paper's panels, with the speed cap raised to a runaway guard (BL/s) far above swimming."""
+    resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0, crossflow=True))
+    """The drag: the paper's panels with their normal term from the crossflow only (slender-body theory's
+    resistive force; friction along the body), and the speed cap raised to a runaway guard (BL/s) far above
+    swimming."""
 
 
 REACTIVE = ReactivePreset()
@@ -248,7 +252,7 @@ class ReactiveHydrodynamics:
     """Elongated-body reactive forces with added mass in the dynamics, plus resistive panels, on one fish."""
 
     name = "reactive"
-    version = "1.0"
+    version = "1.1"
 
     def __init__(self, fish: FishModel, preset: ReactivePreset = REACTIVE, mesh: trimesh.Trimesh | None = None) -> None:
         self.preset = preset
