@@ -116,6 +116,16 @@ def _recordings(paths: list[Path]) -> list[Path]:
     return _folders_with(paths, "recording.json", "pass a recording folder or a recordings root")
 
 
+def _without_description(paths: list[Path]) -> list[str]:
+    """A line for each folder among or below ``paths`` that holds a recording's videos but no ``recording.json``."""
+    from v2sf_data.recording import FRONT_VIDEO, RECORDING_FILE, TOP_VIDEO
+
+    folders = {video.parent for path in paths if path.is_dir() for name in (TOP_VIDEO, FRONT_VIDEO)
+               for video in [path / name, *path.glob(f"**/{name}")] if video.is_file() and ".partial" not in str(video)}
+    return [f"{folder}: videos but no {RECORDING_FILE} (write it, e.g. from 'v2sf-data synth'); left out"
+            for folder in sorted(folders) if not (folder / RECORDING_FILE).is_file()]
+
+
 def _summary_line(summary) -> str:
     frequency = "n/a" if summary.dominant_freq_hz is None else f"{summary.dominant_freq_hz:.2f} Hz"
     tail_beat = "n/a" if summary.tailbeat_freq_hz is None else f"{summary.tailbeat_freq_hz:.2f} Hz"
@@ -158,11 +168,21 @@ def _extract(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+FIELD_OF_VIEW_M = (1e-3, 1e3)
+"""Widths of view a top video's ``--px-per-m`` may imply (m): from a millimetre to a kilometre."""
+
+
 def _extract_video(args: argparse.Namespace) -> int:
     from v2sf_data.behavior.extract import extract_top_video, save_extraction
     from v2sf_data.video import video_info
 
-    total = video_info(args.video).n_frames
+    info = video_info(args.video)
+    total = info.n_frames
+    field_m = max(info.width, info.height) / args.px_per_m
+    if not FIELD_OF_VIEW_M[0] <= field_m <= FIELD_OF_VIEW_M[1]:
+        raise ValueError(f"--px-per-m {args.px_per_m:g}: the {max(info.width, info.height)} px wide frame of "
+                         f"{args.video} would span {field_m:.3g} m; give the image scale at the fish in pixels per "
+                         f"metre (between {FIELD_OF_VIEW_M[0]:g} and {FIELD_OF_VIEW_M[1]:g} m of view)")
     _check_writable(args.out)
     with tqdm(total=total, unit="frame", desc=f"extract {args.video.name}") as bar:
         extraction = extract_top_video(args.video, args.px_per_m, args.species, args.fish_id or args.video.stem,
@@ -198,9 +218,15 @@ def _build(args: argparse.Namespace) -> int:
         if args.species or args.fish:
             raise ValueError(f"--species and --fish select fish of a release root (a folder with data/raw_videos/); "
                              f"{' '.join(map(str, args.recordings))} is not one")
+        missing = _without_description(args.recordings)
+        described = [path for path in args.recordings if not _without_description([path]) or
+                     (path / "recording.json").is_file() or any(path.glob("**/recording.json"))]
+        if not described:
+            raise ValueError("no recording to build from:\n  " + "\n  ".join(missing))
+        recordings = _recordings(described)
         with executor_from_arguments(args) as executor:
-            report = build_dataset(_recordings(args.recordings), args.out, workers=args.workers, license=args.license,
-                                   preset=preset, executor=executor)
+            report = build_dataset(recordings, args.out, workers=args.workers, license=args.license, preset=preset,
+                                   keep_going=True, problems=missing, executor=executor)
     episodes = ", ".join(f"{count} {task}" for task, count in report.episodes.items())
     print(f"{args.out}: {report.n_fish} fish ({report.extracted} extracted now, the rest cached), episodes: {episodes}")
     print(f"load it with datasets.load_dataset({str(args.out)!r}, 'fish') or loaders.load('fish', source={str(args.out)!r})")

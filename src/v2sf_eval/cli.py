@@ -91,7 +91,8 @@ def _submit(args: argparse.Namespace) -> None:
                                 seed=args.seed, hydrodynamics=args.hydrodynamics)
     with executor_from_arguments(args, local_workers=1) as executor:
         result, path = evaluate(args.policy, request, source=args.source, results_dir=args.results,
-                                trust_code=args.trust_code, progress=not args.quiet, executor=executor)
+                                trust_code=args.trust_code, sandbox=not args.no_sandbox, progress=not args.quiet,
+                                executor=executor)
     print(summary(result))
     print(f"\nresult: {path}")
     if args.rerun:
@@ -108,7 +109,7 @@ def _show(args: argparse.Namespace) -> None:
 def _validate(args: argparse.Namespace) -> None:
     from v2sf_eval.policy import describe, load
 
-    print(describe(load(args.policy, args.trust_code)))
+    print(describe(load(args.policy, trust_code=True, sandbox=False)))  # loading runs nothing, programs included
     print("valid: the file loads, names registered architectures and a known task and action space")
 
 
@@ -132,7 +133,13 @@ def _view_rollouts(result_path: Path, out: Path, *, episode: int | None = None, 
     files = sorted(folder.glob("*.npz")) if folder.is_dir() else []
     if not files:
         raise ValueError(f"{folder}: no roll-outs kept for {result_path}; run 'v2sf-eval submit' again")
-    rollouts = [Rollout.load(file) for file in files]
+    rollouts = []
+    for file in files:
+        try:
+            rollouts.append(Rollout.load(file))
+        except Exception as exc:  # noqa: BLE001 - a replaced or damaged file may fail in any way numpy fails
+            raise ValueError(f"{file}: not a roll-out written by 'v2sf-eval submit' ({type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]}); run 'v2sf-eval submit' again") from None
     for label, wanted, value_of in (("task", [task] if task else None, lambda r: r.task),
                                     ("fish", fish, lambda r: r.fish_id),
                                     ("episode", None if episode is None else [episode], lambda r: r.episode)):
@@ -269,15 +276,18 @@ def build_parser() -> argparse.ArgumentParser:
     submit.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
     submit.add_argument("--hydrodynamics", default="panel", help="fluid model: panel (default), reactive (elongated-body "
                         "thrust, experimental) or inertia_box; see docs/simulation.md")
-    submit.add_argument("--trust-code", action="store_true", help="allow TorchScript (runs the file's code in a worker process)")
+    submit.add_argument("--trust-code", action="store_true", help="allow TorchScript and torch.export programs (runs the "
+                        "file's code in a bubblewrap sandbox: no network, no files of yours, time and memory limits)")
+    submit.add_argument("--no-sandbox", action="store_true", help="with --trust-code, run a program WITHOUT the sandbox "
+                        "where bubblewrap is missing (it can then read and write whatever you can)")
     submit.add_argument("--quiet", action="store_true", help="no progress bar")
 
     show = add_command(commands, "show", _show, "Print the summary of a result file.")
     show.add_argument("result", type=Path, help="a result JSON from 'v2sf-eval submit'")
 
     validate = add_command(commands, "validate", _validate, "Check a policy file without running it.")
-    validate.add_argument("policy", type=Path)
-    validate.add_argument("--trust-code", action="store_true", help="also load TorchScript (in a worker process)")
+    validate.add_argument("policy", type=Path, help="policy file; a program (TorchScript) is described from its "
+                          "sidecar <file>.json, never run")
 
     view = add_command(commands, "view", _view, "Write a rerun recording of a result's roll-outs against the real fish.")
     view.add_argument("result", type=Path)
