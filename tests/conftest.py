@@ -20,6 +20,12 @@ os.environ["HF_HUB_OFFLINE"] = "1"
 os.environ["V2SF_HOME"] = str(_SESSION_HOME / "v2sf")
 
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+# Properties, not speed: hypothesis's per-example deadline (200 ms) fails at random on a shared 2-core
+# machine (measured: a 27 ms example took 646 ms under load), so no test here has one.
+settings.register_profile("v2sf", deadline=None)
+settings.load_profile("v2sf")
 
 from v2sf_data.synth import SynthSettings, synthesize_set  # noqa: E402
 
