@@ -26,6 +26,9 @@ SYSTEM_PATHS = ("/usr", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/etc/ld.so
 """What any dynamically linked interpreter needs, bound read-only when present."""
 SCRATCH = "/tmp"
 """The sandbox's only writable folder (a fresh tmpfs)."""
+HOME = f"{SCRATCH}/home"
+"""The sandbox's home: an empty folder of the scratch (the scratch itself may hold the mount points of a Python
+installation under /tmp)."""
 INSTALL_HINT = "install bubblewrap (Debian/Ubuntu: apt-get install bubblewrap; Fedora: dnf install bubblewrap)"
 
 
@@ -40,13 +43,15 @@ def _python_paths() -> list[str]:
 def sandboxed_command(command: Sequence[str], read_only: dict[str, str], scratch_bytes: int) -> list[str]:
     """``command`` run under bubblewrap; ``read_only`` maps host files to their path inside (e.g. the policy)."""
     arguments = [shutil.which(BWRAP) or BWRAP, "--unshare-all", "--die-with-parent", "--new-session",
-                 "--cap-drop", "ALL", "--clearenv", "--setenv", "PATH", "/usr/bin:/bin", "--setenv", "HOME", SCRATCH,
+                 "--cap-drop", "ALL", "--clearenv", "--setenv", "PATH", "/usr/bin:/bin", "--setenv", "HOME", HOME,
                  "--setenv", "OMP_NUM_THREADS", "1", "--hostname", "sandbox", "--proc", "/proc", "--dev", "/dev"]
     for path in SYSTEM_PATHS:
         arguments += ["--ro-bind-try", path, path]
+    # the scratch tmpfs first: a Python installation under /tmp (a virtual environment in a CI checkout there)
+    # is then bound over it instead of hidden by it
+    arguments += ["--size", str(int(scratch_bytes)), "--tmpfs", SCRATCH, "--dir", HOME]
     for path in _python_paths():
         arguments += ["--ro-bind", path, path]
-    arguments += ["--size", str(int(scratch_bytes)), "--tmpfs", SCRATCH]
     for source, target in read_only.items():
         arguments += ["--ro-bind", source, target]
     return [*arguments, "--chdir", SCRATCH, "--", *command]
