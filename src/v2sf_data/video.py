@@ -353,7 +353,7 @@ class VideoFile:
         return int(self._keyframes[max(np.searchsorted(self._keyframes, index, side="right") - 1, 0)])
 
     def frame(self, index: int) -> np.ndarray:
-        """Frame ``index`` (0-based; negative counts from the end)."""
+        """Frame ``index``, 0-based (0 to ``len(self) - 1``; a negative or larger index is an :class:`IndexError`)."""
         decoded = self._decoded(index)
         return _luma(decoded).copy() if self.luma else decoded.to_ndarray(format="rgb24")
 
@@ -363,9 +363,10 @@ class VideoFile:
         return decoded.to_ndarray(format="rgb24"), _luma(decoded).copy()
 
     def _decoded(self, index: int) -> av.VideoFrame:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"{self.path}: frame {index} out of range, the video has {len(self)} frames")
-        index %= len(self)
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(self):
+            raise IndexError(f"{self.path}: frame {index!r} out of range; valid frames are 0 to {len(self) - 1} "
+                             f"(the video has {len(self)}; count from the end with len(video) - k)")
+        index = int(index)
         # Decoding on from the last frame read beats a seek unless a keyframe lies beyond the next frame.
         if not (self._last is not None and self._last < index and self._keyframe_before(index) <= self._last + 1):
             self._container.seek(int(self._pts[self._keyframe_before(index)]), stream=self._stream, backward=True)

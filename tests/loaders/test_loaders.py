@@ -62,14 +62,24 @@ def test_reading_in_order_does_not_seek_and_time_lookup_is_nearest(decoded):
             reader.frame(index)
         assert reader.seeks == 1
         np.testing.assert_array_equal(reader.frame_at(2.0), frames[64])   # 32 fps
-        np.testing.assert_array_equal(reader.frame(-1), frames[-1])
+        np.testing.assert_array_equal(reader.frame(len(reader) - 1), frames[-1])
         assert reader.frame(5).shape == frames[5].shape
-        with pytest.raises(IndexError, match="out of range"):
-            reader.frame(192)
         with pytest.raises(IndexError, match="outside the video"):
             reader.frame_at(60.0)
     with loaders.open_video(video, luma=True) as reader:
         assert reader.frame(3).ndim == 2
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=192)))
+def test_an_index_outside_the_video_is_an_error_naming_file_and_range(decoded, index):
+    video, _ = decoded
+    with loaders.open_video(video) as reader:
+        with pytest.raises(IndexError) as error:
+            reader.frame(index)
+        message = str(error.value)
+        assert message.startswith(f"{video['path']}: frame {index} out of range") and "valid frames are 0 to 191" in message
+        assert "\n" not in message and reader.seeks == 0  # nothing decoded: a negative index never wraps to the end
 
 
 def test_no_source_is_the_embedded_default(tiny_dataset, tmp_path, monkeypatch):
