@@ -8,6 +8,7 @@ third resolution to a 31 cm catfish at full resolution. Frames are grey levels
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -90,14 +91,38 @@ class Background:
         return cls(image, mask, preset.noise_threshold * sigma)
 
 
+MEDIAN_BAND_ROWS = 32
+"""The median runs on bands of this many rows: a band of every frame stays in the CPU cache through
+the whole network (a full 2736 x 1824 frame per step does not; measured 5x slower)."""
+
+
+@functools.lru_cache(maxsize=None)
+def _median_network(n: int) -> tuple[tuple[int, int, bool, bool], ...]:
+    """The comparators ``(i, j, keep_min, keep_max)`` of the odd-even transposition sort of ``n``
+    values that the middle one (index ``n // 2``) depends on; the others are dropped (30 of 36
+    for 9 values, and of those only the minimum or the maximum where the other is never read)."""
+    comparators = [(i, i + 1) for round_ in range(n) for i in range(round_ % 2, n - 1, 2)]
+    needed, kept = {n // 2}, []
+    for i, j in reversed(comparators):
+        keep_min, keep_max = i in needed, j in needed
+        if keep_min or keep_max:
+            kept.append((i, j, keep_min, keep_max))
+            needed |= {i, j}
+    return tuple(reversed(kept))
+
+
 def _median(frames: list[np.ndarray]) -> np.ndarray:
-    """Per-pixel (upper) median of uint8 frames by an odd-even transposition sorting network of
-    element-wise min/max: a few times faster than a partition along a stacked axis."""
-    ordered = list(frames)
-    for round_ in range(len(ordered)):
-        for i in range(round_ % 2, len(ordered) - 1, 2):
-            ordered[i], ordered[i + 1] = cv2.min(ordered[i], ordered[i + 1]), cv2.max(ordered[i], ordered[i + 1])
-    return ordered[len(ordered) // 2]
+    """Per-pixel (upper) median of uint8 frames by a sorting network of element-wise min/max (a few
+    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`)."""
+    median, network = np.empty_like(frames[0]), _median_network(len(frames))
+    for start in range(0, median.shape[0], MEDIAN_BAND_ROWS):
+        band = [frame[start : start + MEDIAN_BAND_ROWS] for frame in frames]
+        for i, j, keep_min, keep_max in network:
+            low = cv2.min(band[i], band[j]) if keep_min else band[i]
+            band[j] = cv2.max(band[i], band[j]) if keep_max else band[j]
+            band[i] = low
+        median[start : start + MEDIAN_BAND_ROWS] = band[len(frames) // 2]
+    return median
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,20 @@
+"""The background's per-pixel median: the pruned, banded sorting network against a plain sort."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from v2sf_data.behavior.segmentation import MEDIAN_BAND_ROWS, Background
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 11).flatmap(lambda n: st.tuples(
+    st.integers(1, 3 * MEDIAN_BAND_ROWS + 5), st.integers(1, 9)).flatmap(lambda shape: st.tuples(
+        arrays(np.uint8, (n, *shape)), arrays(np.bool_, shape)))))
+def test_background_is_the_upper_median_of_its_frames(frames_and_mask):
+    frames, mask = frames_and_mask
+    background = Background.from_frames(list(frames), mask)
+    upper_median = np.sort(frames, axis=0)[len(frames) // 2]
+    np.testing.assert_array_equal(background.image, np.where(mask, upper_median, 0))
+    assert background.threshold > 0 or not mask[::7, ::7].any()  # the noise is measured on every 7th pixel in the water
