@@ -185,6 +185,11 @@ def _luma(frame: av.VideoFrame) -> np.ndarray:
     return np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, : plane.width]
 
 
+def rgb_and_luma(frame: av.VideoFrame) -> tuple[np.ndarray, np.ndarray]:
+    """A decoded frame as RGB ``(H, W, 3) uint8`` and grey levels ``(H, W) uint8`` (copies)."""
+    return frame.to_ndarray(format="rgb24"), _luma(frame).copy()
+
+
 class FrameReader:
     """Decode a video frame by frame: iterate for ``(time_s, image)``.
 
@@ -359,8 +364,7 @@ class VideoFile:
 
     def colour_and_luma(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame ``index`` as RGB ``(H, W, 3) uint8`` and grey levels ``(H, W) uint8`` from one decode."""
-        decoded = self._decoded(index)
-        return decoded.to_ndarray(format="rgb24"), _luma(decoded).copy()
+        return rgb_and_luma(self._decoded(index))
 
     def _decoded(self, index: int) -> av.VideoFrame:
         if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(self):

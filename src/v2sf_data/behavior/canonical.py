@@ -24,11 +24,14 @@ the rule itself (one crop, the rule's best frame); a VLM scorer is opt-in.
 
 from __future__ import annotations
 
+import bisect
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import av
 import cv2
 import numpy as np
 
@@ -38,7 +41,7 @@ from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, Background, Se
 from v2sf_data.behavior.tracking import ViewTrack
 from v2sf_data.files import partial_path, write_text_atomic
 from v2sf_data.recording import Camera, Tank
-from v2sf_data.video import VideoFile, sample_luma
+from v2sf_data.video import VideoFile, rgb_and_luma, sample_luma
 
 CANONICAL_FILE, CROP_FILE, MASK_FILE = "canonical.json", "canonical.png", "canonical_mask.png"
 FAINT_MASK_FILE = "canonical_faint_mask.png"
@@ -76,6 +79,9 @@ class CanonicalPreset:
     """Frames a scorer other than the geometric rule chooses among: the rule's best ones."""
     min_separation_s: float = 1.0
     """Candidates lie at least this far apart in time, so that they show different poses."""
+    kept_frames: int = 8
+    """Decoded front-view frames kept while tracking (:class:`CandidateKeeper`; about 7.5 MB each at
+    2736 x 1824): a chosen frame among them is not decoded again."""
 
 
 DEFAULT_CANONICAL = CanonicalPreset()
@@ -136,6 +142,43 @@ def candidate_frames(top: ViewTrack, front: ViewTrack, sync_offset_s: float,
             for index in chosen]
 
 
+class CandidateKeeper:
+    """Keeps, while the front view is tracked, the decoded frames most likely to be chosen, so the
+    canonical crop needs no second decode of the video (a single-keyframe video would be decoded
+    again up to the chosen frame: half of it on average).
+
+    Pass :meth:`offer` as ``track_fish(..., on_measured=...)`` of the front view, after the top
+    view is tracked. A frame's rule score is known up to two things only the finished track
+    gives: the largest area (a common factor) and whether the frame is a fragment (score 0), so
+    the ``n_keep`` frames of highest ``lateral x straight_front x straight_top x area_px`` hold
+    the rule's best ones. :func:`crop_frames` decodes only a chosen frame that is not kept.
+    Memory: ``n_keep`` decoded frames (about 7.5 MB each at 2736 x 1824).
+    """
+
+    def __init__(self, top: ViewTrack, sync_offset_s: float, n_keep: int) -> None:
+        self._top_t_s, self._sync_offset_s, self.n_keep = top.t_s, sync_offset_s, n_keep
+        self._top_factor = lateral_fraction(top, top, 0.0) * straightness(top)  # the top track against itself
+        """(top frames,) the top view's two factors of the rule at each top frame."""
+        self._kept: list[tuple[float, int, av.VideoFrame]] = []
+        """Ascending by score."""
+
+    def offer(self, index: int, t_s: float, midline_px: np.ndarray, area_px: float, decoded: av.VideoFrame) -> None:
+        """One measured front-view frame: kept if among the ``n_keep`` best so far."""
+        top = min(int(np.searchsorted(self._top_t_s, t_s - self._sync_offset_s)), len(self._top_t_s) - 1)
+        length = float(np.linalg.norm(np.diff(midline_px, axis=0), axis=1).sum())
+        chord = float(np.linalg.norm(midline_px[-1] - midline_px[0])) / length if length > 0 else 0.0
+        score = float(self._top_factor[top]) * chord * float(area_px)
+        if len(self._kept) == self.n_keep and score <= self._kept[0][0]:
+            return
+        bisect.insort(self._kept, (score, index, decoded), key=lambda kept: kept[:2])
+        del self._kept[: len(self._kept) - self.n_keep]
+
+    @property
+    def frames(self) -> dict[int, av.VideoFrame]:
+        """The kept decoded frames by front-view frame index."""
+        return {index: decoded for _, index, decoded in self._kept}
+
+
 Crop = tuple[CanonicalFrame, np.ndarray, np.ndarray, np.ndarray]
 """A frame with its crop box, the crop ``(h, w, 3) uint8`` RGB, the body mask and the faint mask ``(h, w) bool``."""
 
@@ -151,13 +194,18 @@ def crop_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, canonic
 
 def crop_frames(video: str | os.PathLike, camera: Camera, tank: Tank, chosen: list[CanonicalFrame],
                 preset: SegmentationPreset = DEFAULT_SEGMENTATION, faint: FaintPreset | None = None,
-                background: Background | None = None) -> list[Crop]:
+                background: Background | None = None, kept: Mapping[int, av.VideoFrame] | None = None) -> list[Crop]:
     """:func:`crop_canonical` of each frame of ``chosen``, against one median background (luma, as
-    tracking; ``background``, e.g. the tracker's own, saves sampling the video again)."""
+    tracking; ``background``, e.g. the tracker's own, saves sampling the video again). Frames in
+    ``kept`` (decoded frames by index, :class:`CandidateKeeper`) are not decoded again."""
     if background is None:
         background = Background.from_frames(sample_luma(video, preset.background_samples), view_mask(camera, tank), preset)
-    with VideoFile(video) as reader:  # in file order: one forward decode, however sparse the keyframes
-        decoded = {c.index: reader.colour_and_luma(c.index) for c in sorted(chosen, key=lambda c: c.index)}
+    kept = kept or {}
+    decoded = {c.index: rgb_and_luma(kept[c.index]) for c in chosen if c.index in kept}
+    missing = sorted({c.index for c in chosen} - set(decoded))
+    if missing:
+        with VideoFile(video) as reader:  # in file order: one forward decode, however sparse the keyframes
+            decoded |= {index: reader.colour_and_luma(index) for index in missing}
     images = [decoded[canonical.index] for canonical in chosen]
     return [_crop(pair, background, canonical, video, preset, faint or FaintPreset()) for pair, canonical in zip(images, chosen)]
 
@@ -207,18 +255,18 @@ def faint_silhouette(luma: np.ndarray, background: Background, body: np.ndarray,
 
 def scored_canonical(video: str | os.PathLike, camera: Camera, tank: Tank, top: ViewTrack, front: ViewTrack,
                      sync_offset_s: float, scorer: FrameScorer | None = None, preset: CanonicalPreset = DEFAULT_CANONICAL,
-                     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
-                     ) -> Crop | None:
+                     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION,
+                     kept: Mapping[int, av.VideoFrame] | None = None) -> Crop | None:
     """The canonical frame, its crop and mask, chosen by ``scorer`` (default: the geometric rule) among
     the rule's candidates (:func:`candidate_frames`); None when no frame scores above 0. Ties go to
-    the candidate the rule ranks higher."""
+    the candidate the rule ranks higher. ``kept``: decoded frames by index (:class:`CandidateKeeper`)."""
     scorer = scorer or GeometricScorer()
     frames = candidate_frames(top, front, sync_offset_s, preset)
     if isinstance(scorer, GeometricScorer):
         frames = frames[:1]  # the rule's best frame: no other crop needed
     if not frames:
         return None
-    crops = crop_frames(video, camera, tank, frames, segmentation, background=front.background)
+    crops = crop_frames(video, camera, tank, frames, segmentation, background=front.background, kept=kept)
     scores = scorer.score([Candidate(frame, crop, mask) for frame, crop, mask, _ in crops])
     if len(scores) != len(crops):
         raise ScorerError(f"scorer {scorer.name!r} gave {len(scores)} scores for {len(crops)} candidates")

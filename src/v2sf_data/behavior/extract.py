@@ -23,8 +23,8 @@ from scipy.signal import savgol_filter
 from tqdm import tqdm
 
 from v2sf_data.argparsing import package_version
-from v2sf_data.behavior.canonical import (CANONICAL_FILE, DEFAULT_CANONICAL, CanonicalFrame, CanonicalPreset, save_canonical,
-                                          scored_canonical)
+from v2sf_data.behavior.canonical import (CANONICAL_FILE, DEFAULT_CANONICAL, CandidateKeeper, CanonicalFrame, CanonicalPreset,
+                                          save_canonical, scored_canonical)
 from v2sf_data.behavior.frame_scorers import FrameScorer
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles, ProfilePreset, measure_profiles
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
@@ -109,7 +109,8 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
     a :class:`~v2sf_data.behavior.frame_scorers.ScorerError` from it stops the extraction).
     ``copies`` (view name -> path) re-encodes those views into seekable H.264 copies (a keyframe
     every second, :data:`~v2sf_data.video.DEFAULT_ENCODER`) at ``copy_scale`` x their size in
-    the same decode that tracks the fish; a full-size front copy also serves the canonical crop."""
+    the same decode that tracks the fish. The canonical crop comes from a frame kept in that decode
+    (:class:`~v2sf_data.behavior.canonical.CandidateKeeper`), else from the full-size front copy or the video."""
     directory = Path(directory)
     info = RecordingInfo.load(directory)
     copies = dict(copies or {})
@@ -118,8 +119,10 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
                    for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)) if view in copies}
         top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation,
                          on_frame=on_frame, on_decoded=writers["top"].write_frame if "top" in writers else None)
+        keeper = CandidateKeeper(top, info.sync_offset_s, preset.canonical.kept_frames)
         front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
-                           on_frame=on_frame, on_decoded=writers["front"].write_frame if "front" in writers else None)
+                           on_frame=on_frame, on_decoded=writers["front"].write_frame if "front" in writers else None,
+                           on_measured=keeper.offer)
     front_frames = copies["front"] if "front" in copies and copy_scale == 1.0 else directory / FRONT_VIDEO
     extraction = _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
                           front=(front, info.cameras["front"], info.sync_offset_s), source=str(directory))
@@ -129,7 +132,7 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
     except ValueError as exc:
         warnings.append(f"no body profiles: {exc}")
     canonical = scored_canonical(front_frames, info.cameras["front"], info.tank, top, front, info.sync_offset_s,
-                                 scorer, preset.canonical, preset.segmentation)
+                                 scorer, preset.canonical, preset.segmentation, kept=keeper.frames)
     if canonical is None:
         warnings.append("no canonical frame: the fish is never seen whole and side-on in the front view")
     summary = replace(extraction.summary, warnings=[*extraction.summary.warnings, *warnings])

@@ -10,6 +10,7 @@ side silhouette's length for the body length).
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -70,13 +71,16 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
                preset: SegmentationPreset = DEFAULT_SEGMENTATION,
                on_frame: Callable[[], None] | None = None,
                on_decoded: Callable[[av.VideoFrame], None] | None = None,
-               streaming: StreamingPreset = DEFAULT_STREAMING) -> ViewTrack:
+               streaming: StreamingPreset = DEFAULT_STREAMING,
+               on_measured: Callable[[int, float, np.ndarray, float, av.VideoFrame], None] | None = None) -> ViewTrack:
     """Find the fish and its midline in every frame of the video at ``path`` seen by ``camera``.
 
     A video with keyframes gets the median of keyframes as its background; one without them
     (fewer than half of ``preset.background_samples``) a running one in the same decode
     (:func:`~v2sf_data.behavior.streaming.lagged_backgrounds`). ``on_decoded`` sees every
-    decoded frame (e.g. to write a seekable copy in the same decode)."""
+    decoded frame (e.g. to write a seekable copy in the same decode); ``on_measured(index, t_s,
+    midline (N, 2) px, area px^2, decoded frame)`` every frame given a midline, with its decoded
+    frame (e.g. to keep the candidates for the canonical frame instead of decoding them again)."""
     info = video_info(path)
     if info.n_frames < MIN_VIDEO_FRAMES:
         raise VideoError(f"{path}: the video has {info.n_frames} frame(s); extraction needs at least {MIN_VIDEO_FRAMES} "
@@ -85,7 +89,15 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
         raise ValueError(f"{path}: video is {info.width}x{info.height} px but its camera '{camera.name}' is "
                          f"calibrated for {camera.width}x{camera.height}; the calibration does not belong to this video")
     mask = view_mask(camera, tank)
-    reader = FrameReader(path, luma=True, on_decoded=on_decoded)
+    in_flight: deque[av.VideoFrame] = deque()  # decoded, not yet tracked (the streaming lag)
+    if on_measured is not None:
+        def hold(decoded: av.VideoFrame) -> None:
+            if on_decoded is not None:
+                on_decoded(decoded)
+            in_flight.append(decoded)
+        reader = FrameReader(path, luma=True, on_decoded=hold)
+    else:
+        reader = FrameReader(path, luma=True, on_decoded=on_decoded)
     if info.n_keyframes >= max(preset.background_samples // 2, 1):
         fixed = Background.from_frames(sample_luma(path, preset.background_samples, info), mask, preset)
         frames = ((t, frame, fixed) for t, frame in reader)
@@ -114,6 +126,9 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
             length_px = float(np.median(recent_lengths))
         else:
             since_seen += 1
+        decoded = in_flight.popleft() if on_measured is not None else None  # frames come out in decoding order
+        if line is not None and decoded is not None:
+            on_measured(len(times), t, line.points, blob.area, decoded)
         times.append(t)
         found.append(blob is not None)
         degenerate.append(blob is not None and line is None)
