@@ -167,16 +167,24 @@ def test_a_truncated_recording_keeps_what_it_has(tmp_path, recording):
 
 
 def test_the_canonical_frame_is_the_best_scored_side_on_frame(tmp_path, extraction, recording):
-    from v2sf_data.behavior.canonical import frame_scores
+    from v2sf_data.behavior.canonical import CandidateKeeper, choose_canonical, crop_frames, frame_scores
     from v2sf_data.behavior.tracking import track_fish
     from v2sf_data.recording import RecordingInfo
 
     canonical, crop, mask, faint = extraction.canonical
     info = RecordingInfo.load(recording)
     top = track_fish(recording / "top.mp4", info.cameras["top"], info.tank)
-    front = track_fish(recording / "front.mp4", info.cameras["front"], info.tank)
+    keeper = CandidateKeeper(top, info.sync_offset_s, n_keep=2)
+    front = track_fish(recording / "front.mp4", info.cameras["front"], info.tank, on_measured=keeper.offer)
     scores = frame_scores(top, front, info.sync_offset_s)
     assert canonical.index == int(np.argmax(scores["score"])) and canonical.score == pytest.approx(scores["score"].max())
+    # the frame kept during tracking is the one decoding the video again gives, pixel for pixel
+    assert len(keeper.frames) == 2 and canonical.index in keeper.frames
+    args = (recording / "front.mp4", info.cameras["front"], info.tank, [choose_canonical(top, front, info.sync_offset_s)])
+    (from_kept, decoded) = (crop_frames(*args, background=front.background, kept=keeper.frames)[0],
+                            crop_frames(*args, background=front.background)[0])
+    assert from_kept[0] == decoded[0] and all(np.array_equal(a, b) for a, b in zip(from_kept[1:], decoded[1:]))
+    np.testing.assert_array_equal(from_kept[1], crop)
     assert all(0 <= value <= 1 for value in (canonical.lateral, canonical.straight_front, canonical.straight_top, canonical.area))
     assert canonical.lateral >= 0.9 and canonical.straight_front >= 0.95
     assert crop.shape[:2] == mask.shape and crop.shape[1] > 2 * crop.shape[0]  # a fish seen from the side is long
