@@ -57,7 +57,10 @@ def view_mask(camera: Camera, tank: Tank) -> np.ndarray:
     in_plane = np.flatnonzero(np.abs(np.asarray(camera.rotation)[:2]).sum(axis=0) > 0.5)
     inside = np.ones((camera.height, camera.width), bool)
     for axis in in_plane:
-        coordinate = origin[axis] + u * (right[axis] - origin[axis]) + v * (down[axis] - origin[axis])
+        coordinate = origin[axis]
+        for pixels, direction in ((u, right), (v, down)):  # an image axis along which it does not change is left out
+            if direction[axis] != origin[axis]:
+                coordinate = coordinate + pixels * (direction[axis] - origin[axis])
         inside &= (coordinate > 0) & (coordinate < extent[axis])
     return inside
 
@@ -166,6 +169,12 @@ def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, in
                 or (u1 < shape[1] and right >= u1 - 1) or (v1 < shape[0] and bottom >= v1 - 1))
 
 
+def _above(image: np.ndarray, threshold: float) -> np.ndarray:
+    """``(image > threshold)`` as uint8 0/1 of a uint8 image, in one pass (OpenCV floors the threshold
+    of an 8-bit image, which for integer grey levels is the same test)."""
+    return cv2.threshold(image, threshold, 1, cv2.THRESH_BINARY)[1]
+
+
 def _coarse_step(body_length_px: float | None, shape: tuple[int, int], preset: SegmentationPreset) -> int:
     """Pixel step of the candidate search: about ``coarse_px_per_bl`` samples per body length."""
     if body_length_px:
@@ -181,7 +190,7 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     step = _coarse_step(body_length_px, frame.shape, preset)
     coarse = cv2.subtract(np.ascontiguousarray(background.image[v0:v1:step, u0:u1:step]),
                           np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
-    candidates = (coarse > background.threshold).astype(np.uint8)
+    candidates = _above(coarse, background.threshold)
     _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
     labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * step**2 >= preset.min_area_px) + 1
     if not labels_big.size:
@@ -200,7 +209,7 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     inside = coarse[y : y + h, x : x + w][labels[y : y + h, x : x + w] == chosen]
     contrast = float(np.partition(inside, int(0.9 * (len(inside) - 1)))[int(0.9 * (len(inside) - 1))])  # P90
     box = cv2.subtract(background.image[y0:y1, x0:x1], frame[y0:y1, x0:x1])
-    body = (box > max(background.threshold, preset.body_fraction * contrast)).astype(np.uint8)
+    body = _above(box, max(background.threshold, preset.body_fraction * contrast))
     contours, _ = cv2.findContours(body, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None

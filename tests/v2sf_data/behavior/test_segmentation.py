@@ -18,3 +18,11 @@ def test_background_is_the_upper_median_of_its_frames(frames_and_mask):
     upper_median = np.sort(frames, axis=0)[len(frames) // 2]
     np.testing.assert_array_equal(background.image, np.where(mask, upper_median, 0))
     assert background.threshold > 0 or not mask[::7, ::7].any()  # the noise is measured on every 7th pixel in the water
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.uint8, st.tuples(st.integers(1, 40), st.integers(1, 40))), st.floats(0, 300))
+def test_the_one_pass_threshold_is_the_comparison(image, threshold):
+    from v2sf_data.behavior.segmentation import _above
+
+    np.testing.assert_array_equal(_above(image, threshold), (image > threshold).astype(np.uint8))
