@@ -21,7 +21,11 @@ rounds interleaved (frames/s: the fastest round; ratios: the median of each roun
   decode, tracking and extraction speed and peak RSS measured again on it: memory must not
   grow with the length;
 - the full release's projected cost: the original pair's extraction with seekable copies (what
-  the build does per fish), scaled to 150 s, x 120, per core and on N cores (N fish at a time).
+  the build does per fish), scaled to 150 s, x 120, per core and on N cores (N fish at a time);
+- ``--compare-with SRC``: tracking and extraction also from another source tree (``SRC/src``, e.g.
+  a checkout of the code before a change), in the same rounds: the speed-up of this code over it;
+- ``--skip-copies``: no extraction with copies (a long pair: x264 costs about 20 ms a full frame,
+  linear in the length), so no random access on the copy and no projection.
 """
 
 from __future__ import annotations
@@ -75,9 +79,11 @@ def child(kind: str, recording: Path, out: Path) -> dict:
     return {"kind": kind, "seconds": time.perf_counter() - start, "frames": frames, "peak_rss_mb": _peak_rss_mb()}
 
 
-def _run_child(kind: str, recording: Path, out: Path) -> dict:
+def _run_child(kind: str, recording: Path, out: Path, source: Path | None = None) -> dict:
+    """One child measurement; ``source``: import the toolkit from ``source/src`` instead of this one."""
+    env = {**os.environ, "PYTHONPATH": str(source / "src")} if source else None
     result = subprocess.run([sys.executable, __file__, "--child", kind, str(recording), str(out)],
-                            capture_output=True, text=True, check=True)
+                            capture_output=True, text=True, check=True, env=env)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
@@ -158,6 +164,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cores", type=int, nargs="+", default=[2, 16])
     parser.add_argument("--skip-accuracy", action="store_true")
     parser.add_argument("--only-looped", action="store_true", help="measure the looped pair alone (no projection)")
+    parser.add_argument("--compare-with", type=Path, metavar="SRC", help="a source tree (with src/) whose tracking and "
+                        "extraction run in the same rounds, for the speed-up of this code over it")
+    parser.add_argument("--skip-copies", action="store_true", help="no extraction with seekable copies (nor random "
+                        "access on them, nor the projection)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
@@ -170,8 +180,12 @@ def main(argv: list[str] | None = None) -> int:
         recording = _stage(root, args.fish, args.work / label.replace(" ", "-"))
         out = args.work / label.replace(" ", "-") / "copies"
         out.mkdir(parents=True, exist_ok=True)
-        kinds = KINDS if label == "original" else LONG_KINDS
-        rounds = [{kind: _run_child(kind, recording, out) for kind in kinds} for _ in range(args.repeats)]
+        kinds = KINDS if label == "original" and not args.skip_copies else LONG_KINDS
+        compared = ("track", "extract") if args.compare_with else ()
+        rounds = [{**{kind: _run_child(kind, recording, out) for kind in kinds},
+                   **{f"{kind} (compared)": _run_child(kind, recording, out / "compared", args.compare_with)
+                      for kind in compared}} for _ in range(args.repeats)]
+        kinds = (*kinds, *(f"{kind} (compared)" for kind in compared))
         rows = {kind: min((r[kind] for r in rounds), key=lambda row: row["seconds"]) for kind in kinds}
         from v2sf_data.video import video_info
 
@@ -182,26 +196,30 @@ def main(argv: list[str] | None = None) -> int:
             rows[kind]["ratio_to_decode"] = float(np.median([r["decode"]["seconds"] / r[kind]["seconds"] for r in rounds]))
         report[label] = rows
         print(f"{label}: {info.width}x{info.height}, {rows['video']['seconds']:.0f} s, {info.n_keyframes} keyframe(s), {info.codec}")
+        for kind in compared:  # median over the rounds of (compared time / this code's time)
+            rows[kind]["speedup_over_compared"] = float(np.median([r[f"{kind} (compared)"]["seconds"] / r[kind]["seconds"]
+                                                                   for r in rounds]))
         for kind in kinds:
             row = rows[kind]
             ratio = f", {row['ratio_to_decode']:.2f}x decode-only" if "ratio_to_decode" in row else ""
-            print(f"  {kind:15s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s){ratio}, "
+            ratio += f", {row['speedup_over_compared']:.2f}x as fast as {args.compare_with}" if "speedup_over_compared" in row else ""
+            print(f"  {kind:20s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s){ratio}, "
                   f"peak RSS {row['peak_rss_mb']:.0f} MB")
-        if label == "original":
+        if label == "original" and not args.skip_copies:
             report["open_video"] = {"reencoded": _random_access(out / "top.mp4", args.reads),
                                     "raw": _random_access(recording / "top.mp4", 5)}
             for name, row in report["open_video"].items():
                 print(f"  open_video random frame ({name}): median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms "
                       f"({row['n_reads']} reads of {row['frames']} frames)")
-            if not args.skip_accuracy:
-                from v2sf_data.contracts import parse_fish_id
-                from v2sf_data.synth.release import TRUTH_DIR
+        if label == "original" and not args.skip_accuracy:
+            from v2sf_data.contracts import parse_fish_id
+            from v2sf_data.synth.release import TRUTH_DIR
 
-                species, _ = parse_fish_id(args.fish)
-                accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
-                report["accuracy"] = accuracy
-                print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
-    if args.only_looped:
+            species, _ = parse_fish_id(args.fish)
+            accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
+            report["accuracy"] = accuracy
+            print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
+    if args.only_looped or args.skip_copies:
         if args.json:
             args.json.write_text(json.dumps(report, indent=2))
         return 0
