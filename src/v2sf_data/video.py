@@ -140,6 +140,10 @@ def _open(path: str | os.PathLike) -> av.container.InputContainer:
     if not container.streams.video:
         container.close()
         raise VideoError(f"{path}: the file holds no video stream")
+    if container.streams.video[0].codec_context is None:
+        container.close()
+        raise VideoError(f"{path}: cannot decode it (no decoder for its video codec in this PyAV's FFmpeg "
+                         f"{av.ffmpeg_version_info}); re-encode it to H.264 or install a PyAV whose FFmpeg decodes it")
     return container
 
 

@@ -97,11 +97,15 @@ def test_staging_names_unreadable_videos_and_keeps_the_hashes(tiny_release, tmp_
     (raw / "front005.mp4").write_bytes((raw / "front001.mp4").read_bytes())
     (raw / "top006.mp4").write_bytes(b"not a video at all")
     (raw / "front006.mp4").write_bytes((raw / "front001.mp4").read_bytes())
+    (raw / "top008.mp4").write_bytes((raw / "top001.mp4").read_bytes())
+    (raw / "front008.mp4").write_bytes((raw / "front001.mp4").read_bytes().replace(b"avc1", b"zzzz"))  # a codec unknown to FFmpeg
     (raw / "fish_sizes.json").write_text(json.dumps({"per_fish": {"003": {"length_m": 0.0712, "suspect": False}}}))
     folders, problems = stage_release(scan_release(root), tmp_path / "staged")
     assert [f.name for f in folders] == ["bluegill_001", "bluegill_003"]
-    assert len(problems) == 2 and problems[0].startswith("bluegill_005: ") and "top005.mp4" in problems[0]
+    assert len(problems) == 3 and problems[0].startswith("bluegill_005: ") and "top005.mp4" in problems[0]
     assert problems[1].startswith("bluegill_006: ") and "not a readable video" in problems[1]
+    assert problems[2].startswith("bluegill_008: ") and "front008.mp4: cannot decode it (no decoder for its video codec" in problems[2]
+    assert "re-encode it to H.264" in problems[2] and "\n" not in problems[2]
     info = RecordingInfo.load(folders[1])
     assert info.extra["release"]["top"]["path"] == "data/raw_videos/bluegill/top003.mp4"
     assert info.extra["release"]["top"]["sha256"] == sha256_file(raw / "top003.mp4")
