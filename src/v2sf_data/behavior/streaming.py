@@ -35,7 +35,8 @@ class StreamingPreset:
     sample_interval_s: float = 6.0
     """Time between background samples after the warm-up (s); with 9 samples the ring spans 54 s, so
     a fish resting for less than about half of that is not taken for the tank. Each sample costs
-    a median of 9 frames (about 0.2 s at full resolution), 1 ms per frame at this interval."""
+    a median of 9 frames (5x less than the 0.2 s it took at full resolution before the median ran
+    band by band; docs/extraction.md)."""
 
 
 DEFAULT_STREAMING = StreamingPreset()
