@@ -2,6 +2,9 @@
 
     taskset -c 0 python benchmarks/bench_release.py RELEASE_ROOT --fish catfish_001 [--loop-to 150] [--work DIR]
 
+Times are wall-clock and CPU (user + system) of each child; on a shared machine the CPU times
+and their ratios are the cost, the wall-clock ones also carry the others' load.
+
 RELEASE_ROOT is a release-shaped synthetic set (``v2sf-data synth --layout release --scale 1``),
 whose truth lies in ``RELEASE_ROOT/synthetic_truth/``. Run it pinned to one core. In one run,
 each measurement in its own child process (so each peak RSS is its own), ``--repeats``
@@ -54,6 +57,12 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def _cpu_seconds() -> float:
+    """User + system CPU time of this process so far (s): its cost whatever else the machine runs."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def child(kind: str, recording: Path, out: Path) -> dict:
     """One measurement in this process: ``decode``, ``track`` (both views' tracking alone), ``extract``
     or ``extract+copies``."""
@@ -65,7 +74,7 @@ def child(kind: str, recording: Path, out: Path) -> dict:
     from v2sf_data.video import FrameReader
 
     cv2.setNumThreads(1)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), _cpu_seconds()
     if kind == "decode":
         frames = sum(1 for name in (TOP_VIDEO, FRONT_VIDEO) for _ in FrameReader(recording / name, luma=True))
     elif kind == "track":
@@ -76,7 +85,8 @@ def child(kind: str, recording: Path, out: Path) -> dict:
         copies = {"top": out / "top.mp4", "front": out / "front.mp4"} if kind == "extract+copies" else None
         extraction = extract_recording(recording, copies=copies)
         frames = 2 * extraction.summary.video["frames_decoded"]
-    return {"kind": kind, "seconds": time.perf_counter() - start, "frames": frames, "peak_rss_mb": _peak_rss_mb()}
+    return {"kind": kind, "seconds": time.perf_counter() - start, "cpu_seconds": _cpu_seconds() - cpu_start,
+            "frames": frames, "peak_rss_mb": _peak_rss_mb()}
 
 
 def _run_child(kind: str, recording: Path, out: Path, source: Path | None = None) -> dict:
@@ -136,13 +146,15 @@ def _random_access(path: Path, n_reads: int, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     with open_video(path) as video:
         indices = rng.integers(0, len(video), n_reads)
-        times = []
+        times, cpu_times = [], []
         for index in indices:
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             video.frame(int(index))
             times.append(time.perf_counter() - start)
+            cpu_times.append(time.process_time() - cpu_start)
         return {"n_reads": n_reads, "median_ms": 1e3 * float(np.median(times)),
-                "p95_ms": 1e3 * float(np.percentile(times, 95)), "frames": len(video)}
+                "p95_ms": 1e3 * float(np.percentile(times, 95)), "cpu_median_ms": 1e3 * float(np.median(cpu_times)),
+                "cpu_p95_ms": 1e3 * float(np.percentile(cpu_times, 95)), "frames": len(video)}
 
 
 def _accuracy(recording: Path) -> dict:
@@ -193,24 +205,30 @@ def main(argv: list[str] | None = None) -> int:
         rows["video"] = {"seconds": info.n_frames / info.fps, "width": info.width, "height": info.height,
                          "n_keyframes": info.n_keyframes, "codec": info.codec}
         for kind in kinds[1:]:  # the median of the per-round ratios (each round's children run back to back)
-            rows[kind]["ratio_to_decode"] = float(np.median([r["decode"]["seconds"] / r[kind]["seconds"] for r in rounds]))
+            for clock in ("seconds", "cpu_seconds"):
+                rows[kind][f"ratio_to_decode{'_cpu' if clock == 'cpu_seconds' else ''}"] = float(
+                    np.median([r["decode"][clock] / r[kind][clock] for r in rounds]))
         report[label] = rows
         print(f"{label}: {info.width}x{info.height}, {rows['video']['seconds']:.0f} s, {info.n_keyframes} keyframe(s), {info.codec}")
         for kind in compared:  # median over the rounds of (compared time / this code's time)
-            rows[kind]["speedup_over_compared"] = float(np.median([r[f"{kind} (compared)"]["seconds"] / r[kind]["seconds"]
-                                                                   for r in rounds]))
+            for clock in ("seconds", "cpu_seconds"):
+                rows[kind][f"speedup_over_compared{'_cpu' if clock == 'cpu_seconds' else ''}"] = float(np.median(
+                    [r[f"{kind} (compared)"][clock] / r[kind][clock] for r in rounds]))
         for kind in kinds:
             row = rows[kind]
-            ratio = f", {row['ratio_to_decode']:.2f}x decode-only" if "ratio_to_decode" in row else ""
-            ratio += f", {row['speedup_over_compared']:.2f}x as fast as {args.compare_with}" if "speedup_over_compared" in row else ""
-            print(f"  {kind:20s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s){ratio}, "
-                  f"peak RSS {row['peak_rss_mb']:.0f} MB")
+            ratio = (f", {row['ratio_to_decode']:.2f}x decode-only (CPU time: {row['ratio_to_decode_cpu']:.2f}x)"
+                     if "ratio_to_decode" in row else "")
+            ratio += (f", {row['speedup_over_compared']:.2f}x as fast as {args.compare_with} (CPU time: "
+                      f"{row['speedup_over_compared_cpu']:.2f}x)" if "speedup_over_compared" in row else "")
+            print(f"  {kind:20s} {row['frames'] / row['seconds']:7.1f} frames/s ({row['seconds']:.1f} s, CPU "
+                  f"{row['cpu_seconds']:.1f} s){ratio}, peak RSS {row['peak_rss_mb']:.0f} MB")
         if label == "original" and not args.skip_copies:
             report["open_video"] = {"reencoded": _random_access(out / "top.mp4", args.reads),
                                     "raw": _random_access(recording / "top.mp4", 5)}
             for name, row in report["open_video"].items():
-                print(f"  open_video random frame ({name}): median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms "
-                      f"({row['n_reads']} reads of {row['frames']} frames)")
+                print(f"  open_video random frame ({name}): median {row['median_ms']:.1f} ms, p95 {row['p95_ms']:.1f} ms; CPU "
+                      f"median {row['cpu_median_ms']:.1f} ms, p95 {row['cpu_p95_ms']:.1f} ms ({row['n_reads']} reads of "
+                      f"{row['frames']} frames)")
         if label == "original" and not args.skip_accuracy:
             from v2sf_data.contracts import parse_fish_id
             from v2sf_data.synth.release import TRUTH_DIR
@@ -224,10 +242,10 @@ def main(argv: list[str] | None = None) -> int:
             args.json.write_text(json.dumps(report, indent=2))
         return 0
     original = report["original"]
-    per_fish_s = original["extract+copies"]["seconds"] * (150.0 / original["video"]["seconds"])
+    per_fish_s = original["extract+copies"]["cpu_seconds"] * (150.0 / original["video"]["seconds"])  # a core's work
     report["projection"] = {"per_fish_s_at_150s": per_fish_s, "per_core_h": per_fish_s * RELEASE_FISH / 3600,
                             **{f"on_{n}_cores_h": per_fish_s * RELEASE_FISH / 3600 / n for n in args.cores}}
-    print(f"projected: {per_fish_s:.0f} s per 150 s fish (extraction + seekable copies, one core) x {RELEASE_FISH} = "
+    print(f"projected: {per_fish_s:.0f} CPU s per 150 s fish (extraction + seekable copies, one core) x {RELEASE_FISH} = "
           f"{report['projection']['per_core_h']:.1f} core-hours; "
           + ", ".join(f"{report['projection'][f'on_{n}_cores_h']:.1f} h on {n} cores" for n in args.cores))
     if args.json:
