@@ -85,6 +85,10 @@ def child(kind: str, recording: Path, out: Path) -> dict:
         copies = {"top": out / "top.mp4", "front": out / "front.mp4"} if kind == "extract+copies" else None
         extraction = extract_recording(recording, copies=copies)
         frames = 2 * extraction.summary.video["frames_decoded"]
+        if kind == "extract":  # kept for the accuracy measures, which then need no extraction of their own
+            from v2sf_data.behavior.extract import save_extraction
+
+            save_extraction(extraction, out / "extraction")
     return {"kind": kind, "seconds": time.perf_counter() - start, "cpu_seconds": _cpu_seconds() - cpu_start,
             "frames": frames, "peak_rss_mb": _peak_rss_mb()}
 
@@ -157,11 +161,15 @@ def _random_access(path: Path, n_reads: int, seed: int = 0) -> dict:
                 "cpu_p95_ms": 1e3 * float(np.percentile(cpu_times, 95)), "frames": len(video)}
 
 
-def _accuracy(recording: Path) -> dict:
+def _accuracy(recording: Path, extracted: Path) -> dict:
+    """The accuracy measures of ``recording`` (with its truth), from the extraction saved in ``extracted``."""
     sys.path.insert(0, str(Path(__file__).parent))
     from extraction_accuracy import evaluate
 
-    return evaluate(recording)
+    from v2sf_data.behavior.extract import Extraction
+    from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary
+
+    return evaluate(recording, Extraction(Behavior.load(extracted / BEHAVIOR_FILE), Summary.load(extracted / SUMMARY_FILE)))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -180,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
                         "extraction run in the same rounds, for the speed-up of this code over it")
     parser.add_argument("--skip-copies", action="store_true", help="no extraction with seekable copies (nor random "
                         "access on them, nor the projection)")
+    parser.add_argument("--skip-tracking", action="store_true", help="no tracking-alone measurement")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
@@ -193,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         out = args.work / label.replace(" ", "-") / "copies"
         out.mkdir(parents=True, exist_ok=True)
         kinds = KINDS if label == "original" and not args.skip_copies else LONG_KINDS
+        kinds = tuple(kind for kind in kinds if kind != "track" or not args.skip_tracking)
         compared = ("track", "extract") if args.compare_with else ()
         rounds = [{**{kind: _run_child(kind, recording, out) for kind in kinds},
                    **{f"{kind} (compared)": _run_child(kind, recording, out / "compared", args.compare_with)
@@ -234,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
             from v2sf_data.synth.release import TRUTH_DIR
 
             species, _ = parse_fish_id(args.fish)
-            accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work))
+            accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work), out / "extraction")
             report["accuracy"] = accuracy
             print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
     if args.only_looped or args.skip_copies:

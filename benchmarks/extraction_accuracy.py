@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2sf_data.behavior.extract import extract_recording
+from v2sf_data.behavior.extract import Extraction, extract_recording
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, EPISODE_FRAMES, STATIONS
 from v2sf_data.files import write_text_atomic
 from v2sf_data.locomotion import dominant_frequency, swim_speed
@@ -52,10 +52,11 @@ def _truth_at(truth: Truth, t: np.ndarray, values: np.ndarray) -> np.ndarray:
     return np.column_stack([np.interp(t, truth.t_s, column) for column in flat.T]).reshape((len(t),) + values.shape[1:])
 
 
-def evaluate(directory: Path) -> dict[str, object]:
+def evaluate(directory: Path, extraction: Extraction | None = None) -> dict[str, object]:
+    """The measures of the recording ``directory`` against its truth; ``extraction``: one already made of it."""
     info = RecordingInfo.load(directory)
     truth = Truth.load(directory / info.truth)
-    extraction = extract_recording(directory)
+    extraction = extraction or extract_recording(directory)
     behavior, summary = extraction.behavior, extraction.summary
     t = behavior.t_s
     bl = truth.body_length_m
