@@ -14,10 +14,11 @@ from v2sf_data.behavior.segmentation import MEDIAN_BAND_ROWS, Background
         arrays(np.uint8, (n, *shape)), arrays(np.bool_, shape)))))
 def test_background_is_the_upper_median_of_its_frames(frames_and_mask):
     frames, mask = frames_and_mask
+    mask[0, 0] = True  # some water on the noise grid (every 7th pixel), as every view has
     background = Background.from_frames(list(frames), mask)
     upper_median = np.sort(frames, axis=0)[len(frames) // 2]
     np.testing.assert_array_equal(background.image, np.where(mask, upper_median, 0))
-    assert background.threshold > 0 or not mask[::7, ::7].any()  # the noise is measured on every 7th pixel in the water
+    assert background.threshold > 0
 
 
 @settings(max_examples=60, deadline=None)
