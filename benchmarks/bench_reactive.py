@@ -5,19 +5,23 @@
 Per fish of the dataset, under each fluid model:
 1. open-loop own gait (zero CPG action, 10 s from the fish's first Task 2 episode, the last 5 s measured):
    speed (BL/s), stride (BL per beat of the fitted tail-beat frequency) against the fish's own (median
-   speed over its clean frames), and the Strouhal number f A / U with A the simulated peak-to-peak
-   lateral excursion of the caudal-fin base about the body's own line, per beat (median);
+   speed over its clean frames), and the Strouhal number f A / U with A as the literature measures it: the
+   peak-to-peak sideways excursion of the caudal fin's trailing edge in the world, per beat (median);
 2. blow-ups in ``--random-steps`` uniform-random control steps on all hinges (a blown-up episode is reset);
 3. with ``--sweep``, speed against the wave's frequency (0.6-1.4x the fish's own) for three body forms;
-4. with ``--recordings``, the synthetic fish's own Strouhal number (the same excursion measured on the
-   truth's midlines, its frequency and speed);
-5. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
+4. with ``--recordings``, the synthetic fish's own Strouhal number (the same amplitude measured on the
+   truth's midlines and its body plan's caudal fin, over its cruising beats, with its cruising frequency and
+   speed);
+5. with ``--size-range``, the same own-gait stride and Strouhal number for the 30 body-plan fish of 1.6-31 cm
+   (each with a gait drawn from its species' ranges; see ``plan_own_gait``);
+6. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,23 +30,43 @@ import numpy as np
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake
 from loaders import list_fish
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
-from v2sf_sim.controllers import CPGController
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, STATIONS, parse_fish_id
+from v2sf_data.synth.kinematics import Behaviour, Swim, curvature, draw_individual, midline
+from v2sf_data.synth.species import BODY_PLANS
+from v2sf_data.synth.truth import Truth
+from v2sf_sim.assets.synthetic import plan_asset, size_range_set
+from v2sf_sim.calibration import calibrate, joint_decoder
+from v2sf_sim.controllers import CPGController, CurvatureDecoder, StartingShape, fit_cpg
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
+from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
 MODELS = ("reactive", "panel", "inertia_box")
 
 
-def tail_excursion_bl(midlines: np.ndarray, body_length_m: float) -> np.ndarray:
-    """(T,) signed distance of the caudal-fin base from the straight line fitted through each midline (BL)."""
-    out = np.empty(len(midlines))
-    for index, points in enumerate(midlines):
-        centre = points.mean(axis=0)
-        direction = np.linalg.svd(points - centre)[2][0]
-        out[index] = (points[-1] - centre) @ np.array([-direction[1], direction[0]])
-    return out / body_length_m
+def trailing_edge_amplitude_bl(midlines: np.ndarray, centroids: np.ndarray, fin_length_bl: float,
+                               body_length_m: float, frequency_hz: float, dt_s: float,
+                               keep: np.ndarray | None = None) -> float:
+    """Strouhal's A: the peak-to-peak sideways excursion (BL) of the caudal fin's trailing edge in the world,
+    across the line the centroid travels over each beat; the median over the beats (only beats wholly in
+    ``keep (T,)`` when given).
+
+    ``midlines (T, n, 2)`` run snout to caudal-fin base (m); the trailing edge lies ``fin_length_bl`` behind the
+    base along the last segment; ``centroids (T, 2)`` (m)."""
+    base, before = midlines[:, -1], midlines[:, -2]
+    direction = (base - before) / np.linalg.norm(base - before, axis=1, keepdims=True)
+    edge = base + fin_length_bl * body_length_m * direction
+    beat = max(int(round(1 / frequency_hz / dt_s)), 2)
+    amplitudes = []
+    for start in range(0, len(edge) - beat, beat):
+        if keep is not None and not keep[start:start + beat].all():
+            continue
+        travel = centroids[start + beat] - centroids[start]
+        travel = travel / max(np.linalg.norm(travel), 1e-12)
+        across = np.array([-travel[1], travel[0]])
+        amplitudes.append(np.ptp((edge[start:start + beat] - centroids[start]) @ across))
+    return float(np.median(amplitudes)) / body_length_m if amplitudes else float("nan")
 
 
 def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0
@@ -53,7 +77,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     if frequency_scale != 1.0:
         frequency = batch.twin.cpg.frequency_hz * frequency_scale
         batch.controller = CPGController(replace(batch.twin.cpg, frequency_hz=frequency,
-                                                 frequency_bounds_hz=(frequency, frequency)), 1)
+                                                 frequency_bounds_hz=(frequency, frequency)), 1, batch.decode)
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []
@@ -62,13 +86,82 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
         positions.append(batch.state.position[0].copy())
         midlines.append(batch.state.midline[0].copy())
     frequency, length = batch.controller.values[0, 1], batch.fish.body_length_m
+    fin_length_bl = batch.fish.fins["caudal"]["length_bl"]
     batch.close()
     positions = np.array(positions[steps // 2:])
     speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length
-    excursion = tail_excursion_bl(np.array(midlines[steps // 2:]), length)
-    beat = max(int(round(1 / frequency / CONTROL_DT_S)), 2)
-    amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
+    amplitude = trailing_edge_amplitude_bl(np.array(midlines[steps // 2:]), positions, fin_length_bl, length,
+                                           frequency, CONTROL_DT_S)
     return speed, frequency, amplitude
+
+
+def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
+                  seconds: float) -> dict:
+    """A body-plan fish of the size-range set with a gait of its own: an individual drawn from its species'
+    ranges (seeded by its index), 10 s of its cruising curvature, the CPG fitted to it exactly as the build
+    fits a dataset twin's, and that wave played open loop (started at the fish's own speed) under each model.
+    Returns the fish's own stride and Strouhal number and, per model, the twin's stride and Strouhal number."""
+    plan = BODY_PLANS[species]
+    fish = draw_individual(plan, length_m, np.random.default_rng(1000 + fish_index))
+    speed = fish.stride_bl * fish.cruise_hz * length_m
+    t = np.arange(round(seconds / CONTROL_DT_S)) * CONTROL_DT_S
+    n = len(t)
+    swim = Swim(t=t, centroid=np.column_stack([speed * t, np.zeros(n), np.zeros(n)]), heading=np.zeros(n),
+                phase=2 * np.pi * fish.cruise_hz * t, tail_beat_hz=np.full(n, fish.cruise_hz),
+                amplitude=np.full(n, fish.tail_amplitude), bias=np.zeros(n),
+                behaviour=np.full(n, int(Behaviour.CRUISE), np.int8), speed_m_s=np.full(n, speed))
+    kappa = curvature(plan, fish, swim, STATIONS)
+    fin = plan.caudal_fin.length
+    own = {"stride": fish.stride_bl, "St": fish.cruise_hz * trailing_edge_amplitude_bl(
+        midline(plan, fish, swim)[:, :, :2], swim.centroid[:, :2], fin, length_m, fish.cruise_hz, CONTROL_DT_S)
+        / (fish.stride_bl * fish.cruise_hz)}
+    params = fit_cpg(kappa, np.ones(n, bool))
+    asset = plan_asset(species, length_m, folder, caudal_fin=True)
+    model_fish = load_fish_model(asset)
+    decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
+    start = decode(kappa[:1])[0]
+    for model in models:
+        sim = FishSimulator(asset, 1, model)
+        controller = CPGController(params, 1, decode)
+        controller.reset(0, StartingShape(kappa[0], start))
+        qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
+        qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
+        qvel[0] = speed  # the snout points along +x at rest
+        sim.reset(0, qpos, qvel)
+        positions, midlines = [], []
+        for _ in range(n):
+            sim.step(controller.step(np.zeros((1, 3))))
+            state = sim.body_state()
+            positions.append(state.position[0].copy())
+            midlines.append(state.midline[0].copy())
+        sim.close()
+        positions = np.array(positions[n // 2:])
+        twin_speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length_m
+        amplitude = trailing_edge_amplitude_bl(np.array(midlines[n // 2:]), positions, fin, length_m,
+                                               params.frequency_hz, CONTROL_DT_S)
+        own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
+    return own
+
+
+def size_range(models: tuple[str, ...], seconds: float) -> None:
+    """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
+    print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
+    print("|---|---|---|---|" + "---|---|" * len(models))
+    ratios = {m: [] for m in models}
+    with tempfile.TemporaryDirectory() as folder:
+        for index, (fish_id, species, length) in enumerate(size_range_set()):
+            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds)
+            cells = []
+            for m in models:
+                stride, strouhal = own[m]
+                ratios[m].append(stride / own["stride"])
+                cells.append(f"{stride:.3f} ({stride / own['stride']:.2f}) | {strouhal:.2f}")
+            print(f"| {fish_id} | {length * 100:.1f} | {own['stride']:.2f} | {own['St']:.2f} | " + " | ".join(cells) + " |",
+                  flush=True)
+    for m in models:
+        r = np.array(ratios[m])
+        print(f"\n{m}: stride / own stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
+              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
 
 
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
@@ -100,24 +193,37 @@ def main() -> None:
     parser.add_argument("--env-steps", type=int, default=300)
     parser.add_argument("--recordings", default=None, help="the synthetic recordings (with truth.npz) of the dataset")
     parser.add_argument("--skip-simulation", action="store_true", help="only the truth's Strouhal numbers")
+    parser.add_argument("--size-range", action="store_true",
+                        help="only the own-gait table of the 30 body-plan fish of the size-range set (1.6-31 cm)")
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
     args = parser.parse_args()
     if args.recordings:
-        print("| fish | truth: tail-fin excursion (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
+        print("| fish | truth, cruising: trailing-edge amplitude (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
         for path in sorted(Path(args.recordings).glob("*/*/truth.npz")):
-            truth = np.load(path)
-            length = float(truth["body_length_m"])
-            frequency = float(np.median(truth["tail_beat_hz"]))
-            speed = float(np.median(truth["speed_m_s"])) / length
-            dt = float(truth["t_s"][1] - truth["t_s"][0])
-            excursion = tail_excursion_bl(truth["midline_m"][:, ::5, :2], length)
-            beat = max(int(round(1 / frequency / dt)), 2)
-            amplitude = float(np.median([np.ptp(excursion[i:i + beat]) for i in range(0, len(excursion) - beat, beat)]))
-            print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f} |")
+            truth = Truth.load(path)
+            cruising = truth.behaviour == Behaviour.CRUISE
+            note = ""
+            if cruising.sum() < cruising.size // 10:
+                cruising, note = np.ones_like(cruising), " (too little cruising: all beats)"
+            length = truth.body_length_m
+            frequency = float(np.median(truth.tail_beat_hz[cruising]))
+            speed = float(np.median(truth.speed_m_s[cruising])) / length
+            fin = BODY_PLANS[parse_fish_id(path.parent.name)[0]].caudal_fin.length
+            def amplitude_over(keep):
+                return trailing_edge_amplitude_bl(truth.midline_m[:, :, :2], truth.centroid_m[:, :2], fin, length,
+                                                  frequency, float(truth.t_s[1] - truth.t_s[0]), keep)
+
+            amplitude = amplitude_over(cruising)
+            if not np.isfinite(amplitude):
+                amplitude, note = amplitude_over(None), " (no whole beat cruising: all beats)"
+            print(f"| {path.parent.name} | {amplitude:.3f} | {frequency:.2f} | {speed:.2f} | {frequency * amplitude / speed:.2f}{note} |")
         print()
     if args.skip_simulation:
+        return
+    if args.size_range:
+        size_range(MODELS, args.swim_seconds)
         return
     if args.sweep is not None:
         sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds)

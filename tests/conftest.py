@@ -20,6 +20,12 @@ os.environ["HF_HUB_OFFLINE"] = "1"
 os.environ["V2SF_HOME"] = str(_SESSION_HOME / "v2sf")
 
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+# Properties, not speed: hypothesis's per-example deadline (200 ms) fails at random on a shared 2-core
+# machine (measured: a 27 ms example took 646 ms under load), so no test here has one.
+settings.register_profile("v2sf", deadline=None)
+settings.load_profile("v2sf")
 
 from v2sf_data.synth import SynthSettings, synthesize_set  # noqa: E402
 
@@ -164,6 +170,16 @@ def chat_server():
     server = ChatServer()
     yield server
     server.close()
+
+
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One local Ray instance of 2 CPUs for the whole test run (skips where Ray is not installed); the
+    workers inherit this process's environment, so they share its offline caches."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=100 * 2**20, logging_level="warning")
+    yield ray
+    ray.shutdown()
 
 
 @pytest.fixture(scope="session")

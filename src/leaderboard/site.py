@@ -13,8 +13,7 @@ from pathlib import Path
 
 from leaderboard import exports, html, markdown, plots
 from leaderboard.collect import Collection, collect, read_folder
-from leaderboard.tables import TASK_TITLES, TaskTable, station_profile, submission_tasks, task_tables
-from v2sf_data.contracts import TRAJECTORY_FOLLOWING
+from leaderboard.tables import COMPLETION, TASK_TITLES, TaskTable, station_profile, submission_tasks, task_tables
 from v2sf_data.files import write_text_atomic
 
 FORMATS: tuple[str, ...] = ("html", "md", "csv", "json")
@@ -32,7 +31,7 @@ def _figures(collection: Collection, tables: Iterable[TaskTable]) -> tuple[dict[
         if not table.rows:
             continue
         shown = []
-        if table.task == TRAJECTORY_FOLLOWING:
+        if COMPLETION in table.columns:  # a task scored on success gets its fidelity-vs-success figure
             path = f"{html.PLOTS_DIR}/{table.task}-fidelity-vs-success.svg"
             files[path] = plots.fidelity_vs_success_svg(table)
             shown.append((path, "Completion rate against W1(κ) and against the frequency error, per submission (95% intervals); "
@@ -77,11 +76,21 @@ def render(collection: Collection, formats: Iterable[str] = FORMATS) -> dict[str
 
 
 def build(results_dir: str | os.PathLike, out_dir: str | os.PathLike, formats: Iterable[str] = FORMATS,
-          physics: str | None = None) -> tuple[Collection, list[Path]]:
+          physics: str | None = None, *, dataset: str | None = None, verify: str | os.PathLike | None = None,
+          source: str | os.PathLike | None = None, verify_fish: int = 1,
+          verify_seed: int | None = None) -> tuple[Collection, list[Path]]:
     """Read ``results_dir``, write the leaderboard into ``out_dir``; return what was
     collected and the written paths (sorted). ``physics``: the hydrodynamics to rank (``name version``;
-    default: that of most results)."""
-    collection = collect(read_folder(results_dir), physics)
+    default: that of most results); ``dataset``: the dataset sha256 to rank (default: the majority's).
+    ``verify``: a folder of policy files; every episode of ``verify_fish`` random fish per task of each result is
+    re-run on ``source`` (:mod:`leaderboard.verification`)."""
+    files = read_folder(results_dir)
+    verdicts = {}
+    if verify is not None:
+        from leaderboard.verification import verify_files
+
+        verdicts = verify_files(files, verify, source, verify_fish, verify_seed)
+    collection = collect(files, physics, verdicts, dataset)
     files = render(collection, formats)
     out = Path(out_dir)
     written = []

@@ -17,7 +17,6 @@ import os
 import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from pathlib import Path
 
 import numpy as np
@@ -29,17 +28,14 @@ from v2sf_data.blm import BLM, BLM_FILE, PAPER_BLM, BLMPreset, fit_extracted, lo
 from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
+from v2sf_data.executors import Executor
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
-from v2sf_data.schema import (ASSET_DIR, ASSETS_CONFIG, BUILD_DIR, CARD_FILE, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG,
+from v2sf_data.schema import (ASSET_DIR, BUILD_DIR, CARD_FILE, DATA_DIR, FISH, FRAMES, VIDEO_DIR, WINDOWS_CONFIG, Config,
                               dataset_configs, video_path)
+from v2sf_data.stages import BuildStage, StageError, registered_stages, stage_columns
 from v2sf_data.video import VideoError, is_seekable, reencode_video, video_info
-
-STAGE_GROUP = "video2swimfish.build_stages"
-"""Entry points of stages other packages add to the build, each filling the config of its name:
-``stage(extraction_dir, dataset_root, species, fish_id) -> row`` (``assets``: v2sf_sim)."""
-
 
 class BuildError(ValueError):
     """A build that cannot go on; the message names the recordings or files at fault."""
@@ -91,21 +87,44 @@ def _check_out(out: Path) -> None:
 
 def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLike, workers: int | None = None,
                   preset: BuildPreset = DEFAULT_BUILD, license: str | None = None, progress: bool = True,
-                  keep_going: bool = False, problems: Sequence[str] = ()) -> BuildReport:
-    """Build (or finish building) the dataset folder ``out`` from recording folders.
+                  keep_going: bool = False, problems: Sequence[str] = (),
+                  stages: Sequence[BuildStage] | None = None, executor: Executor | None = None) -> BuildReport:
+    """Build (or finish building) the dataset folder ``out`` from recording folders; the extraction runs
+    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`).
+
+    ``stages``: the per-fish stages of other packages, each filling its config (default: every registered
+    one, :func:`~v2sf_data.stages.registered_stages`, which fails when the ``assets`` stage is not installed;
+    ``()`` builds the dataset without them).
 
     ``license`` is written into the card (default: ``cc-by-4.0`` for synthetic recordings,
     ``unknown`` otherwise). Raises :class:`BuildError` naming every recording that could
     not be extracted, after extracting all the others (their outputs are kept); with
     ``keep_going`` the dataset is built from the others instead and the failures join
-    ``problems`` (inputs already left out) in the report and the card.
+    ``problems`` (inputs already left out) in the report and the card. A ``recording.json`` that cannot be read
+    is such a failure too, found before any extraction (every one of them listed).
     """
     recordings = list(dict.fromkeys(Path(recording) for recording in recordings))
     if not recordings:
         raise BuildError("no recordings to build from")
     out = Path(out)
     _check_out(out)
-    infos = {recording: RecordingInfo.load(recording) for recording in recordings}
+    try:
+        stages = registered_stages() if stages is None else tuple(stages)
+    except StageError as exc:
+        raise BuildError(str(exc)) from None
+    infos, unreadable = {}, []
+    for recording in recordings:
+        try:
+            infos[recording] = RecordingInfo.load(recording)
+        except (ValueError, TypeError, AttributeError, OSError, RecursionError) as exc:  # every one of them listed
+            unreadable.append(f"{recording}: {exc}" if str(recording) not in str(exc) else str(exc))
+    if unreadable and not keep_going:
+        raise BuildError(f"{len(unreadable)} of {len(recordings)} recordings cannot be read (fix or remove them and "
+                         "run the build again):\n  " + "\n  ".join(unreadable))
+    problems = [*problems, *(f"{line}; left out" for line in unreadable)]
+    recordings = list(infos)
+    if not recordings:
+        raise BuildError("no recording could be read:\n  " + "\n  ".join(problems))
     ids = [info.fish_id for info in infos.values()]
     twice = sorted({fish_id for fish_id in ids if ids.count(fish_id) > 1})
     if twice:
@@ -117,7 +136,8 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     folders = {recording: work / info.fish_id for recording, info in infos.items()}
     todo = {recording: folder for recording, folder in folders.items() if not is_extracted(folder)}
     copies = {recording: _seekable_targets(recording, infos[recording], out, preset) for recording in todo}
-    failures = extract_recordings(todo, workers, progress, copies=copies, copy_scale=preset.video_scale)
+    failures = extract_recordings(todo, workers, progress, copies=copies, copy_scale=preset.video_scale,
+                                  executor=executor)
     if failures and not keep_going:
         raise BuildError(f"{len(failures)} of {len(todo)} recordings could not be extracted (the others are kept; "
                          "fix or remove these and run the build again):\n  " + "\n  ".join(failures))
@@ -142,13 +162,19 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                       {task: sum(w.task == task for w in f.windows) for task in TASKS}) for f in fish],
         preset.episodes)
 
-    stages = {entry.name: entry.load() for entry in entry_points(group=STAGE_GROUP)}
-    configs = dataset_configs(preset.blm.n_modes, with_assets=ASSETS_CONFIG in stages)
+    configs: dict[str, Config] = {**dataset_configs(preset.blm.n_modes), **{stage.config.name: stage.config for stage in stages}}
     tables = {FISH: _fish_columns(fish, chosen), FRAMES: _frame_columns(fish), WINDOWS_CONFIG: _window_columns(fish)}
-    if ASSETS_CONFIG in stages:
-        rows = [stages[ASSETS_CONFIG](folders[f.recording], out, f.info.species, f.info.fish_id)
-                for f in tqdm(fish, desc="assets", unit="fish", disable=not progress)]
-        tables[ASSETS_CONFIG] = {column.name: [row[column.name] for row in rows] for column in configs[ASSETS_CONFIG].columns}
+    for stage in stages:
+        rows = [stage.row(folders[f.recording], out, f.info.species, f.info.fish_id)
+                for f in tqdm(fish, desc=stage.config.name, unit="fish", disable=not progress)]
+        try:
+            tables[stage.config.name] = stage_columns(stage, rows, [f.info.fish_id for f in fish])
+        except StageError as exc:
+            raise BuildError(str(exc)) from None
+    written = {configs[name].path for name in tables}
+    for table in (out / DATA_DIR).glob("*.parquet"):  # an earlier build's table (of a stage left out this time)
+        if table.relative_to(out).as_posix() not in written:
+            table.unlink()
     for name, columns in tables.items():
         (out / configs[name].path).parent.mkdir(parents=True, exist_ok=True)
         write_parquet_atomic(out / configs[name].path, configs[name].to_arrow(columns))
@@ -314,7 +340,7 @@ STAGING_DIR = "recordings"
 
 def build_release(root: str | os.PathLike, out: str | os.PathLike, species: Sequence[str] | None = None,
                   fish: Sequence[str] | None = None, workers: int | None = None, preset: BuildPreset = DEFAULT_BUILD,
-                  license: str | None = None, progress: bool = True) -> BuildReport:
+                  license: str | None = None, progress: bool = True, executor: Executor | None = None) -> BuildReport:
     """Build the dataset ``out`` straight from a release root (``data/raw_videos/<species>/top<NNN>.mp4``,
     ``front<NNN>.mp4``; only ``species`` / ``fish`` ids when given). Every bad input (unpaired
     view, unknown species folder, foreign file name, unreadable or undecodable video, failed
@@ -330,4 +356,4 @@ def build_release(root: str | os.PathLike, out: str | os.PathLike, species: Sequ
     if not folders:
         raise BuildError(f"{root}: no fish could be read:\n  " + "\n  ".join(problems))
     return build_dataset(folders, out, workers, preset, license or RELEASE_LICENSE, progress,
-                         keep_going=True, problems=problems)
+                         keep_going=True, problems=problems, executor=executor)

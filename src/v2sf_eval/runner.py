@@ -5,7 +5,8 @@ that task (two per species for Task 1, one for Task 2; narrowed by ``fish``), ev
 of the fish's fixed episodes (the dataset's seeded ``windows``; the first ``episodes`` of
 them when given) is run with the policy's deterministic actions. A fish's episodes run
 as one batch of environments (:class:`~v2sf_sim.envs.batch.FishBatch`); fish run in
-parallel in a process pool (``workers``) that shares nothing but files.
+parallel on an executor (:mod:`v2sf_data.executors`: a process pool of ``workers``, or Ray) that shares
+nothing but files.
 
 Scoring: the fidelity metrics compare the first 5 s of the roll-out (150 control steps,
 the reset state included) with the fish's own 5 s window on the same 30 Hz time base;
@@ -20,14 +21,13 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import socket
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from importlib.metadata import version
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +37,11 @@ import torch
 from tqdm import tqdm
 
 from loaders import dataset_root, list_fish
-from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS
 from v2sf_data.embedded import v2sf_home
+from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
+from v2sf_data.planar import unwrap_finite
 from v2sf_eval import statistics
 from v2sf_eval.metrics import PathProgress, Trajectory, episode_metrics
 from v2sf_eval.policy import Policy, PolicyError, load
@@ -48,6 +51,7 @@ from v2sf_eval.results.store import result_path, write_result
 from v2sf_eval.rollout import Rollout
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.tasks import task_type
 from v2sf_sim.twin import FishTwin, load_twin
 
 ROLLOUTS_DIR = "rollouts"
@@ -89,11 +93,23 @@ def _series(records: list[dict[str, Any]], key: str) -> np.ndarray:
 
 
 def run_fish(policy_path: str, policy_sha256: str, trust_code: bool, task: str, fish_id: str, episodes: Sequence[int],
-             source: str, hydrodynamics: str, seed: int, rollout_dir: str | None) -> list[dict[str, Any]]:
+             source: str, hydrodynamics: str, seed: int, rollout_dir: str | None,
+             sandbox: bool = True) -> list[dict[str, Any]]:
     """Every requested episode of one fish and task, as result records (roll-outs saved to ``rollout_dir``);
-    the policy file must still have the sha256 the parent took."""
+    the policy file must still have the sha256 the parent took. A program policy's worker is stopped on every
+    exit path."""
     torch.manual_seed(seed)
-    policy = load(policy_path, trust_code, expected_sha256=policy_sha256)
+    policy = load(policy_path, trust_code, sandbox=sandbox, expected_sha256=policy_sha256)
+    try:
+        return _run_fish(policy, task, fish_id, episodes, source, hydrodynamics, rollout_dir)
+    finally:
+        for actor in policy.actors.values():
+            if hasattr(actor, "close"):
+                actor.close()
+
+
+def _run_fish(policy: Policy, task: str, fish_id: str, episodes: Sequence[int], source: str, hydrodynamics: str,
+              rollout_dir: str | None) -> list[dict[str, Any]]:
     twin = load_twin(fish_id, source)
     if twin.asset_dir is None:
         return [_record(task, fish_id, twin.record.species, episode, STATUS_FAILED,
@@ -146,8 +162,6 @@ def run_fish(policy_path: str, policy_sha256: str, trust_code: bool, task: str, 
             rollout = _rollout(task, twin, episode, start, status[index], reasons[index], traces[index], batch, index)
             rollout.save(Path(rollout_dir) / rollout.file_name)
     batch.close()
-    if hasattr(actor, "close"):
-        actor.close()
     return records
 
 
@@ -164,17 +178,17 @@ def _spec_mismatch(expected: Mapping[str, Any], actual: Mapping[str, Any]) -> st
 
 
 def _snapshot(batch: FishBatch, index: int) -> dict[str, Any]:
-    state, data = batch.state, batch.sim.data[index]
-    bones = batch.fish.bone_body_ids
+    state = batch.state
+    bone_position, bone_quaternion = batch.fish.bone_poses(batch.sim.data[index])
     return {"xy": state.position[index].copy(), "heading": float(state.heading[index]),
             "curvature": state.curvature[index].copy(), "phase": float(batch.phase[index]),
             "end_distance": float(np.linalg.norm(batch.reference[index, -1] - state.position[index])),
-            "bone_position": data.xpos[bones].copy(), "bone_quaternion": data.xquat[bones].copy()}
+            "bone_position": bone_position, "bone_quaternion": bone_quaternion}
 
 
 def _real_window(twin: FishTwin, start: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     end = min(start + EPISODE_FRAMES, len(twin.xy_m))
-    return twin.xy_m[start:end], np.unwrap(twin.heading_rad[start:end]), twin.curvature[start:end]
+    return twin.xy_m[start:end], unwrap_finite(twin.heading_rad[start:end]), twin.curvature[start:end]
 
 
 def _score(task: str, twin: FishTwin, start: int, trace: list[dict[str, Any]], batch: FishBatch, index: int) -> dict[str, float]:
@@ -186,10 +200,10 @@ def _score(task: str, twin: FishTwin, start: int, trace: list[dict[str, Any]], b
                               for column in curvature.T]) if clean.any() else curvature
     real = Trajectory(xy, heading, filled, CONTROL_DT_S)
     window = trace[:EPISODE_FRAMES]
-    sim = Trajectory(_series(window, "xy"), np.unwrap(_series(window, "heading")), _series(window, "curvature"),
+    sim = Trajectory(_series(window, "xy"), unwrap_finite(_series(window, "heading")), _series(window, "curvature"),
                      CONTROL_DT_S)
     progress = None
-    if task == TRAJECTORY_FOLLOWING:
+    if batch.task.scores_completion:
         progress = PathProgress(_series(trace, "phase") / length, _series(trace, "end_distance") / length,
                                 float(batch.reference_arc[index, -1] / length))
     return episode_metrics(sim, real, length, progress=progress)
@@ -219,8 +233,10 @@ def _rollout(task: str, twin: FishTwin, episode: int, start: int, status: str, r
 
 def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = EvaluationRequest(),
              source: str | os.PathLike | None = None, results_dir: str | os.PathLike | None = None,
-             workers: int = 1, trust_code: bool = False, progress: bool = True) -> tuple[dict[str, Any], Path]:
+             workers: int = 1, trust_code: bool = False, progress: bool = True,
+             executor: Executor | None = None, sandbox: bool = True) -> tuple[dict[str, Any], Path]:
     """Evaluate a policy file; returns the result and the path it was written to (never overwriting another).
+    Fish run ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`).
 
     Everything is staged in a hidden folder inside the results folder (one file system, so the moves are
     renames): a v1 file's conversion and the roll-outs. The roll-outs are moved into place first and the
@@ -229,21 +245,54 @@ def evaluate(policy_path: str | os.PathLike, request: EvaluationRequest = Evalua
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {sorted(HYDRODYNAMICS)}")
     store = Path(results_dir or default_results_dir())
+    if store.exists() and not store.is_dir():
+        raise ValueError(f"{store}: is a file, not a results folder; pass --results with a folder")
     try:
         store.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=store))
+        remove_dead_staging(store)
+        staging = Path(tempfile.mkdtemp(prefix=_staging_prefix(os.getpid()), dir=store))
     except OSError as exc:
         raise ValueError(f"cannot write to the results folder {store}: {exc.strerror or exc}; "
                          "pass --results with a writable folder") from None
     try:
-        return _evaluate(policy_path, request, source, store, staging, workers, trust_code, progress)
+        return _evaluate(policy_path, request, source, store, staging, executor or LocalExecutor(workers), trust_code,
+                         progress, sandbox)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def _staging_prefix(pid: int | None = None) -> str:
+    """``.staging-<host>-<pid>-``: whose run a staging folder is (``.staging-<host>-`` without ``pid``)."""
+    return f"{STAGING_PREFIX}{socket.gethostname()}-" + ("" if pid is None else f"{pid}-")
+
+
+def remove_dead_staging(store: Path) -> list[Path]:
+    """Remove the staging folders in ``store`` left by runs on this machine whose process is gone (killed with
+    SIGKILL, which no cleanup survives); return them. Folders of live processes or other machines are kept."""
+    removed = []
+    here = _staging_prefix()
+    for folder in store.glob(f"{here}*"):
+        pid = folder.name[len(here):].split("-", 1)[0]
+        if folder.is_dir() and pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
 def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source: str | os.PathLike | None,
-              store: Path, staging: Path, workers: int, trust_code: bool, progress: bool) -> tuple[dict[str, Any], Path]:
-    policy: Policy = load(policy_path, trust_code, convert_to=staging / "policy.safetensors")
+              store: Path, staging: Path, executor: Executor, trust_code: bool, progress: bool,
+              sandbox: bool) -> tuple[dict[str, Any], Path]:
+    policy: Policy = load(policy_path, trust_code, sandbox=sandbox, convert_to=staging / "policy.safetensors")
     worker_file = str(policy.worker_file or policy_path)
     worker_sha = policy.worker_sha256 or policy.sha256
     root = dataset_root(source)
@@ -274,17 +323,10 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
     total = sum(len(episodes) for *_, episodes in jobs)
     bar = tqdm(total=total, desc="evaluating", unit="episode", disable=not progress)
     arguments = [(worker_file, worker_sha, trust_code, task, fish_id, episodes, str(root), request.hydrodynamics,
-                  request.seed, str(staged_rollouts)) for task, fish_id, episodes in jobs]
-    if workers <= 1:
-        for argument in arguments:
-            records += run_fish(*argument)
-            bar.update(len(argument[5]))
-    else:
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(run_fish, *argument): argument for argument in arguments}
-            for future in as_completed(futures):
-                records += future.result()
-                bar.update(len(futures[future][5]))
+                  request.seed, str(staged_rollouts), sandbox) for task, fish_id, episodes in jobs]
+    for outcome in executor.map(run_fish, arguments, shared=[staged_rollouts]):
+        records += outcome.result()
+        bar.update(len(arguments[outcome.index][5]))
     bar.close()
     records.sort(key=lambda record: (record["task"], record["fish_id"], record["episode"]))
     revision, dataset_sha = dataset_identity(root)
@@ -314,7 +356,7 @@ def _evaluate(policy_path: str | os.PathLike, request: EvaluationRequest, source
 
 
 def _episodes(root: Path, task: str, fish_id: str, limit: int | None) -> list[int]:
-    count = len(load_twin(fish_id, root).episode_starts[task])
+    count = len(load_twin(fish_id, root).episode_starts[task_type(task).episodes_of])
     return list(range(count if limit is None else min(limit, count)))
 
 

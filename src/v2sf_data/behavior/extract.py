@@ -11,10 +11,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +31,11 @@ from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summ
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
 from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECIES
+from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
 from v2sf_data.midline import curvature_at_stations, midline_heading
+from v2sf_data.planar import unwrap_finite
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
 from v2sf_data.video import seekable_writer, video_info
@@ -318,21 +319,13 @@ def to_control_rate(t_s: np.ndarray, centroid_m: np.ndarray, heading_rad: np.nda
         mixed = np.where(gap & on_right.reshape(shape), values[right], mixed)
         return np.where(dropped.reshape(shape), np.nan, mixed)
 
-    unwrapped = _unwrap_with_gaps(heading_rad)
+    unwrapped = unwrap_finite(heading_rad)
     heading = np.angle(np.exp(1j * interpolate(unwrapped)))
     q_left, q_right = quality[left], quality[right]
     quality_30 = np.where(on_right, q_right, np.where(on_left | (q_left != Quality.OK), q_left, q_right)).astype(np.int8)
     quality_30[dropped] = Quality.NO_BLOB
     xy, velocity = _smooth_path(interpolate(centroid_m), max(3, int(round(path_window_s * CONTROL_RATE_HZ)) | 1))
     return Behavior(grid - t_s[0], xy, heading, np.linalg.norm(velocity, axis=1), interpolate(kappa_bl), quality_30)
-
-
-def _unwrap_with_gaps(angle: np.ndarray) -> np.ndarray:
-    """``np.unwrap`` over the finite samples, NaN kept in place."""
-    angle = np.asarray(angle, float).copy()
-    finite = np.isfinite(angle)
-    angle[finite] = np.unwrap(angle[finite])
-    return angle
 
 
 def _smooth_path(xy: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
@@ -383,24 +376,23 @@ def _extract_into(recording: Path, out_dir: Path, copies: Mapping[str, Path] | N
 
 def extract_recordings(todo: dict[Path, Path], workers: int | None = None, progress: bool = True,
                        on_done: Callable[[Summary], None] | None = None,
-                       copies: Mapping[Path, Mapping[str, Path]] | None = None, copy_scale: float = 1.0) -> list[str]:
+                       copies: Mapping[Path, Mapping[str, Path]] | None = None, copy_scale: float = 1.0,
+                       executor: Executor | None = None) -> list[str]:
     """Extract each recording ``todo[recording] -> out_dir``, ``workers`` processes at a time
-    (default: all cores). One broken recording does not stop the others: returns one
+    (default: all cores) or on ``executor``. One broken recording does not stop the others: returns one
     ``"<recording>: <reason>"`` per failure. ``on_done`` sees each finished fish's summary.
     ``copies[recording]`` asks for seekable copies of its views (see :func:`extract_recording`)."""
     copies = copies or {}
     failures = []
-    workers = min(workers or os.cpu_count() or 1, max(len(todo), 1))
-    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar, \
-            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_extract_into, recording, out_dir, copies.get(recording), copy_scale): recording for recording, out_dir in todo.items()}
-        for future in as_completed(futures):
-            try:
-                summary = future.result()
-            except Exception as exc:  # one broken recording must not stop the others  # noqa: BLE001
-                failures.append(f"{futures[future]}: {exc}")
-            else:
-                if on_done is not None:
-                    on_done(summary)
+    executor = executor or LocalExecutor(workers)
+    recordings = list(todo)
+    arguments = [(recording, todo[recording], copies.get(recording), copy_scale) for recording in recordings]
+    shared = sorted({Path(out_dir).parent for out_dir in todo.values()})
+    with tqdm(total=len(todo), unit="fish", desc="extract", disable=not progress) as bar:
+        for outcome in executor.map(_extract_into, arguments, shared=shared):
+            if outcome.error is not None:  # one broken recording must not stop the others
+                failures.append(f"{recordings[outcome.index]}: {outcome.error}")
+            elif on_done is not None:
+                on_done(outcome.value)
             bar.update()
     return sorted(failures)
