@@ -140,6 +140,10 @@ def _open(path: str | os.PathLike) -> av.container.InputContainer:
     if not container.streams.video:
         container.close()
         raise VideoError(f"{path}: the file holds no video stream")
+    if container.streams.video[0].codec_context is None:
+        container.close()
+        raise VideoError(f"{path}: cannot decode it (no decoder for its video codec in this PyAV's FFmpeg "
+                         f"{av.ffmpeg_version_info}); re-encode it to H.264 or install a PyAV whose FFmpeg decodes it")
     return container
 
 
@@ -183,6 +187,11 @@ def _luma(frame: av.VideoFrame) -> np.ndarray:
         return frame.to_ndarray(format="gray")
     plane = frame.planes[0]
     return np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)[:, : plane.width]
+
+
+def rgb_and_luma(frame: av.VideoFrame) -> tuple[np.ndarray, np.ndarray]:
+    """A decoded frame as RGB ``(H, W, 3) uint8`` and grey levels ``(H, W) uint8`` (copies)."""
+    return frame.to_ndarray(format="rgb24"), _luma(frame).copy()
 
 
 class FrameReader:
@@ -353,19 +362,19 @@ class VideoFile:
         return int(self._keyframes[max(np.searchsorted(self._keyframes, index, side="right") - 1, 0)])
 
     def frame(self, index: int) -> np.ndarray:
-        """Frame ``index`` (0-based; negative counts from the end)."""
+        """Frame ``index``, 0-based (0 to ``len(self) - 1``; a negative or larger index is an :class:`IndexError`)."""
         decoded = self._decoded(index)
         return _luma(decoded).copy() if self.luma else decoded.to_ndarray(format="rgb24")
 
     def colour_and_luma(self, index: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame ``index`` as RGB ``(H, W, 3) uint8`` and grey levels ``(H, W) uint8`` from one decode."""
-        decoded = self._decoded(index)
-        return decoded.to_ndarray(format="rgb24"), _luma(decoded).copy()
+        return rgb_and_luma(self._decoded(index))
 
     def _decoded(self, index: int) -> av.VideoFrame:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"{self.path}: frame {index} out of range, the video has {len(self)} frames")
-        index %= len(self)
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < len(self):
+            raise IndexError(f"{self.path}: frame {index!r} out of range; valid frames are 0 to {len(self) - 1} "
+                             f"(the video has {len(self)}; count from the end with len(video) - k)")
+        index = int(index)
         # Decoding on from the last frame read beats a seek unless a keyframe lies beyond the next frame.
         if not (self._last is not None and self._last < index and self._keyframe_before(index) <= self._last + 1):
             self._container.seek(int(self._pts[self._keyframe_before(index)]), stream=self._stream, backward=True)

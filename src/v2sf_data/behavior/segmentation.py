@@ -8,6 +8,7 @@ third resolution to a 31 cm catfish at full resolution. Frames are grey levels
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -56,7 +57,10 @@ def view_mask(camera: Camera, tank: Tank) -> np.ndarray:
     in_plane = np.flatnonzero(np.abs(np.asarray(camera.rotation)[:2]).sum(axis=0) > 0.5)
     inside = np.ones((camera.height, camera.width), bool)
     for axis in in_plane:
-        coordinate = origin[axis] + u * (right[axis] - origin[axis]) + v * (down[axis] - origin[axis])
+        coordinate = origin[axis]
+        for pixels, direction in ((u, right), (v, down)):  # an image axis along which it does not change is left out
+            if direction[axis] != origin[axis]:
+                coordinate = coordinate + pixels * (direction[axis] - origin[axis])
         inside &= (coordinate > 0) & (coordinate < extent[axis])
     return inside
 
@@ -90,14 +94,38 @@ class Background:
         return cls(image, mask, preset.noise_threshold * sigma)
 
 
+MEDIAN_BAND_ROWS = 32
+"""The median runs on bands of this many rows: a band of every frame stays in the CPU cache through
+the whole network (a full 2736 x 1824 frame per step does not; measured 5x slower)."""
+
+
+@functools.lru_cache(maxsize=None)
+def _median_network(n: int) -> tuple[tuple[int, int, bool, bool], ...]:
+    """The comparators ``(i, j, keep_min, keep_max)`` of the odd-even transposition sort of ``n``
+    values that the middle one (index ``n // 2``) depends on; the others are dropped (30 of 36
+    for 9 values, and of those only the minimum or the maximum where the other is never read)."""
+    comparators = [(i, i + 1) for round_ in range(n) for i in range(round_ % 2, n - 1, 2)]
+    needed, kept = {n // 2}, []
+    for i, j in reversed(comparators):
+        keep_min, keep_max = i in needed, j in needed
+        if keep_min or keep_max:
+            kept.append((i, j, keep_min, keep_max))
+            needed |= {i, j}
+    return tuple(reversed(kept))
+
+
 def _median(frames: list[np.ndarray]) -> np.ndarray:
-    """Per-pixel (upper) median of uint8 frames by an odd-even transposition sorting network of
-    element-wise min/max: a few times faster than a partition along a stacked axis."""
-    ordered = list(frames)
-    for round_ in range(len(ordered)):
-        for i in range(round_ % 2, len(ordered) - 1, 2):
-            ordered[i], ordered[i + 1] = cv2.min(ordered[i], ordered[i + 1]), cv2.max(ordered[i], ordered[i + 1])
-    return ordered[len(ordered) // 2]
+    """Per-pixel (upper) median of uint8 frames by a sorting network of element-wise min/max (a few
+    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`)."""
+    median, network = np.empty_like(frames[0]), _median_network(len(frames))
+    for start in range(0, median.shape[0], MEDIAN_BAND_ROWS):
+        band = [frame[start : start + MEDIAN_BAND_ROWS] for frame in frames]
+        for i, j, keep_min, keep_max in network:
+            low = cv2.min(band[i], band[j]) if keep_min else band[i]
+            band[j] = cv2.max(band[i], band[j]) if keep_max else band[j]
+            band[i] = low
+        median[start : start + MEDIAN_BAND_ROWS] = band[len(frames) // 2]
+    return median
 
 
 @dataclass(frozen=True)
@@ -141,6 +169,12 @@ def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, in
                 or (u1 < shape[1] and right >= u1 - 1) or (v1 < shape[0] and bottom >= v1 - 1))
 
 
+def _above(image: np.ndarray, threshold: float) -> np.ndarray:
+    """``(image > threshold)`` as uint8 0/1 of a uint8 image, in one pass (OpenCV floors the threshold
+    of an 8-bit image, which for integer grey levels is the same test)."""
+    return cv2.threshold(image, threshold, 1, cv2.THRESH_BINARY)[1]
+
+
 def _coarse_step(body_length_px: float | None, shape: tuple[int, int], preset: SegmentationPreset) -> int:
     """Pixel step of the candidate search: about ``coarse_px_per_bl`` samples per body length."""
     if body_length_px:
@@ -156,7 +190,7 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     step = _coarse_step(body_length_px, frame.shape, preset)
     coarse = cv2.subtract(np.ascontiguousarray(background.image[v0:v1:step, u0:u1:step]),
                           np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
-    candidates = (coarse > background.threshold).astype(np.uint8)
+    candidates = _above(coarse, background.threshold)
     _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
     labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * step**2 >= preset.min_area_px) + 1
     if not labels_big.size:
@@ -175,7 +209,7 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     inside = coarse[y : y + h, x : x + w][labels[y : y + h, x : x + w] == chosen]
     contrast = float(np.partition(inside, int(0.9 * (len(inside) - 1)))[int(0.9 * (len(inside) - 1))])  # P90
     box = cv2.subtract(background.image[y0:y1, x0:x1], frame[y0:y1, x0:x1])
-    body = (box > max(background.threshold, preset.body_fraction * contrast)).astype(np.uint8)
+    body = _above(box, max(background.threshold, preset.body_fraction * contrast))
     contours, _ = cv2.findContours(body, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
