@@ -45,35 +45,37 @@ def test_panels_keep_the_skins_area_and_belong_to_bones(trout):
     assert len(panels.bone) <= fish.n_bones * PAPER_PANELS.sectors * PAPER_PANELS.slices_per_bone * PAPER_PANELS.lean_bins
 
 
-@settings(max_examples=15, deadline=None)
-@given(st.tuples(*[st.floats(-0.3, 0.3)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3))
+def _triangle_drag(asset, velocity, crossflow=False):
+    """The paper's drag summed over the skin's triangles (C_n = 1, C_t = 0.01); ``crossflow``: the normal term from
+    the normal's part across the body axis (the bones lie along the canonical x axis at rest)."""
+    mesh = trimesh.load_mesh(load_fish_model(asset).mesh_path)
+    normals, areas = mesh.face_normals, mesh.area_faces
+    pressing = normals * [0.0, 1.0, 1.0] if crossflow else normals
+    v_n = pressing @ velocity
+    v_t = velocity[None, :] - (normals @ velocity)[:, None] * normals
+    return -0.5 * 1000 * (areas[:, None] * (np.abs(v_n)[:, None] * v_n[:, None] * pressing
+                                            + 0.01 * np.linalg.norm(v_t, axis=1)[:, None] * v_t)).sum(axis=0)
+
+
+VELOCITIES = st.tuples(*[st.floats(-0.3, 0.3)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3)
+
+
+@settings(max_examples=15)
+@given(VELOCITIES)
 def test_translation_drag_matches_the_triangles_and_opposes_motion(trout, velocity):
     velocity = np.array(velocity)
-    fish = load_fish_model(trout)
-    mesh = trimesh.load_mesh(fish.mesh_path)
-    normals, areas = mesh.face_normals, mesh.area_faces
-    v_n = normals @ velocity
-    v_t = velocity[None, :] - v_n[:, None] * normals
-    direct = -0.5 * 1000 * (areas[:, None] * (1.0 * np.abs(v_n)[:, None] * v_n[:, None] * normals
-                                              + 0.01 * np.linalg.norm(v_t, axis=1)[:, None] * v_t)).sum(axis=0)
+    direct = _triangle_drag(trout, velocity)
     force = _drag_on(trout, velocity)
     assert force @ velocity < 0
     # merged panels: the normal term is quadratic in v.n, so merging triangles within 30 degrees around the axis and 15 degrees along it costs a few per cent
     np.testing.assert_allclose(force, direct, rtol=0.06, atol=0.03 * np.linalg.norm(direct))
 
 
-@settings(max_examples=15, deadline=None)
-@given(st.tuples(*[st.floats(-0.3, 0.3)] * 3).filter(lambda v: np.linalg.norm(v) > 1e-3))
+@settings(max_examples=15)
+@given(VELOCITIES)
 def test_crossflow_drag_takes_the_normal_term_from_the_flow_across_the_body_only(trout, velocity):
     velocity = np.array(velocity)
-    fish = load_fish_model(trout)
-    mesh = trimesh.load_mesh(fish.mesh_path)
-    normals, areas = mesh.face_normals, mesh.area_faces
-    across = normals * [0.0, 1.0, 1.0]  # the bones lie along the canonical x axis at rest
-    v_c = across @ velocity
-    v_t = velocity[None, :] - (normals @ velocity)[:, None] * normals
-    direct = -0.5 * 1000 * (areas[:, None] * (np.abs(v_c)[:, None] * v_c[:, None] * across
-                                              + 0.01 * np.linalg.norm(v_t, axis=1)[:, None] * v_t)).sum(axis=0)
+    direct = _triangle_drag(trout, velocity, crossflow=True)
     crossflow = replace(PAPER_PANELS, crossflow=True)
     force = _drag_on(trout, velocity, crossflow)
     assert force @ velocity < 0
