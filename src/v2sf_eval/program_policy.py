@@ -13,6 +13,7 @@ lists the zip's entries).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import selectors
@@ -31,9 +32,10 @@ from typing import Any
 import numpy as np
 
 from v2sf_data.contracts import TASKS
+from v2sf_data.executors.local import die_with_parent
 from v2sf_eval import program_worker
 from v2sf_eval.policy import ANY_FISH, Policy, PolicyError, PolicyMetadata, check_header
-from v2sf_eval.sandbox import die_with_parent, sandbox_problem, sandboxed_command
+from v2sf_eval.sandbox import sandbox_problem, sandboxed_command
 
 SIDECAR_SUFFIX = ".json"
 MAX_SIDECAR_BYTES = 65536
@@ -160,7 +162,7 @@ class ProgramActor:
         self._stderr = tempfile.TemporaryFile()
         self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self._stderr,
                                          start_new_session=True, cwd=tempfile.gettempdir(),
-                                         preexec_fn=None if self.sandboxed else die_with_parent)
+                                         preexec_fn=None if self.sandboxed else functools.partial(die_with_parent, os.getpid()))
         weakref.finalize(self, _release, self._process, self._stderr)
         os.set_blocking(self._process.stdout.fileno(), False)
         header = self._receive(time.monotonic() + limits.load_timeout_s, LOADING, 0)[0]

@@ -72,13 +72,3 @@ def sandbox_problem() -> str | None:
         return (f"bubblewrap does not start a sandbox here ({lines[-1] if lines else f'exit {done.returncode}'}); "
                 "it needs unprivileged user namespaces (sysctl kernel.unprivileged_userns_clone=1)")
     return None
-
-
-def die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
-    """Ask Linux to kill this process when its parent dies (``PR_SET_PDEATHSIG``), for a worker run without bubblewrap
-    (which does the same for the sandbox with ``--die-with-parent``); a ``preexec_fn``."""
-    import ctypes
-    import signal
-
-    pr_set_pdeathsig = 1
-    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGKILL)

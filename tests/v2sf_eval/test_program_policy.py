@@ -108,11 +108,12 @@ def test_the_sandbox_has_no_network_no_user_files_and_dies_with_its_parent(tmp_p
     # a parent killed with SIGKILL takes its sandboxed worker (and an unsandboxed one) with it
     marker = f"v2sf-orphan-test-{os.getpid()}"
     parent = subprocess.Popen([sys.executable, "-c", (
-        "import subprocess, sys, time\n"
-        "from v2sf_eval.sandbox import die_with_parent, sandboxed_command\n"
+        "import functools, os, subprocess, sys, time\n"
+        "from v2sf_data.executors.local import die_with_parent\n"
+        "from v2sf_eval.sandbox import sandboxed_command\n"
         f"sleeper = [sys.executable, '-c', 'import time; time.sleep(300)', {marker!r}]\n"
         "subprocess.Popen(sandboxed_command(sleeper, {}, 2**20))\n"
-        "subprocess.Popen(sleeper, preexec_fn=die_with_parent)\n"
+        "subprocess.Popen(sleeper, preexec_fn=functools.partial(die_with_parent, os.getpid()))\n"
         "time.sleep(300)\n")])
 
     def sleepers() -> list[int]:

@@ -15,7 +15,6 @@ from a thread that lives as long as the pool (the main thread, in every command)
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
 import os
 import signal
 import sys
@@ -35,9 +34,11 @@ PARENT_POLL_S = 1.0
 
 
 def die_with_parent(parent_pid: int) -> None:
-    """Pool initializer: end this worker (SIGKILL) as soon as its parent ``parent_pid`` dies, however it dies."""
+    """End this process (SIGKILL) as soon as its parent ``parent_pid`` dies, however it dies: the pool's
+    initializer, and (bound to the parent's pid) the ``preexec_fn`` of a program policy's unsandboxed worker, so
+    it looks libc up in the process itself rather than by ``find_library`` (which may start a subprocess)."""
     if sys.platform.startswith("linux"):
-        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        libc = ctypes.CDLL(None, use_errno=True)
         if libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
             raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG) failed in a pool worker")
     else:
