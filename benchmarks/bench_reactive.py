@@ -69,6 +69,18 @@ def trailing_edge_amplitude_bl(midlines: np.ndarray, centroids: np.ndarray, fin_
     return float(np.median(amplitudes)) / body_length_m if amplitudes else float("nan")
 
 
+def swim_figures(positions: list, midlines: list, fin_length_bl: float, body_length_m: float,
+                 frequency_hz: float) -> tuple[float, float]:
+    """(speed BL/s, trailing-edge amplitude BL) over the last half of an open-loop swim of ``positions`` (T, 2)
+    and ``midlines`` (T, n, 2) (m), one per control step."""
+    half = len(positions) // 2
+    positions = np.array(positions[half:])
+    speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / body_length_m
+    amplitude = trailing_edge_amplitude_bl(np.array(midlines[half:]), positions, fin_length_bl, body_length_m,
+                                           frequency_hz, CONTROL_DT_S)
+    return speed, amplitude
+
+
 def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0
               ) -> tuple[float, float, float]:
     """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming, the
@@ -88,10 +100,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     frequency, length = batch.controller.values[0, 1], batch.fish.body_length_m
     fin_length_bl = batch.fish.fins["caudal"]["length_bl"]
     batch.close()
-    positions = np.array(positions[steps // 2:])
-    speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length
-    amplitude = trailing_edge_amplitude_bl(np.array(midlines[steps // 2:]), positions, fin_length_bl, length,
-                                           frequency, CONTROL_DT_S)
+    speed, amplitude = swim_figures(positions, midlines, fin_length_bl, length, frequency)
     return speed, frequency, amplitude
 
 
@@ -135,10 +144,7 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
             positions.append(state.position[0].copy())
             midlines.append(state.midline[0].copy())
         sim.close()
-        positions = np.array(positions[n // 2:])
-        twin_speed = np.linalg.norm(np.diff(positions, axis=0), axis=1).sum() / (len(positions) * CONTROL_DT_S) / length_m
-        amplitude = trailing_edge_amplitude_bl(np.array(midlines[n // 2:]), positions, fin, length_m,
-                                               params.frequency_hz, CONTROL_DT_S)
+        twin_speed, amplitude = swim_figures(positions, midlines, fin, length_m, params.frequency_hz)
         own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
     return own
 
