@@ -29,8 +29,9 @@ settings.load_profile("v2sf")
 
 from v2sf_data.synth import SynthSettings, synthesize_set  # noqa: E402
 
-TINY_SET = SynthSettings(fish_per_species=2, seconds=6.0, scale=0.25, seed=3)
-"""Two species, two fish each, 6 s: enough for own BLMs (>= 100 clean frames) and Task 2 starts."""
+TINY_SET = SynthSettings(fish_per_species=2, seconds=13.0, scale=0.25, seed=3)
+"""Two species, two fish each, 13 s (390 frames): enough for own BLMs (>= 100 clean frames), Task 2 starts, and
+both segments of the episode split (training windows end by frame 156, benchmark windows start after it)."""
 TINY_SPECIES = ("bluegill", "catfish")
 
 

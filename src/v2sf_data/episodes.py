@@ -6,9 +6,18 @@
 - Task 2 (``free_swimming``): an initial state with at least 5 s of clean data ahead:
   every frame of the window clean.
 
-Starts are drawn without replacement from the valid ones by a generator seeded with the
-preset's seed, the fish id and the task, so the episodes of a fish never move when other
-fish are added. Fish are chosen as in the paper: per species the two (Task 1) or the one
+Every recording is split in time: its first ``floor(training_fraction * n_frames)``
+frames (40%) are its *training segment*, the rest its *benchmark segment*. Benchmark
+episodes start only in the benchmark segment (at or after :func:`split_frame`); training
+episodes (:func:`training_starts`, every valid start whose whole window ends by the
+split) lie wholly before it, so no training window shares a frame with a benchmark
+window of either task and the benchmark episodes stay held out. A declared temporal
+split rather than "every frame outside the drawn windows": 20 + 20 random 5 s windows
+cover nearly every frame of a 20 s recording, and most of a 150 s one.
+
+Benchmark starts are drawn without replacement from the valid ones by a generator seeded
+with the preset's seed, the fish id and the task, so the episodes of a fish never move
+when other fish are added. Fish are chosen as in the paper: per species the two (Task 1) or the one
 (Task 2) with the most clean frames among those with at least one episode, ties broken by
 fish id.
 
@@ -17,10 +26,21 @@ fish id.
 array([6])
 >>> len(valid_starts(TRAJECTORY_FOLLOWING, np.ones(156, bool), clean))
 7
+>>> split_frame(600)                                     # a 20 s recording
+240
+>>> everywhere = np.ones(600, bool)
+>>> starts = training_starts(FREE_SWIMMING, everywhere, everywhere)
+>>> int(starts[0]), int(starts[-1]), int(starts[-1]) + EPISODE_FRAMES   # windows end by frame 240
+(0, 90, 240)
+>>> starts = benchmark_starts(FREE_SWIMMING, everywhere, everywhere)
+>>> int(starts[0]), int(starts[-1])
+(240, 450)
 """
 
 from __future__ import annotations
 
+import difflib
+import math
 import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -29,8 +49,25 @@ import numpy as np
 
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 
-EPISODES_VERSION = "1"
-"""Bump when a change to the episode draw changes the windows (:mod:`v2sf_data.manifest`)."""
+EPISODES_VERSION = "2"
+"""Bump when a change to the episode draw changes the windows (:mod:`v2sf_data.manifest`).
+2: benchmark windows only after the training segment (``EpisodePreset.training_fraction``)."""
+
+BENCHMARK_POOL = "benchmark"
+"""The fixed benchmark episodes (the dataset's ``windows`` config): what ``v2sf-eval submit`` scores."""
+TRAINING_POOL = "training"
+"""Every valid start in the fish's training segment (:func:`training_starts`): for training, never scored."""
+EPISODE_POOLS = (BENCHMARK_POOL, TRAINING_POOL)
+"""The episode pools an environment can start from (its ``episodes`` argument)."""
+
+
+def check_episode_pool(name: str) -> str:
+    """``name`` if it is one of :data:`EPISODE_POOLS`, else a ``ValueError`` naming the closest valid one."""
+    if name not in EPISODE_POOLS:
+        close = difflib.get_close_matches(str(name), EPISODE_POOLS, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ValueError(f"unknown episodes {name!r}; {hint}(episodes: {', '.join(EPISODE_POOLS)})")
+    return name
 
 
 @dataclass(frozen=True)
@@ -44,6 +81,13 @@ class EpisodePreset:
     seed: int = 0
     trajectory_fish_per_species: int = 2
     free_swimming_fish_per_species: int = 1
+    training_fraction: float = 0.4
+    """Leading fraction of every recording kept for training (:func:`split_frame`): benchmark windows start
+    after it, training windows end within it."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.training_fraction < 1.0:
+            raise ValueError(f"training_fraction must be in [0, 1), got {self.training_fraction}")
 
 
 BENCHMARK_EPISODES = EpisodePreset()
@@ -98,20 +142,45 @@ def valid_starts(task: str, path_measured: np.ndarray, clean: np.ndarray,
     return np.flatnonzero(ok)
 
 
+def split_frame(n_frames: int, preset: EpisodePreset = BENCHMARK_EPISODES) -> int:
+    """The first frame of a recording's benchmark segment: ``floor(training_fraction * n_frames)`` of its
+    ``n_frames`` 30 Hz frames (frames before it are the training segment)."""
+    if n_frames < 0:
+        raise ValueError(f"n_frames must be >= 0, got {n_frames}")
+    return math.floor(preset.training_fraction * n_frames)
+
+
+def benchmark_starts(task: str, path_measured: np.ndarray, clean: np.ndarray,
+                     preset: EpisodePreset = BENCHMARK_EPISODES) -> np.ndarray:
+    """``(m,)`` the valid ``task`` starts (:func:`valid_starts`) in the benchmark segment (``>= split_frame``):
+    those the benchmark's episodes are drawn from."""
+    starts = valid_starts(task, path_measured, clean, preset)
+    return starts[starts >= split_frame(len(clean), preset)]
+
+
+def training_starts(task: str, path_measured: np.ndarray, clean: np.ndarray,
+                    preset: EpisodePreset = BENCHMARK_EPISODES) -> np.ndarray:
+    """``(m,)`` the valid ``task`` starts (:func:`valid_starts`) whose whole window lies in the training segment
+    (``start + EPISODE_FRAMES <= split_frame``), from ``path_measured (N,)`` and ``clean (N,)``."""
+    starts = valid_starts(task, path_measured, clean, preset)
+    return starts[starts + EPISODE_FRAMES <= split_frame(len(clean), preset)]
+
+
 def _generator(preset: EpisodePreset, fish_id: str, task: str) -> np.random.Generator:
     return np.random.default_rng([preset.seed, zlib.crc32(fish_id.encode()), TASKS.index(task)])
 
 
 def episode_windows(fish_id: str, xy_m: np.ndarray, clean: np.ndarray,
                     preset: EpisodePreset = BENCHMARK_EPISODES) -> list[Window]:
-    """The fish's fixed episodes of both tasks, from its 30 Hz path ``xy_m (N, 2)`` and ``clean (N,)``."""
+    """The fish's fixed episodes of both tasks, from its 30 Hz path ``xy_m (N, 2)`` and ``clean (N,)``, drawn from
+    :func:`benchmark_starts`."""
     xy_m, clean = np.asarray(xy_m, float), np.asarray(clean, bool)
     if xy_m.shape != (len(clean), 2):
         raise ValueError(f"xy_m must be ({len(clean)}, 2) like clean, got {xy_m.shape}")
     measured = np.isfinite(xy_m).all(axis=1)
     windows = []
     for task in TASKS:
-        starts = valid_starts(task, measured, clean, preset)
+        starts = benchmark_starts(task, measured, clean, preset)
         count = min(preset.episodes_per_fish, len(starts))
         chosen = np.sort(_generator(preset, fish_id, task).choice(starts, size=count, replace=False))
         windows += [Window(task, episode, int(start), int(start) + EPISODE_FRAMES,

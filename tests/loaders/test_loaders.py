@@ -21,7 +21,7 @@ def test_load_resolves_video_paths(tiny_dataset):
         for column in ("top_video", "front_video"):
             path = row[column]["path"]
             assert path.startswith(str(tiny_dataset)) and (tiny_dataset / path).is_file()
-    assert len(loaders.load("frames", source=str(tiny_dataset))) == 4 * 180
+    assert len(loaders.load("frames", source=str(tiny_dataset))) == 4 * 390  # the tiny set: 13 s at 30 Hz
 
 
 def test_records_carry_a_working_blm(tiny_dataset):

@@ -19,6 +19,7 @@ from v2sf_data import cli as data_cli
 from v2sf_data.build import BuildError, build_dataset
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, N_STATIONS, TASKS
+from v2sf_data.episodes import split_frame
 from v2sf_data.hub import push, push_operations
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.schema import BUILD_DIR, CARD_FILE, QUALITY_NAMES, SCHEMA_VERSION, dataset_configs
@@ -98,6 +99,7 @@ def test_windows_follow_their_task_rules(tiny_dataset):
         span = slice(window["start_frame"], window["end_frame"])
         clean, x = frames["clean"][mine][span], frames["x"][mine][span]
         assert window["end_frame"] - window["start_frame"] == EPISODE_FRAMES
+        assert window["start_frame"] >= split_frame(int(mine.sum())) > 0  # after the fish's training segment
         assert np.isclose(window["clean_fraction"], clean.mean())
         if task == FREE_SWIMMING:
             assert clean.all()

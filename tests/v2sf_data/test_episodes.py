@@ -1,4 +1,5 @@
-"""Benchmark episodes: start rules against a brute-force check, seeding, and fish selection."""
+"""Benchmark episodes: start rules against a brute-force check, the training/benchmark split, seeding, and fish
+selection."""
 
 import numpy as np
 import pytest
@@ -6,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
-from v2sf_data.episodes import EpisodePreset, FishEpisodes, episode_windows, select_benchmark_fish, valid_starts
-
+from v2sf_data.episodes import (EPISODE_POOLS, EpisodePreset, FishEpisodes, benchmark_starts, check_episode_pool,
+                                episode_windows, select_benchmark_fish, split_frame, training_starts, valid_starts)
 
 
 def brute_force(task, measured, clean, min_clean):
@@ -45,13 +46,48 @@ def test_episodes_are_seeded_by_fish_and_task():
         assert starts == sorted(set(starts))
 
 
+@settings(max_examples=60)
+@given(st.integers(0, 700), st.floats(0, 0.9), st.sampled_from([0.0, 0.003, 0.02, 0.3]), st.floats(0, 0.1),
+       st.integers(0, 99))
+def test_training_windows_keep_to_the_training_segment_and_miss_every_benchmark_window(n, fraction, unclean_rate,
+                                                                                      gap_rate, seed):
+    rng = np.random.default_rng(seed)
+    clean = rng.random(n) >= unclean_rate
+    measured = clean | (rng.random(n) > gap_rate)
+    xy = np.where(measured[:, None], 0.0, np.nan) * np.ones((n, 2))
+    preset = EpisodePreset(training_fraction=fraction)
+    split = split_frame(n, preset)
+    assert split == int(np.floor(fraction * n))
+    windows = episode_windows("trout_007", xy, clean, preset)
+    for task in TASKS:
+        rule = brute_force(task, measured, clean, preset.min_clean_fraction)
+        training = training_starts(task, measured, clean, preset).tolist()
+        assert training == [start for start in rule if start + EPISODE_FRAMES <= split]  # the task's rule, all of it
+        assert benchmark_starts(task, measured, clean, preset).tolist() == [start for start in rule if start >= split]
+        for window in (w for w in windows if w.task == task):
+            assert window.start_frame >= split and window.start_frame in rule
+        for start in training:  # no frame in common with any benchmark window of either task
+            assert all(start + EPISODE_FRAMES <= w.start_frame or start >= w.end_frame for w in windows)
+
+
+def test_a_twenty_second_recording_splits_at_eight_seconds():
+    every = np.ones(600, bool)
+    assert split_frame(600) == 240 and split_frame(0) == 0 and split_frame(599) == 239
+    windows = episode_windows("catfish_001", np.zeros((600, 2)), every)
+    assert len(windows) == 40 and min(w.start_frame for w in windows) >= 240
+    for task in TASKS:
+        assert training_starts(task, every, every).tolist() == list(range(91))
+    assert training_starts(FREE_SWIMMING, every, every, EpisodePreset(training_fraction=0.0)).tolist() == []
+    assert len(episode_windows("catfish_001", np.zeros((600, 2)), every, EpisodePreset(training_fraction=0.0))) == 40
+
+
 def test_few_valid_starts_give_fewer_episodes_and_none_give_none():
-    clean = np.ones(EPISODE_FRAMES + 2, bool)
+    clean = np.ones(253, bool)  # split at frame 101: benchmark starts 101, 102, 103
     windows = episode_windows("bluegill_001", np.zeros((len(clean), 2)), clean)
-    assert sum(w.task == FREE_SWIMMING for w in windows) == 3
+    assert [w.start_frame for w in windows if w.task == FREE_SWIMMING] == [101, 102, 103]
     assert episode_windows("bluegill_001", np.zeros((10, 2)), np.ones(10, bool)) == []
     gappy = np.zeros((len(clean), 2))
-    gappy[5] = np.nan  # a path gap rules out Task 1 windows across it, clean or not
+    gappy[150] = np.nan  # a path gap rules out Task 1 windows across it, clean or not
     assert [w.start_frame for w in episode_windows("bluegill_001", gappy, clean) if w.task == TRAJECTORY_FOLLOWING] == []
 
 
@@ -71,3 +107,8 @@ def test_bad_inputs():
         valid_starts("swimming", np.ones(200, bool), np.ones(200, bool))
     with pytest.raises(ValueError, match=r"xy_m must be \(5, 2\)"):
         episode_windows("bluegill_001", np.zeros((4, 2)), np.ones(5, bool))
+    with pytest.raises(ValueError, match=r"training_fraction must be in \[0, 1\), got 1.0"):
+        EpisodePreset(training_fraction=1.0)
+    assert [check_episode_pool(name) for name in EPISODE_POOLS] == list(EPISODE_POOLS)
+    with pytest.raises(ValueError, match="unknown episodes 'train'; did you mean 'training'"):
+        check_episode_pool("train")
