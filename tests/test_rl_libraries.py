@@ -51,8 +51,9 @@ COMBINATIONS = [(task, space) for task in TASKS for space in ACTION_SPACES]
 def fish_id(tiny_dataset):
     from loaders import load as load_config
 
-    assets = load_config("assets", tiny_dataset)
-    return next(row["fish_id"] for row in assets if row["mjcf"] and row["fish_id"].startswith("catfish"))
+    free = {row["fish_id"] for row in load_config("fish", tiny_dataset) if row["in_free_swimming"]}  # episodes of both tasks
+    return next(row["fish_id"] for row in load_config("assets", tiny_dataset)
+                if row["mjcf"] and row["fish_id"].startswith("catfish") and row["fish_id"] in free)
 
 
 @pytest.fixture(scope="module")

@@ -39,6 +39,7 @@ from tqdm import tqdm
 from loaders import dataset_root, list_fish
 from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TASKS
 from v2sf_data.embedded import v2sf_home
+from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_data.executors import Executor
 from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.planar import unwrap_finite
@@ -114,7 +115,8 @@ def _run_fish(policy: Policy, task: str, fish_id: str, episodes: Sequence[int], 
     if twin.asset_dir is None:
         return [_record(task, fish_id, twin.record.species, episode, STATUS_FAILED,
                         f"no simulation asset: {twin.asset_problem}", {}) for episode in episodes]
-    batch = FishBatch(task, fish_id, policy.action_space, source, hydrodynamics, n_envs=len(episodes), threads=1)
+    batch = FishBatch(task, fish_id, policy.action_space, source, hydrodynamics, n_envs=len(episodes), threads=1,
+                      episodes=BENCHMARK_POOL)  # scored on the fixed benchmark episodes only, never the training pool
     twin, species = batch.twin, batch.twin.record.species
     status = [STATUS_OK] * len(episodes)
     reasons: list[str | None] = [None] * len(episodes)

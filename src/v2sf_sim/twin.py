@@ -7,7 +7,7 @@ the embedded default set), so the real release and the synthetic set load the sa
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cached_property, lru_cache
 from pathlib import Path
 
@@ -16,8 +16,11 @@ import pyarrow.compute as pc
 
 from loaders import dataset_root, fish_record, load
 from loaders.records import FishRecord
-from v2sf_data.contracts import TASKS
-from v2sf_data.schema import ASSETS_CONFIG, FRAMES, WINDOWS_CONFIG
+from v2sf_data.card import CARD_KEY, card_metadata
+from v2sf_data.contracts import EPISODE_FRAMES, TASKS
+from v2sf_data.episodes import (BENCHMARK_EPISODES, BENCHMARK_POOL, TRAINING_POOL, EpisodePreset, check_episode_pool,
+                                split_frame, training_starts)
+from v2sf_data.schema import ASSETS_CONFIG, CARD_FILE, FRAMES, WINDOWS_CONFIG
 from v2sf_sim.controllers.cpg import CPG_FILE, CPGParams, fit_cpg
 
 
@@ -39,6 +42,32 @@ class FishTwin:
     episode_starts: dict[str, np.ndarray]
     """Per task, the start frame of each of the fish's fixed episodes (``windows`` config), by episode index."""
     asset_problem: str | None = None
+    episode_preset: EpisodePreset = BENCHMARK_EPISODES
+    """The episode draw the dataset's card records (its training split)."""
+
+    def episode_pool(self, task: str, episodes: str = BENCHMARK_POOL) -> np.ndarray:
+        """``(m,)`` the start frames of the fish's ``task`` episodes from pool ``episodes``
+        (:data:`v2sf_data.episodes.EPISODE_POOLS`): ``benchmark``, its fixed episodes (``windows`` config) by
+        episode index; ``training``, every valid start of the task's rule whose 5 s lie in the fish's training
+        segment (:func:`v2sf_data.episodes.training_starts`), none of them sharing a frame with a benchmark
+        window of either task. A pool without a start is a ``ValueError`` saying why."""
+        if check_episode_pool(episodes) == BENCHMARK_POOL:
+            starts = self.episode_starts[task]
+            if not len(starts):
+                raise ValueError(f"{self.fish_id} has no {task} episodes in the dataset's windows config")
+            return starts
+        split = split_frame(len(self.clean), self.episode_preset)
+        starts = training_starts(task, np.isfinite(self.xy_m).all(axis=1), self.clean, self.episode_preset)
+        if not len(starts):
+            raise ValueError(f"{self.fish_id} has no {task} {TRAINING_POOL} episodes: no {EPISODE_FRAMES}-frame window "
+                             f"of its training segment (frames 0-{split - 1} of {len(self.clean)}) meets the task's rule; "
+                             f"train on another fish")
+        benchmark = np.concatenate([self.episode_starts[name] for name in TASKS])
+        if ((starts[:, None] < benchmark + EPISODE_FRAMES) & (benchmark < starts[:, None] + EPISODE_FRAMES)).any():
+            raise ValueError(f"{self.fish_id}: the dataset's benchmark windows reach into the training segment (frames "
+                             f"0-{split - 1}), so training episodes would not be held out; it was built by older code "
+                             f"(episodes v1): rebuild it with `v2sf-data build`")
+        return starts
 
     @cached_property
     def cpg(self) -> CPGParams:
@@ -68,6 +97,15 @@ def _rows(config: str, fish_id: str, source: str | os.PathLike | None) -> dict[s
     return {name: table[name].to_numpy(zero_copy_only=False) for name in table.column_names}
 
 
+def _episode_preset(root: Path) -> EpisodePreset:
+    """The episode preset the card of the dataset at ``root`` records (the default for any value it does not)."""
+    card = root / CARD_FILE
+    metadata = card_metadata(card.read_text(encoding="utf-8")) if card.is_file() else {}
+    recorded = (metadata.get(CARD_KEY) or {}).get("episodes")
+    names = {field.name for field in fields(EpisodePreset)}
+    return EpisodePreset(**{name: value for name, value in (recorded or {}).items() if name in names})
+
+
 @lru_cache(maxsize=32)
 def _load_twin(fish_id: str, root: Path) -> FishTwin:
     record = fish_record(fish_id, root)
@@ -87,7 +125,7 @@ def _load_twin(fish_id: str, root: Path) -> FishTwin:
     return FishTwin(record=record, asset_dir=asset_dir,
                     xy_m=np.column_stack([frames["x"][order], frames["y"][order]]).astype(float),
                     heading_rad=frames["heading"][order].astype(float), curvature=curvature, clean=clean,
-                    episode_starts=starts, asset_problem=problem)
+                    episode_starts=starts, asset_problem=problem, episode_preset=_episode_preset(root))
 
 
 def load_twin(fish_id: str, source: str | os.PathLike | None = None) -> FishTwin:

@@ -18,8 +18,9 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*Box observation space.*infinit
 def fish_id(tiny_dataset):
     from loaders import load
 
-    assets = load("assets", tiny_dataset)
-    return next(row["fish_id"] for row in assets if row["mjcf"] and row["fish_id"].startswith("catfish"))
+    free = {row["fish_id"] for row in load("fish", tiny_dataset) if row["in_free_swimming"]}  # episodes of both tasks
+    return next(row["fish_id"] for row in load("assets", tiny_dataset)
+                if row["mjcf"] and row["fish_id"].startswith("catfish") and row["fish_id"] in free)
 
 
 def test_registered_on_import():
@@ -130,3 +131,50 @@ def test_the_native_vector_env_matches_single_envs_and_autoresets(tiny_dataset, 
     observations, rewards, terminated, truncated, info = vector.step(np.stack([action, action]))
     assert not truncated.any() and np.all(rewards == 0) and np.all(info["t_s"] == 0)  # next-step autoreset
     vector.close()
+
+
+# -- the training pool ----------------------------------------------------------------------
+def test_training_episodes_start_only_in_the_training_segment(tiny_dataset, fish_id):
+    from dataclasses import replace
+
+    from v2sf_data.episodes import split_frame, training_starts
+    from v2sf_sim.envs.batch import FishBatch
+    from v2sf_sim.tasks.task import rerooted_path
+
+    twin = load_twin(fish_id, tiny_dataset)
+    split = split_frame(len(twin.clean))
+    benchmark = np.concatenate(list(twin.episode_starts.values()))
+    batch = FishBatch("trajectory_following", fish_id, "cpg", tiny_dataset, threads=1, episodes="training")
+    starts = batch.episode_starts
+    assert len(starts) and starts.tolist() == training_starts(
+        "trajectory_following", np.isfinite(twin.xy_m).all(axis=1), twin.clean).tolist()
+    assert not set(starts.tolist()) & set(benchmark.tolist()) and (starts + EPISODE_FRAMES <= split).all()
+    assert (benchmark >= split).all()
+    for episode, start in enumerate(starts[[0, -1]].tolist()):  # the reset follows the training frame's own path
+        batch.reset_env(0, [0, len(starts) - 1][episode])
+        np.testing.assert_allclose(batch.reference[0], rerooted_path(twin.xy_m, twin.heading_rad, start))
+    batch.close()
+    vector = FishVectorEnv("trajectory_following", num_envs=2, threads=1, fish_id=fish_id, source=tiny_dataset,
+                           action_space="cpg", episodes="training")
+    _, info = vector.reset(seed=1)
+    for _ in range(3):  # autoresets draw from the same pool
+        vector.step(np.zeros((2, 3)))
+    assert all(vector.batch.episode_starts[k] + EPISODE_FRAMES <= split for k in info["episode_index"])
+    vector.close()
+    env = gym.make(TRAJECTORY_FOLLOWING_ID, fish_id=fish_id, source=tiny_dataset, episodes="training")
+    assert all(env.reset(seed=seed)[1]["start_frame"] in starts for seed in range(3))
+    env.close()
+    with pytest.raises(ValueError, match=f"{fish_id}: the dataset's benchmark windows reach into the training segment"):
+        replace(twin, episode_starts={**twin.episode_starts, "free_swimming": np.array([starts[-1] + 5])}).episode_pool(
+            "trajectory_following", "training")  # as a dataset built with episodes v1 may have them
+
+
+def test_a_pool_without_starts_and_an_unknown_pool_are_named(tiny_dataset):
+    from loaders import load
+
+    no_free = next(row["fish_id"] for row in load("fish", tiny_dataset) if not row["in_free_swimming"]
+                   and row["fish_id"].startswith("catfish"))  # unclean frames in every 5 s window
+    with pytest.raises(ValueError, match=rf"{no_free} has no free_swimming training episodes: .*\(frames 0-155 of 390\)"):
+        gym.make(FREE_SWIM_ID, fish_id=no_free, source=tiny_dataset, episodes="training")
+    with pytest.raises(ValueError, match="unknown episodes 'held_out'; .*benchmark, training"):
+        gym.make(FREE_SWIM_ID, fish_id=no_free, source=tiny_dataset, episodes="held_out")

@@ -22,8 +22,9 @@ from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.envs.vector import FishVectorEnv
 from v2sf_sim.tasks import task_names, task_type
 from v2sf_sim.tasks.task import rerooted_path
-from v2sf_sim.tasks.trajectory_following import (BENCHMARK_TASKS, REWARD_TERMS, TaskPreset, follow_reward_terms,
-                                                 path_completed, point_along)
+from v2sf_sim.tasks.trajectory_following import (BENCHMARK_TASKS, PUBLISHED_REWARD_TERMS, REWARD_TERMS,
+                                                 REWARD_VARIANTS, TaskPreset, follow_reward_terms, path_completed,
+                                                 path_speed, point_along, published_reward_terms, reward_preset)
 
 pytestmark = pytest.mark.filterwarnings("ignore:.*Box observation space.*infinity")
 LENGTH = 0.2
@@ -35,7 +36,9 @@ DOCS = Path(__file__).parents[2] / "docs" / "environments.md"
 def fish_id(tiny_dataset):
     from loaders import load
 
-    return next(row["fish_id"] for row in load("assets", tiny_dataset) if row["mjcf"] and row["fish_id"].startswith("catfish"))
+    free = {row["fish_id"] for row in load("fish", tiny_dataset) if row["in_free_swimming"]}  # episodes of both tasks
+    return next(row["fish_id"] for row in load("assets", tiny_dataset)
+                if row["mjcf"] and row["fish_id"].startswith("catfish") and row["fish_id"] in free)
 
 
 def _terms(position, heading, target=(0.0, 0.0), direction=0.0, phase=0.0, previous=0.0):
@@ -70,6 +73,44 @@ def test_reward_terms_keep_their_bounds_and_names(x, y, heading, direction):
     terms = _terms((x * LENGTH, y * LENGTH), heading, direction=direction)
     assert tuple(terms) == REWARD_TERMS
     assert terms["distance"] == pytest.approx(-np.hypot(x, y)) and -0.5 <= terms["heading"] <= 0.5
+
+
+# -- the published reward variant ---------------------------------------------------------
+def test_the_published_reward_on_a_hand_computed_case():
+    # 0.5 BL from the target, heading 60 deg off the path, 1.5 BL/s against the real 1.0, hinges 0.1, -0.2, 0.3 rad
+    terms = published_reward_terms(np.array([[0.0, 0.0]]), np.array([0.0]), np.array([0.3]), np.array([[0.1, -0.2, 0.3]]),
+                                   np.array([[0.06, 0.08]]), np.array([np.pi / 3]), np.array([0.2]), LENGTH)
+    assert tuple(terms) == PUBLISHED_REWARD_TERMS
+    assert {name: float(term[0]) for name, term in terms.items()} == pytest.approx(
+        {"distance": np.exp(-1.0), "heading": 0.15, "speed": -0.05, "posture": -0.01 * 0.01 * 0.14})
+    assert REWARD_VARIANTS["published"] == TaskPreset(reward="published") and reward_preset("v2sf") == BENCHMARK_TASKS
+    with pytest.raises(ValueError, match="unknown Task 1 reward 'publish'; did you mean 'published'.*v2sf, published"):
+        TaskPreset(reward="publish")
+
+
+def test_the_reference_speed_is_the_real_paths_at_thirty_hertz():
+    frames = np.arange(EPISODE_FRAMES, dtype=float)
+    path = np.column_stack([0.01 * frames + 0.0001 * frames**2, np.zeros(EPISODE_FRAMES)])[None]  # accelerating
+    np.testing.assert_allclose(path_speed(path)[0, 1:-1], 30 * (0.01 + 0.0002 * frames[1:-1]))
+
+
+def test_the_published_reward_through_the_environment(tiny_dataset, fish_id):
+    env = gym.make(task_type(TRAJECTORY_FOLLOWING).env_id, fish_id=fish_id, source=tiny_dataset, action_space="cpg",
+                   preset=REWARD_VARIANTS["published"])
+    check_env(env.unwrapped, skip_render_check=True)
+    _, info = env.reset(seed=0)
+    start, batch = info["start_frame"], env.unwrapped.batch
+    length = batch.fish.body_length_m
+    real = batch.twin.xy_m[start:start + EPISODE_FRAMES]
+    real_speed = np.linalg.norm(np.gradient(real, 1 / 30, axis=0), axis=1)  # the same in the tank frame
+    for _ in range(10):
+        _, reward, _, _, info = env.step(np.zeros(3))
+        terms, state = info["reward_terms"], batch.state
+        assert tuple(terms) == PUBLISHED_REWARD_TERMS and reward == pytest.approx(sum(terms.values()))
+        speed_bl_s = np.linalg.norm(state.velocity[0]) / length
+        assert terms["speed"] == pytest.approx(-0.1 * abs(speed_bl_s - real_speed[batch.task.nearest[0]] / length))
+        assert terms["posture"] == pytest.approx(-1e-4 * np.sum(state.lateral[0] ** 2)) and 0 < terms["distance"] <= 1
+    env.close()
 
 
 def test_the_look_ahead_point_lies_on_the_path():

@@ -7,6 +7,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
+from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 
 
@@ -25,7 +26,11 @@ class EnvArguments:
     joint_dofs: str = "lateral"
     """``joint`` only: ``lateral`` (yaw hinges) or ``all`` (yaw, pitch, roll of every joint)."""
     preset: object | None = None
-    """The task's own preset (Task 1: a ``TaskPreset``); None: the task's default."""
+    """The task's own preset (Task 1: a ``TaskPreset``, e.g. ``REWARD_VARIANTS["published"]``); None: the task's default."""
+    episodes: str = BENCHMARK_POOL
+    """Where episodes start (:data:`v2sf_data.episodes.EPISODE_POOLS`): ``benchmark``, the fish's fixed benchmark
+    episodes (what ``v2sf-eval submit`` scores), or ``training``, every valid start in the fish's training segment,
+    none sharing a frame with a benchmark episode."""
 
     @classmethod
     def from_keywords(cls, where: str, keywords: Mapping[str, object]) -> EnvArguments:

@@ -19,6 +19,7 @@ import numpy as np
 
 from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S
+from v2sf_data.episodes import BENCHMARK_POOL, check_episode_pool
 from v2sf_data.midline import midline_heading
 from v2sf_sim.assets.export import MJCF_FILE
 from v2sf_sim.calibration import CALIBRATION_FILE, Calibration, calibrate, joint_decoder
@@ -49,22 +50,25 @@ def fish_calibration(asset_dir: str | os.PathLike) -> Calibration:
 
 
 class FishBatch:
-    """``n_envs`` environments of task ``task`` on fish ``fish_id``; ``preset``: the task's own (None: its default)."""
+    """``n_envs`` environments of task ``task`` on fish ``fish_id``; ``preset``: the task's own (None: its default);
+    ``episodes``: the pool the episodes start from (``benchmark`` or ``training``,
+    :meth:`~v2sf_sim.twin.FishTwin.episode_pool`)."""
 
     def __init__(self, task: str, fish_id: str | None = None, action_space: str = "blm",
                  source: str | os.PathLike | None = None, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
                  n_envs: int = 1, threads: int | None = None, joint_dofs: str = "lateral",
-                 preset: object | None = None) -> None:
+                 preset: object | None = None, episodes: str = BENCHMARK_POOL) -> None:
         rules = task_type(task)
         check_action_space(action_space)
+        check_episode_pool(episodes)
         if fish_id is None:
             candidates = list_fish(source=source, task=rules.episodes_of) or list_fish(source=source)
             fish_id = candidates[0].fish_id
         self.task_name, self.action_space_name = task, action_space
         self.twin: FishTwin = load_twin(fish_id, source)
-        self.episode_starts = self.twin.episode_starts[rules.episodes_of]
-        if not len(self.episode_starts):
-            raise ValueError(f"{fish_id} has no {rules.episodes_of} episodes in the dataset's windows config")
+        self.episodes = episodes
+        self.episode_starts: np.ndarray = self.twin.episode_pool(rules.episodes_of, episodes)
+        """(n_episodes,) the start frame of each episode of the chosen pool, by episode index."""
         asset_dir = self.twin.require_asset()
         self.sim = FishSimulator(asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
         self.fish: FishModel = self.sim.fish
@@ -139,8 +143,8 @@ class FishBatch:
     def reset_env(self, index: int, episode: int) -> None:
         """Start environment ``index`` on the fish's episode ``episode`` of this task."""
         if not 0 <= episode < self.n_episodes:
-            raise ValueError(f"episode must be in [0, {self.n_episodes}) for {self.twin.fish_id} {self.task_name}, "
-                             f"got {episode}")
+            raise ValueError(f"episode must be in [0, {self.n_episodes}) for {self.twin.fish_id} {self.task_name} "
+                             f"({self.episodes} episodes), got {episode}")
         self.task.initialize_episode(self, index, int(self.episode_starts[episode]))
         self.steps[index] = 0
         self.episode[index] = episode

@@ -13,8 +13,9 @@ Every registered task (:mod:`v2sf_sim.tasks`: ``V2SF/TrajectoryFollowing-v0`` fo
 
 Each task's docstring is its spec (description, action space, observation space, rewards,
 starting state, episode end, arguments, version history). ``reset(seed=...,
-options={"episode": k})`` starts the fish's fixed episode ``k`` of the task (default: one
-drawn from ``seed``). Every step's ``info`` holds what the evaluator scores:
+options={"episode": k})`` starts episode ``k`` of the task's pool (default: one drawn from
+``seed``): the fish's fixed benchmark episodes, or with ``episodes="training"`` its
+training starts, which never share a frame with a benchmark episode. Every step's ``info`` holds what the evaluator scores:
 ``curvature`` (20 stations, kappa*BL, by the video's estimator), ``position_bl``,
 ``heading_rad``, ``phase_bl``, ``t_s``, ``speed_guard_steps``, ``blowup``, ``completed``
 and the reward's terms, ``reward_terms``.
@@ -28,7 +29,8 @@ and the reward's terms, ``reward_terms``.
 | `source` | dataset folder, hub repo id, `"hub"`, or None for the embedded default set | None |
 | `hydrodynamics` | `panel`, `reactive` (experimental), `inertia_box` (`docs/simulation.md`) | `panel` |
 | `joint_dofs` | `lateral` (yaw hinges) or `all` (yaw, pitch, roll of every joint), `joint` only | `lateral` |
-| `preset` | the task's own preset (Task 1: `TaskPreset`) | the task's default |
+| `preset` | the task's own preset (Task 1: `TaskPreset`; its reward variants: `REWARD_VARIANTS`) | the task's default |
+| `episodes` | `benchmark` (the fish's fixed benchmark episodes) or `training` (every valid start in its training segment, held apart from them: `v2sf_data.episodes`) | `benchmark` |
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ class FishEnv(gym.Env[np.ndarray, np.ndarray]):
         arguments = EnvArguments.from_keywords(f"the {task} environment", keywords)
         self.batch = FishBatch(task, arguments.fish_id, arguments.action_space, arguments.source,
                                arguments.hydrodynamics, n_envs=1, joint_dofs=arguments.joint_dofs,
-                               preset=arguments.preset)
+                               preset=arguments.preset, episodes=arguments.episodes)
         self.observation_space = self.batch.observation_space
         self.action_space = self.batch.action_space
         self.fish_id, self.task = self.batch.twin.fish_id, task

@@ -30,7 +30,8 @@ class FishVectorEnv(gym.vector.VectorEnv):
     def __init__(self, task: str, num_envs: int = 16, threads: int | None = None, **keywords: Any) -> None:
         arguments = EnvArguments.from_keywords(f"the {task} vector environment", keywords)
         self.batch = FishBatch(task, arguments.fish_id, arguments.action_space, arguments.source,
-                               arguments.hydrodynamics, num_envs, threads, arguments.joint_dofs, arguments.preset)
+                               arguments.hydrodynamics, num_envs, threads, arguments.joint_dofs, arguments.preset,
+                               arguments.episodes)
         self.num_envs = num_envs
         self.single_observation_space = self.batch.observation_space
         self.single_action_space = self.batch.action_space

@@ -24,10 +24,17 @@ A ``Box(-inf, inf, (size,), float32)``, in this order:
 | `controller_state` | controller | float | blm: n_modes coefficients over a_max; cpg: 5 (amplitude scale, frequency, bias within their bounds in [-1, 1], sin and cos of the wave phase); joint: 0 |
 
 ## Rewards
-The sum of three terms, each reported in ``info["reward_terms"]``:
-``distance = -1.0 x`` the distance to the look-ahead point (BL), ``heading = 0.5 x``
-cos(heading - path direction there), ``progress = 10 x`` the phase gained this step (BL)
-(weights in :class:`TaskPreset`).
+The sum of named terms, each reported in ``info["reward_terms"]``; the variant is the
+preset's ``reward`` (:data:`REWARD_VARIANTS`):
+
+- ``v2sf`` (default): ``distance = -1.0 x`` the distance d to the look-ahead point (BL),
+  ``heading = 0.5 x`` cos(heading - path direction there), ``progress = 10 x`` the phase
+  gained this step (BL) (weights in :class:`TaskPreset`).
+- ``published``: the reference implementation's reward (:class:`PublishedReward`):
+  ``distance = 1.0 x exp(-2 d)``, ``heading = 0.3 x`` cos(heading - path direction
+  there), ``speed = 0.1 x -|v - v_ref|`` (v: the head's speed, v_ref: the real fish's
+  speed along its path at the phase, both BL/s), ``posture = 0.01 x -0.01 |q|^2`` (q:
+  the yaw-hinge angles, rad).
 
 ## Starting State
 The body bent to the start frame's curvature (decoded by the fish's calibration), its
@@ -42,22 +49,51 @@ Terminated on completion (the nearest path point is the last one and the fish is
 Those of :class:`~v2sf_sim.envs.env.FishEnv`; ``preset`` is a :class:`TaskPreset`.
 
 ## Version History
-- v0: the benchmark's Task 1 (control at 30 Hz on the fish's own 30 Hz path).
+- v0: the benchmark's Task 1 (control at 30 Hz on the fish's own 30 Hz path); the
+  ``published`` reward variant is chosen by preset, the default reward is unchanged.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import difflib
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from v2sf_data.contracts import EPISODE_FRAMES, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TRAJECTORY_FOLLOWING
 from v2sf_sim.simulator import BodyState
 from v2sf_sim.tasks.task import CONTROLLER_STATE, LATERAL_ANGLES, YAW_RATE, Observable, Task, to_body_frame
 
 if TYPE_CHECKING:
     from v2sf_sim.envs.batch import FishBatch
+
+
+V2SF_REWARD = "v2sf"
+"""This toolkit's reward: -distance + heading + progress (the default)."""
+PUBLISHED_REWARD_NAME = "published"
+"""The published reference implementation's reward."""
+REWARD_NAMES = (V2SF_REWARD, PUBLISHED_REWARD_NAME)
+
+
+@dataclass(frozen=True)
+class PublishedReward:
+    """The reference implementation's Task 1 reward: ``distance x exp(-distance_decay_per_bl x d) + heading x
+    cos(dtheta) + speed x -|v - v_ref| + posture x -posture_scale_per_rad2 x |q|^2``."""
+
+    distance: float = 1.0
+    distance_decay_per_bl: float = 2.0
+    """d: distance to the look-ahead point (BL)."""
+    heading: float = 0.3
+    """dtheta: heading minus the path direction at the look-ahead point (rad)."""
+    speed: float = 0.1
+    """v, v_ref: the head's speed and the real fish's speed along its path at the phase (BL/s)."""
+    posture: float = 0.01
+    posture_scale_per_rad2: float = 0.01
+    """q: the yaw-hinge angles (rad)."""
+
+
+PUBLISHED_REWARD = PublishedReward()
 
 
 @dataclass(frozen=True)
@@ -75,12 +111,48 @@ class TaskPreset:
     reward_heading: float = 0.5
     """... of the cosine between the heading and the path direction there ..."""
     reward_progress: float = 10.0
-    """... and of the phase gained this step (BL)."""
+    """... and of the phase gained this step (BL) (the three weights of the ``v2sf`` reward)."""
+    reward: str = V2SF_REWARD
+    """The reward variant, one of :data:`REWARD_NAMES`: ``v2sf`` (the weights above) or ``published``."""
+    published: PublishedReward = PUBLISHED_REWARD
+    """The ``published`` reward's weights."""
+
+    def __post_init__(self) -> None:
+        if self.reward not in REWARD_NAMES:
+            raise ValueError(_unknown_reward(self.reward))
+
+
+def _unknown_reward(name: object) -> str:
+    close = difflib.get_close_matches(str(name), REWARD_NAMES, n=1)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return f"unknown Task 1 reward {name!r}; {hint}(rewards: {', '.join(REWARD_NAMES)})"
 
 
 BENCHMARK_TASKS = TaskPreset()
+REWARD_VARIANTS: dict[str, TaskPreset] = {V2SF_REWARD: BENCHMARK_TASKS,
+                                          PUBLISHED_REWARD_NAME: replace(BENCHMARK_TASKS, reward=PUBLISHED_REWARD_NAME)}
+"""The Task 1 preset of each reward variant, by name (for command lines: ``reward_preset(name)``)."""
 REWARD_TERMS = ("distance", "heading", "progress")
-"""The names of the reward's terms in ``info["reward_terms"]``."""
+"""The names of the ``v2sf`` reward's terms in ``info["reward_terms"]``."""
+PUBLISHED_REWARD_TERMS = ("distance", "heading", "speed", "posture")
+"""The names of the ``published`` reward's terms."""
+REWARD_TERMS_OF = {V2SF_REWARD: REWARD_TERMS, PUBLISHED_REWARD_NAME: PUBLISHED_REWARD_TERMS}
+
+
+def reward_preset(name: str) -> TaskPreset:
+    """The Task 1 preset of reward variant ``name`` (:data:`REWARD_VARIANTS`); an unknown name is a ``ValueError``
+    listing the valid ones.
+
+    >>> reward_preset("published").reward
+    'published'
+    >>> reward_preset("paper")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown Task 1 reward 'paper'; (rewards: v2sf, published)
+    """
+    if name not in REWARD_VARIANTS:
+        raise ValueError(_unknown_reward(name))
+    return REWARD_VARIANTS[name]
 
 
 def point_along(reference: np.ndarray, reference_arc: np.ndarray, arc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,6 +176,26 @@ def follow_reward_terms(position: np.ndarray, heading: np.ndarray, target: np.nd
     progress = (phase - previous_phase) / body_length_m
     return {"distance": -preset.reward_distance * to_target, "heading": preset.reward_heading * alignment,
             "progress": preset.reward_progress * progress}
+
+
+def published_reward_terms(position: np.ndarray, heading: np.ndarray, speed: np.ndarray, lateral: np.ndarray,
+                           target: np.ndarray, target_direction: np.ndarray, reference_speed: np.ndarray,
+                           body_length_m: float, weights: PublishedReward = PUBLISHED_REWARD) -> dict[str, np.ndarray]:
+    """The ``published`` reward's terms, each (n,): positions ``(n, 2)`` in metres, ``heading`` and
+    ``target_direction`` ``(n,)`` in rad, ``speed`` and ``reference_speed`` ``(n,)`` in m/s, the yaw-hinge angles
+    ``lateral (n, k)`` in rad."""
+    to_target = np.linalg.norm(target - position, axis=1) / body_length_m
+    speed_error = np.abs(speed - reference_speed) / body_length_m
+    return {"distance": weights.distance * np.exp(-weights.distance_decay_per_bl * to_target),
+            "heading": weights.heading * np.cos(heading - target_direction),
+            "speed": weights.speed * -speed_error,
+            "posture": weights.posture * -weights.posture_scale_per_rad2 * np.sum(np.square(lateral), axis=1)}
+
+
+def path_speed(reference: np.ndarray) -> np.ndarray:
+    """(n, P) the speed (m/s) along paths ``reference (n, P, 2)`` sampled at the control rate (central differences,
+    one-sided at the ends)."""
+    return np.linalg.norm(np.gradient(reference, CONTROL_DT_S, axis=1), axis=2)
 
 
 def path_completed(nearest: np.ndarray, position: np.ndarray, path_end: np.ndarray, blowup: np.ndarray,
@@ -142,6 +234,8 @@ class TrajectoryFollowing(Task):
         """(n_envs, 2) the look-ahead point (m, episode frame)."""
         self.target_direction = np.zeros(n_envs)
         """(n_envs,) the path's direction there (rad)."""
+        self.reference_speed = np.zeros((n_envs, EPISODE_FRAMES))
+        """(n_envs, 150) the real fish's speed along the reference (m/s, :func:`path_speed`)."""
 
     def observables(self) -> tuple[Observable, ...]:
         return (
@@ -156,6 +250,10 @@ class TrajectoryFollowing(Task):
                        lambda b: (b.task.phase / np.maximum(b.task.reference_arc[:, -1], 1e-12))[:, None]),
             LATERAL_ANGLES, CONTROLLER_STATE)
 
+    def initialize_episode(self, batch: FishBatch, index: int, frame: int) -> None:
+        super().initialize_episode(batch, index, frame)
+        self.reference_speed[index] = path_speed(self.reference[index][None])[0]
+
     def after_step(self, state: BodyState) -> None:
         """The phase (nearest path point) and the look-ahead point past it."""
         distance = np.linalg.norm(self.reference - state.position[:, None, :], axis=2)
@@ -165,6 +263,12 @@ class TrajectoryFollowing(Task):
             self.reference, self.reference_arc, self.phase + self.preset.lookahead_bl * self.body_length_m)
 
     def reward_terms(self, state: BodyState, previous_phase: np.ndarray) -> dict[str, np.ndarray]:
+        """The preset's reward variant's terms (:data:`REWARD_TERMS_OF`)."""
+        if self.preset.reward == PUBLISHED_REWARD_NAME:
+            reference_speed = self.reference_speed[np.arange(len(self.nearest)), self.nearest]
+            return published_reward_terms(state.position, state.heading, np.linalg.norm(state.velocity, axis=1),
+                                          state.lateral, self.target, self.target_direction, reference_speed,
+                                          self.body_length_m, self.preset.published)
         return follow_reward_terms(state.position, state.heading, self.target, self.target_direction, self.phase,
                                    previous_phase, self.body_length_m, self.preset)
 
