@@ -46,11 +46,11 @@ def decoded(tiny_dataset):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.lists(st.integers(0, 191), min_size=1, max_size=12))
+@given(st.lists(st.integers(0, 415), min_size=1, max_size=12))
 def test_random_access_equals_decoding_in_order(decoded, indices):
     video, frames = decoded
     with loaders.open_video(video) as reader:
-        assert len(reader) == len(frames) == 192
+        assert len(reader) == len(frames) == 416  # 13 s at 32 fps
         for index in indices:
             np.testing.assert_array_equal(reader.frame(index), frames[index])
 
@@ -71,14 +71,14 @@ def test_reading_in_order_does_not_seek_and_time_lookup_is_nearest(decoded):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=192)))
+@given(st.one_of(st.integers(max_value=-1), st.integers(min_value=416)))
 def test_an_index_outside_the_video_is_an_error_naming_file_and_range(decoded, index):
     video, _ = decoded
     with loaders.open_video(video) as reader:
         with pytest.raises(IndexError) as error:
             reader.frame(index)
         message = str(error.value)
-        assert message.startswith(f"{video['path']}: frame {index} out of range") and "valid frames are 0 to 191" in message
+        assert message.startswith(f"{video['path']}: frame {index} out of range") and "valid frames are 0 to 415" in message
         assert "\n" not in message and reader.seeks == 0  # nothing decoded: a negative index never wraps to the end
 
 

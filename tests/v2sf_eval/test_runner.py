@@ -176,19 +176,19 @@ def test_the_staging_folder_is_removed_when_the_run_fails(cpg_result, tiny_datas
 
 
 def test_a_scripted_gait_completes_a_real_task_one_episode_through_the_runner(cpg_result, tiny_dataset, tmp_path):
-    """The open-loop CPG baseline swims bluegill_002's episodes 4, 5, 6 and 16 of the tiny set to the path's end
-    (measured: 20-28 s of the 60 s allowed); at least one must complete: the environment ends it there and
-    the runner scores it completed."""
+    """The open-loop CPG baseline swims bluegill_001's episodes 0, 1, 4 and 5 of the tiny set to the path's end
+    (measured on episodes v2; none of bluegill_002's); at least one must complete: the environment ends it there
+    and the runner scores it completed."""
     from v2sf_eval.policy import load
     from v2sf_eval.rollout import rollout_file_name
     from v2sf_eval.runner import run_fish
 
     policy, _ = cpg_result
-    records = run_fish(str(policy), load(policy).sha256, False, "trajectory_following", "bluegill_002", [4, 5, 6, 16],
+    records = run_fish(str(policy), load(policy).sha256, False, "trajectory_following", "bluegill_001", [0, 1, 4, 5],
                        str(tiny_dataset), "panel", 0, str(tmp_path))
     assert all(record["status"] == "ok" for record in records)
     completed = [record for record in records if record["metrics"]["completed"] == 1.0]
     assert completed, [record["metrics"]["completed"] for record in records]
     for record in completed:  # terminated on completion, well before the 60 s (1,800 steps) time limit
-        steps = len(Rollout.load(tmp_path / rollout_file_name("trajectory_following", "bluegill_002", record["episode"])).t_s)
+        steps = len(Rollout.load(tmp_path / rollout_file_name("trajectory_following", "bluegill_001", record["episode"])).t_s)
         assert steps < 1800

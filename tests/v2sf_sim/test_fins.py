@@ -16,6 +16,7 @@ from v2sf_data.behavior.profiles import BodyProfiles
 from v2sf_data.behavior.tracking import track_fish
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.synth import BODY_PLANS, Truth
+from v2sf_data.synth.generate import SynthRequest, synthesize
 from v2sf_data.synth.species import Profile
 from v2sf_sim.assets.export import MESH_STL, SKELETON_FILE, write_asset
 from v2sf_sim.assets.fins import DEFAULT_FINS, Fin, fin_mesh, measure_fins, polygon_area, triangulate
@@ -135,9 +136,11 @@ def test_a_polygon_must_be_a_polygon():
 
 
 @pytest.fixture(scope="module")
-def catfish(tiny_recordings):
-    """The tiny set's catfish: its canonical frame's masks, its truth, its tracked views."""
-    recording = next(r for r in tiny_recordings if r.name == "catfish_002")
+def catfish(tmp_path_factory):
+    """A 6 s catfish at the tiny set's scale (the tiny set's catfish_002 before that set grew to 13 s, where the
+    canonical frame chosen is another, with the caudal lobes blurred 22% short): its canonical frame's masks,
+    its truth, its tracked views."""
+    recording = synthesize(tmp_path_factory.mktemp("catfish"), SynthRequest("catfish", 2, 6.0, 0.25, 3))
     info = RecordingInfo.load(recording)
     top = track_fish(recording / TOP_VIDEO, info.cameras["top"], info.tank)
     front = track_fish(recording / FRONT_VIDEO, info.cameras["front"], info.tank)
