@@ -247,6 +247,18 @@ def _format_number(value: float) -> str:
     return "nan" if math.isnan(value) else f"{value:.3f}"
 
 
+def _train(args: argparse.Namespace) -> None:
+    from v2sf_eval.training.methods import TrainingRequest, train
+
+    request = TrainingRequest(args.method, args.task, args.fish, args.out, source=args.source,
+                              hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
+                              threads=args.workers, progress=not args.quiet)
+    path = train(request, resume=args.resume)
+    print(f"wrote {path} (log: {request.run_dir / 'log.csv'})\nnext:\n  v2sf-eval submit {shlex.quote(str(path))}"
+          + (f" --source {shlex.quote(args.source)}" if args.source else "")
+          + (f" --hydrodynamics {args.hydrodynamics}" if args.hydrodynamics != "panel" else ""))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser, commands = make_parser("v2sf-eval", "Score swimming policies against the real fish.")
     demo = add_command(commands, "demo", _demo, "Score three analytic swimmers against a reference fish and print the metrics.")
@@ -299,6 +311,25 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--video", choices=("av1", "h264"), default="av1",
                       help="top-view video: av1 (default) re-encodes the frames shown, which rerun's native viewer "
                       "plays by itself; h264 embeds the original file, which it plays only with FFmpeg installed")
+
+    train = add_command(commands, "train", _train, "Train a baseline for one fish and write its policy file "
+                        "(docs/baselines.md).")
+    train.add_argument("method", help="joint_rl, cpg_rl, blm_rl, bco_rl (PPO), bco, blm_il (behaviour cloning); "
+                       "the table in docs/baselines.md")
+    train.add_argument("--task", choices=TASKS, required=True, help="the task to train on")
+    train.add_argument("--fish", required=True, metavar="ID", help="the fish (one network per fish, as the paper trains)")
+    train.add_argument("--out", type=Path, required=True, metavar="POLICY.safetensors",
+                       help="policy file to write; its run folder (log.csv, checkpoint) is POLICY.run/ beside it")
+    train.add_argument("--steps", type=positive_int, help="control steps of PPO (default: the method's, 1,000,000)")
+    train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
+    train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
+                       "or v2sf, the environment's own)")
+    train.add_argument("--workers", type=positive_int, help="simulator threads (default: every core)")
+    train.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
+    train.add_argument("--hydrodynamics", default="panel", help="fluid model to train in (default: panel, the "
+                       "environments' default); see docs/simulation.md")
+    train.add_argument("--resume", action="store_true", help="continue the run in POLICY.run/ from its last checkpoint")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")

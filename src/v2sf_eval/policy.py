@@ -6,7 +6,8 @@ file: tensors only, so reading it runs nothing. Its metadata key
 
     {"format": "video2swimfish.policy", "version": 2,
      "tasks": ["trajectory_following"], "action_space": "blm",
-     "metadata": {"name", "authors", "method", "licence", "training_steps", "seeds"},
+     "metadata": {"name", "authors", "method", "licence", "training_steps", "seeds",
+                  "training": {<name>: <text>} (optional)},
      "networks": {"<fish_id>" or "*": {"architecture": {"name": "mlp", ...},
                                        "observation_spec": {...} or None}}}
 
@@ -224,10 +225,13 @@ class PolicyMetadata:
     licence: str = "unknown"
     training_steps: int = 0
     seeds: tuple[int, ...] = ()
+    training: Mapping[str, str] = field(default_factory=dict)
+    """How it was trained, as short texts (``v2sf-eval train`` writes reward, hydrodynamics, episodes, ...)."""
 
     def to_json(self) -> dict[str, Any]:
-        return {"name": self.name, "authors": list(self.authors), "method": self.method, "licence": self.licence,
+        meta = {"name": self.name, "authors": list(self.authors), "method": self.method, "licence": self.licence,
                 "training_steps": int(self.training_steps), "seeds": [int(seed) for seed in self.seeds]}
+        return meta | ({"training": dict(self.training)} if self.training else {})
 
 
 class Actor(Protocol):
@@ -508,14 +512,16 @@ def _checked_header(header: Any, path: Path,
 _METADATA_TEXT = ("name", "method", "licence")
 MAX_TEXT_CHARS = 200
 """Longest name, method, licence or author a header may give."""
+MAX_TRAINING_ENTRIES = 32
+"""Most entries of the metadata's ``training`` map."""
 
 
 def _checked_metadata(meta: Mapping[str, Any]) -> PolicyMetadata:
     """The header's ``metadata`` with every value of its documented type; ``PolicyError`` saying which is not."""
-    unknown = sorted(set(meta) - {*_METADATA_TEXT, "authors", "training_steps", "seeds"})
+    unknown = sorted(set(meta) - {*_METADATA_TEXT, "authors", "training_steps", "seeds", "training"})
     if unknown:
         raise PolicyError(f"metadata: unknown key(s) {unknown}; known: name, authors, method, licence, "
-                          "training_steps, seeds")
+                          "training_steps, seeds, training")
     for key in _METADATA_TEXT:
         if key in meta and not (isinstance(meta[key], str) and len(meta[key]) <= MAX_TEXT_CHARS):
             raise PolicyError(f"metadata: {key} must be a string of at most {MAX_TEXT_CHARS} characters, "
@@ -528,8 +534,15 @@ def _checked_metadata(meta: Mapping[str, Any]) -> PolicyMetadata:
         raise PolicyError(f"metadata: training_steps must be an integer >= 0, got {steps!r:.60}")
     if not isinstance(seeds, list) or not all(_is_int(seed) for seed in seeds):
         raise PolicyError(f"metadata: seeds must be a list of integers, got {seeds!r:.60}")
+    training = meta.get("training", {})
+    if not (isinstance(training, dict) and len(training) <= MAX_TRAINING_ENTRIES and all(
+            isinstance(key, str) and isinstance(text, str) and len(key) <= MAX_TEXT_CHARS and len(text) <= MAX_TEXT_CHARS
+            for key, text in training.items())):
+        raise PolicyError(f"metadata: training must map at most {MAX_TRAINING_ENTRIES} names to strings of at most "
+                          f"{MAX_TEXT_CHARS} characters, got {training!r:.60}")
     return PolicyMetadata(name=meta["name"], authors=tuple(authors), method=meta.get("method", "unknown"),
-                          licence=meta.get("licence", "unknown"), training_steps=steps, seeds=tuple(seeds))
+                          licence=meta.get("licence", "unknown"), training_steps=steps, seeds=tuple(seeds),
+                          training=training)
 
 
 def _is_int(value: Any) -> bool:
@@ -571,6 +584,8 @@ def describe(policy: Policy) -> str:
           file=buffer)
     print(f"  tasks {', '.join(policy.tasks)}; action space {policy.action_space}; "
           f"networks for {', '.join(sorted(policy.actors))}", file=buffer)
+    if meta.training:
+        print(f"  trained with {'; '.join(f'{key} {text}' for key, text in meta.training.items())}", file=buffer)
     if policy.format in PROGRAM_FORMATS:
         print(f"  a program: nothing of it was run; its header is from {policy.path.name}.json beside it (if any); "
               "'v2sf-eval submit --trust-code' runs it in a bubblewrap sandbox", file=buffer)

@@ -1,0 +1,248 @@
+"""The baselines by name, and one training run: a method, a task and a fish to a policy file.
+
+| method | action space | paper's task | what it trains |
+|---|---|---|---|
+| `joint_rl` | joint | trajectory_following | PPO on the yaw-hinge targets |
+| `cpg_rl` | cpg | trajectory_following | PPO on the fish's travelling wave's [dA, df, db] |
+| `blm_rl` | blm | trajectory_following | PPO in the fish's own BLM (its 4 modes) |
+| `bco_rl` | joint | trajectory_following | `bco`'s clone, then PPO from it |
+| `bco` | joint | free_swimming | an inverse-dynamics model on the twin's random interaction, then behaviour cloning of the real fish's pseudo-labelled joint actions |
+| `blm_il` | blm | free_swimming | behaviour cloning of the real fish's 30 Hz BLM coefficient steps |
+
+Every run trains on the fish's training episodes only (``episodes="training"``: the
+first part of its recording, disjoint from the benchmark's windows), with the task's
+named reward (Task 1: the published code's reward unless told otherwise), and writes a
+standard policy file with one network keyed by the fish id, its metadata saying how it
+was trained. The run's folder beside it (``<policy>.run/``) holds ``run.json`` (what was
+asked), ``log.csv`` (the curves) and the checkpoint a killed run resumes from.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib.metadata import version
+from pathlib import Path
+
+from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
+from v2sf_data.episodes import TRAINING_EPISODES
+from v2sf_data.files import write_text_atomic
+from v2sf_eval.policy import MLPPolicy, PolicyMetadata, save
+from v2sf_eval.training import imitation
+from v2sf_eval.training.networks import to_policy_network
+from v2sf_eval.training.ppo import PAPER_PPO, train_ppo, warm_start
+from v2sf_eval.training.training_log import TrainingLog
+from v2sf_sim.envs.batch import FishBatch
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.tasks import task_type
+
+PUBLISHED_REWARD = "published"
+"""The reward the reproductions train with where a task offers it (the published code's)."""
+RUN_SUFFIX = ".run"
+RUN_FILE = "run.json"
+
+
+@dataclass(frozen=True)
+class TrainingRequest:
+    """One run: ``method`` on ``task`` for fish ``fish_id``, written to the policy file ``out``."""
+
+    method: str
+    task: str
+    fish_id: str
+    out: Path
+    source: str | None = None
+    """Dataset folder or hub id (None: the embedded default set)."""
+    hydrodynamics: str = DEFAULT_HYDRODYNAMICS
+    reward: str | None = None
+    """The task's named reward (None: the method's default, the published one where the task has it)."""
+    steps: int | None = None
+    """Control steps of reinforcement learning (None: the method's default)."""
+    seed: int = 0
+    threads: int | None = None
+    """Simulator threads (None: every core)."""
+    progress: bool = True
+
+    @property
+    def run_dir(self) -> Path:
+        return self.out.with_name(self.out.stem + RUN_SUFFIX)
+
+    def identity(self) -> dict[str, object]:
+        """What a resumed run must share with the run it continues (``steps`` may grow)."""
+        return {"method": self.method, "task": self.task, "fish_id": self.fish_id, "source": self.source,
+                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed}
+
+
+@dataclass
+class Trained:
+    """What a method returns: the deterministic policy network and how it came about."""
+
+    network: MLPPolicy
+    observation_spec: dict
+    steps: int
+    """Control steps of interaction used (reinforcement learning or the inverse model's random play)."""
+    details: dict[str, str] = field(default_factory=dict)
+    """Method-specific facts for the policy's metadata (e.g. the BLM's source)."""
+
+
+@dataclass(frozen=True)
+class Method:
+    name: str
+    action_space: str
+    paper_task: str
+    """The task the paper reports it on (its row in Table 1 or 2)."""
+    summary: str
+    train: Callable[[TrainingRequest], Trained] = field(repr=False)
+    default_steps: int = 0
+    """Control steps of PPO when the request gives none (0: no reinforcement learning)."""
+
+
+def _batch(request: TrainingRequest, action_space: str, n_envs: int) -> FishBatch:
+    return FishBatch(request.task, fish_id=request.fish_id, action_space=action_space, source=request.source,
+                     hydrodynamics=request.hydrodynamics, n_envs=n_envs, threads=request.threads,
+                     preset=reward_preset(request.task, request.reward), episodes=TRAINING_EPISODES)
+
+
+def _clone_details(clone: imitation.ClonedPolicy) -> dict[str, str]:
+    return {"notes": "; ".join(clone.notes)} if clone.notes else {}
+
+
+def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequest], imitation.ClonedPolicy] | None = None):
+    def train(request: TrainingRequest) -> Trained:
+        clone = start_from_clone(request) if start_from_clone is not None else None
+        batch = _batch(request, action_space, PAPER_PPO.n_envs)
+        start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
+                                                                        clone.observation_std))
+        network, trained = train_ppo(batch, request.steps or steps, request.seed, request.run_dir, PAPER_PPO,
+                                     start_from=start, progress=request.progress,
+                                     description=f"{request.method} {request.fish_id}")
+        details = {"algorithm": f"PPO (skrl {version('skrl')}), {PAPER_PPO.n_envs} envs x {PAPER_PPO.horizon} steps"}
+        if clone is not None:
+            details |= {"initialised_from": "bco clone"} | _clone_details(clone)
+        return Trained(network, batch.observation_spec, trained, details | _blm_details(batch, action_space))
+    return train
+
+
+def _blm_details(batch: FishBatch, action_space: str) -> dict[str, str]:
+    if action_space != "blm":
+        return {}
+    blm = batch.blm
+    return {"blm": f"{blm.source}, {blm.n_modes} modes"}
+
+
+def _clone(fit: Callable[..., imitation.ClonedPolicy]) -> Callable[[TrainingRequest], imitation.ClonedPolicy]:
+    def run(request: TrainingRequest) -> imitation.ClonedPolicy:
+        clone = fit(request.fish_id, request.task, source=request.source, hydrodynamics=request.hydrodynamics,
+                    seed=request.seed, checkpoint=request.run_dir / "clone_checkpoint.safetensors",
+                    progress=request.progress)
+        log = TrainingLog(request.run_dir / "clone_log.csv")
+        for row in clone.log[len(log.rows):]:
+            log.append(row)
+        return clone
+    return run
+
+
+def _imitation(fit: Callable[..., imitation.ClonedPolicy]):
+    clone_of = _clone(fit)
+
+    def train(request: TrainingRequest) -> Trained:
+        clone = clone_of(request)
+        network = to_policy_network(clone.network, clone.observation_mean, clone.observation_std)
+        return Trained(network, clone.observation_spec, clone.interaction_steps,
+                       {"algorithm": "behaviour cloning (MSE, Adam, early stopping)"} | _clone_details(clone))
+    return train
+
+
+PPO_STEPS = 1_000_000
+"""Default control steps of a PPO run (about 10 minutes at 1,700 steps/s)."""
+
+METHODS: dict[str, Method] = {method.name: method for method in (
+    Method("joint_rl", "joint", TRAJECTORY_FOLLOWING, "PPO on the yaw-hinge targets", _ppo("joint", PPO_STEPS),
+           PPO_STEPS),
+    Method("cpg_rl", "cpg", TRAJECTORY_FOLLOWING, "PPO on the travelling wave's [dA, df, db]", _ppo("cpg", PPO_STEPS),
+           PPO_STEPS),
+    Method("blm_rl", "blm", TRAJECTORY_FOLLOWING, "PPO in the fish's own BLM", _ppo("blm", PPO_STEPS), PPO_STEPS),
+    Method("bco_rl", "joint", TRAJECTORY_FOLLOWING, "bco's clone, then PPO from it",
+           _ppo("joint", PPO_STEPS, _clone(imitation.train_bco)), PPO_STEPS),
+    Method("bco", "joint", FREE_SWIMMING, "inverse dynamics + behaviour cloning of pseudo-labelled joint actions",
+           _imitation(imitation.train_bco)),
+    Method("blm_il", "blm", FREE_SWIMMING, "behaviour cloning of the fish's BLM coefficient steps",
+           _imitation(imitation.train_blm_il)),
+)}
+
+
+def method(name: str) -> Method:
+    """The method called ``name``; an unknown one gets the closest and the list."""
+    if name not in METHODS:
+        close = difflib.get_close_matches(str(name), METHODS, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ValueError(f"unknown method {name!r}; {hint}(methods: {', '.join(METHODS)})")
+    return METHODS[name]
+
+
+def reward_preset(task: str, reward: str | None) -> object | None:
+    """The task preset of ``task``'s reward named ``reward`` (None: the published one where the task has
+    variants, else the task's own)."""
+    variants = task_type(task).reward_variants
+    if not variants:
+        if reward is not None:
+            raise ValueError(f"{task} has one reward; --reward does not apply to it")
+        return None
+    name = PUBLISHED_REWARD if reward is None else reward
+    if name not in variants:
+        raise ValueError(f"unknown reward {reward!r} for {task}; choose one of {', '.join(variants)}")
+    return variants[name]
+
+
+def reward_name(task: str, reward: str | None) -> str:
+    """The name of the reward a run on ``task`` trains with."""
+    return "the task's" if not task_type(task).reward_variants else (reward or PUBLISHED_REWARD)
+
+
+def check_request(request: TrainingRequest) -> Method:
+    """The request's method, after checking every part of the request (one-line errors listing the choices)."""
+    chosen = method(request.method)
+    if request.task not in TASKS:
+        raise ValueError(f"unknown task {request.task!r}; choose one of {', '.join(TASKS)}")
+    if request.hydrodynamics not in HYDRODYNAMICS:
+        raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {', '.join(HYDRODYNAMICS)}")
+    reward_preset(request.task, request.reward)
+    if request.steps is not None and request.steps < 1:
+        raise ValueError(f"--steps must be a positive number of control steps, got {request.steps}")
+    if request.out.suffix != ".safetensors":
+        raise ValueError(f"{request.out}: policy files are safetensors; name it {request.out.stem}.safetensors")
+    return chosen
+
+
+def train(request: TrainingRequest, resume: bool = False) -> Path:
+    """Run ``request`` and write its policy file; ``resume``: continue the run in its folder (else that folder
+    must not exist). Returns the policy file's path."""
+    chosen = check_request(request)
+    run_dir, identity = request.run_dir, request.identity()
+    if run_dir.exists():
+        if not resume:
+            raise ValueError(f"{run_dir} exists (an earlier run of {request.out.name}); pass --resume to continue it, "
+                             f"or choose another --out")
+        recorded = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
+        differing = sorted(key for key, value in identity.items() if recorded.get(key) != value)
+        if differing:
+            raise ValueError(f"{run_dir} was a run with other {', '.join(differing)} "
+                             f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); "
+                             "resume it with the same arguments or choose another --out")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(run_dir / RUN_FILE, json.dumps(identity | {"steps": request.steps}, indent=2) + "\n")
+    trained = chosen.train(request)
+    hydro = HYDRODYNAMICS[request.hydrodynamics]
+    training = {"task": request.task, "reward": reward_name(request.task, request.reward),
+                "episodes": f"{TRAINING_EPISODES} (held out from the benchmark windows)",
+                "hydrodynamics": f"{hydro.name} {hydro.version}", "code": f"video2swimfish {version('video2swimfish')}",
+                **trained.details}
+    metadata = PolicyMetadata(name=f"{chosen.name} ({request.fish_id})", authors=("video2swimfish",),
+                              method=chosen.name, licence="MIT", training_steps=trained.steps,
+                              seeds=(request.seed,), training=training)
+    request.out.parent.mkdir(parents=True, exist_ok=True)
+    return save(request.out, {request.fish_id: trained.network}, tasks=(request.task,),
+                action_space=chosen.action_space, metadata=metadata,
+                observation_specs={request.fish_id: trained.observation_spec})
+
