@@ -79,3 +79,111 @@ def test_the_log_keeps_the_rows_its_checkpoint_covers(tmp_path):
     assert lines[-1] == "3,0.5,2"
     with pytest.raises(ValueError, match="columns"):
         resumed.append({"update": 4})
+
+
+# -- PPO and the methods on the tiny set --------------------------------------------------------------------
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+
+from loaders import list_fish, load
+from v2sf_eval.policy import load as load_policy
+from v2sf_eval.training.methods import TrainingRequest, merge_policies, train
+from v2sf_eval.training.ppo import PAPER_PPO, train_ppo
+from v2sf_sim.envs.batch import FishBatch
+
+SMALL_PPO = replace(PAPER_PPO, n_envs=4, horizon=32, mini_batches=2)
+
+
+@pytest.fixture(scope="module")
+def trained_fish(tiny_dataset):
+    with_asset = {row["fish_id"] for row in load("assets", tiny_dataset) if row["mjcf"]}
+    return [record.fish_id for record in list_fish(source=tiny_dataset, task="trajectory_following")
+            if record.fish_id in with_asset]
+
+
+def _batch(tiny_dataset, fish_id, action_space="blm"):
+    return FishBatch("trajectory_following", fish_id=fish_id, action_space=action_space, source=tiny_dataset,
+                     n_envs=SMALL_PPO.n_envs, threads=1, episodes="training")
+
+
+def test_a_resumed_ppo_run_continues_from_its_checkpoint(tiny_dataset, trained_fish, tmp_path):
+    steps = SMALL_PPO.n_envs * SMALL_PPO.horizon
+    whole = tmp_path / "whole"
+    train_ppo(_batch(tiny_dataset, trained_fish[0]), 2 * steps, 0, whole, SMALL_PPO, progress=False)
+    halves = tmp_path / "halves"
+    train_ppo(_batch(tiny_dataset, trained_fish[0]), steps, 0, halves, SMALL_PPO, progress=False)
+    first = load_checkpoint(halves / "checkpoint.safetensors")
+    assert first["update"] == 1
+    policy, trained = train_ppo(_batch(tiny_dataset, trained_fish[0]), 2 * steps, 0, halves, SMALL_PPO,
+                                progress=False)
+    assert trained == 2 * steps
+    rows = [line.split(",") for line in (halves / "log.csv").read_text().splitlines()]
+    whole_rows = [line.split(",") for line in (whole / "log.csv").read_text().splitlines()]
+    assert [row[0] for row in rows[1:]] == ["1", "2"]
+    assert rows[1][4:] == whole_rows[1][4:]  # the first update is the same run (timings aside)
+    resumed = load_checkpoint(halves / "checkpoint.safetensors")
+    assert resumed["update"] == 2
+    # the resumed update started from the checkpoint's weights: the first update's weights are not the second's
+    key = next(k for k in first["agent"]["policy"] if k.endswith("weight"))
+    assert not torch.equal(first["agent"]["policy"][key], resumed["agent"]["policy"][key])
+
+
+def test_unknown_choices_get_one_line_errors_listing_the_valid_ones(tiny_dataset, trained_fish, tmp_path):
+    out = tmp_path / "p.safetensors"
+    with pytest.raises(ValueError, match=r"unknown method 'blm_lr'; did you mean 'blm_rl'\?.*joint_rl"):
+        train(TrainingRequest("blm_lr", "trajectory_following", trained_fish[0], out, source=tiny_dataset))
+    with pytest.raises(ValueError, match="unknown reward 'paper' for trajectory_following; choose one of v2sf, published"):
+        train(TrainingRequest("blm_rl", "trajectory_following", trained_fish[0], out, source=tiny_dataset,
+                              reward="paper"))
+    with pytest.raises(ValueError, match="free_swimming has one reward"):
+        train(TrainingRequest("blm_il", "free_swimming", trained_fish[0], out, source=tiny_dataset, reward="v2sf"))
+    with pytest.raises(ValueError, match="unknown task"):
+        train(TrainingRequest("blm_rl", "swimming", trained_fish[0], out, source=tiny_dataset))
+    assert not out.exists() and not (tmp_path / "p.run").exists()
+
+
+def test_train_writes_a_policy_saying_how_it_was_trained_and_refuses_to_overwrite_a_run(tiny_dataset, trained_fish,
+                                                                                       tmp_path):
+    out = tmp_path / "blm_rl.safetensors"
+    request = TrainingRequest("blm_rl", "trajectory_following", trained_fish[0], out, source=tiny_dataset, steps=1,
+                              threads=1, progress=False)
+    train(request)
+    policy = load_policy(out)
+    assert set(policy.actors) == {trained_fish[0]} and policy.action_space == "blm"
+    training = policy.metadata.training
+    assert training["reward"] == "published" and training["hydrodynamics"].startswith("panel ")
+    assert training["episodes"].startswith("training") and "4 modes" in training["blm"]
+    assert policy.metadata.training_steps == PAPER_PPO.n_envs * PAPER_PPO.horizon
+    with pytest.raises(ValueError, match="exists .* pass --resume"):
+        train(request)
+    with pytest.raises(ValueError, match="other seed"):
+        train(replace(request, seed=1), resume=True)
+    other = tmp_path / "other.safetensors"
+    train(replace(request, fish_id=trained_fish[1], out=other))
+    merged = load_policy(merge_policies([out, other], tmp_path / "merged.safetensors", name="blm_rl"))
+    assert set(merged.actors) == set(trained_fish[:2]) and merged.metadata.training_steps == 2 * policy.metadata.training_steps
+
+
+def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, trained_fish, tmp_path):
+    out = tmp_path / "killed.safetensors"
+    command = [sys.executable, "-m", "v2sf_eval.cli", "train", "blm_rl", "--task", "trajectory_following",
+               "--fish", trained_fish[0], "--source", str(tiny_dataset), "--out", str(out), "--steps",
+               str(3 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--workers", "1", "--quiet"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
+    log = tmp_path / "killed.run" / "log.csv"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and process.poll() is None and not (
+            log.is_file() and len(log.read_text().splitlines()) >= 2):
+        time.sleep(0.2)
+    assert process.poll() is None, process.stderr.read().decode()
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not out.exists()
+    finished = subprocess.run(command + ["--resume"], capture_output=True, text=True, timeout=300, env=os.environ.copy())
+    assert finished.returncode == 0, finished.stderr
+    assert [line.split(",")[0] for line in log.read_text().splitlines()[1:]] == ["1", "2", "3"]
+    assert load_policy(out).metadata.training_steps == 3 * PAPER_PPO.n_envs * PAPER_PPO.horizon

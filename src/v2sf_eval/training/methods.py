@@ -3,6 +3,7 @@
 | method | action space | paper's task | what it trains |
 |---|---|---|---|
 | `joint_rl` | joint | trajectory_following | PPO on the yaw-hinge targets |
+| `joint_rl_amp` | joint | trajectory_following | `joint_rl` plus an adversarial motion prior (46 features) on the fish's own clean training frames, style weight 0.2 |
 | `cpg_rl` | cpg | trajectory_following | PPO on the fish's travelling wave's [dA, df, db] |
 | `blm_rl` | blm | trajectory_following | PPO in the fish's own BLM (its 4 modes) |
 | `bco_rl` | joint | trajectory_following | `bco`'s clone, then PPO from it |
@@ -26,20 +27,22 @@ from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
 
+import numpy as np
+
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
-from v2sf_data.episodes import TRAINING_EPISODES
+from v2sf_data.episodes import TRAINING_POOL, split_frame
 from v2sf_data.files import write_text_atomic
-from v2sf_eval.policy import MLPPolicy, PolicyMetadata, save
+from v2sf_eval.policy import MLPPolicy, PolicyError, PolicyMetadata, load, save
 from v2sf_eval.training import imitation
 from v2sf_eval.training.networks import to_policy_network
-from v2sf_eval.training.ppo import PAPER_PPO, train_ppo, warm_start
+from v2sf_eval.training.motion_prior import reference_features
+from v2sf_eval.training.ppo import PAPER_AMP, PAPER_PPO, MotionPrior, train_ppo, warm_start
 from v2sf_eval.training.training_log import TrainingLog
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
+from v2sf_sim.tasks.trajectory_following import PUBLISHED_REWARD_NAME
 
-PUBLISHED_REWARD = "published"
-"""The reward the reproductions train with where a task offers it (the published code's)."""
 RUN_SUFFIX = ".run"
 RUN_FILE = "run.json"
 
@@ -101,23 +104,37 @@ class Method:
 def _batch(request: TrainingRequest, action_space: str, n_envs: int) -> FishBatch:
     return FishBatch(request.task, fish_id=request.fish_id, action_space=action_space, source=request.source,
                      hydrodynamics=request.hydrodynamics, n_envs=n_envs, threads=request.threads,
-                     preset=reward_preset(request.task, request.reward), episodes=TRAINING_EPISODES)
+                     preset=reward_preset(request.task, request.reward), episodes=TRAINING_POOL)
 
 
 def _clone_details(clone: imitation.ClonedPolicy) -> dict[str, str]:
     return {"notes": "; ".join(clone.notes)} if clone.notes else {}
 
 
-def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequest], imitation.ClonedPolicy] | None = None):
+def motion_prior(batch: FishBatch) -> MotionPrior:
+    """The batch's fish's own clean frames of its training segment as AMP's reference motion."""
+    twin = batch.twin
+    frames = np.arange(split_frame(len(twin.clean)))
+    return MotionPrior(reference_features(twin.curvature, twin.xy_m, twin.heading_rad, twin.clean, frames,
+                                          twin.body_length_m))
+
+
+def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequest], imitation.ClonedPolicy] | None = None,
+         adversarial: bool = False):
     def train(request: TrainingRequest) -> Trained:
         clone = start_from_clone(request) if start_from_clone is not None else None
         batch = _batch(request, action_space, PAPER_PPO.n_envs)
         start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
                                                                         clone.observation_std))
+        prior = motion_prior(batch) if adversarial else None
         network, trained = train_ppo(batch, request.steps or steps, request.seed, request.run_dir, PAPER_PPO,
-                                     start_from=start, progress=request.progress,
+                                     start_from=start, prior=prior, progress=request.progress,
                                      description=f"{request.method} {request.fish_id}")
-        details = {"algorithm": f"PPO (skrl {version('skrl')}), {PAPER_PPO.n_envs} envs x {PAPER_PPO.horizon} steps"}
+        details = {"algorithm": f"{'AMP' if prior else 'PPO'} (skrl {version('skrl')}), "
+                                f"{PAPER_PPO.n_envs} envs x {PAPER_PPO.horizon} steps"}
+        if prior is not None:
+            details["motion_prior"] = (f"46 features of {len(prior.reference)} own clean training frames, "
+                                       f"style weight {PAPER_AMP.style_weight}")
         if clone is not None:
             details |= {"initialised_from": "bco clone"} | _clone_details(clone)
         return Trained(network, batch.observation_spec, trained, details | _blm_details(batch, action_space))
@@ -160,6 +177,8 @@ PPO_STEPS = 1_000_000
 METHODS: dict[str, Method] = {method.name: method for method in (
     Method("joint_rl", "joint", TRAJECTORY_FOLLOWING, "PPO on the yaw-hinge targets", _ppo("joint", PPO_STEPS),
            PPO_STEPS),
+    Method("joint_rl_amp", "joint", TRAJECTORY_FOLLOWING, "joint_rl plus an adversarial motion prior on the fish's "
+           "own clean frames", _ppo("joint", PPO_STEPS, adversarial=True), PPO_STEPS),
     Method("cpg_rl", "cpg", TRAJECTORY_FOLLOWING, "PPO on the travelling wave's [dA, df, db]", _ppo("cpg", PPO_STEPS),
            PPO_STEPS),
     Method("blm_rl", "blm", TRAJECTORY_FOLLOWING, "PPO in the fish's own BLM", _ppo("blm", PPO_STEPS), PPO_STEPS),
@@ -189,7 +208,7 @@ def reward_preset(task: str, reward: str | None) -> object | None:
         if reward is not None:
             raise ValueError(f"{task} has one reward; --reward does not apply to it")
         return None
-    name = PUBLISHED_REWARD if reward is None else reward
+    name = PUBLISHED_REWARD_NAME if reward is None else reward
     if name not in variants:
         raise ValueError(f"unknown reward {reward!r} for {task}; choose one of {', '.join(variants)}")
     return variants[name]
@@ -197,7 +216,7 @@ def reward_preset(task: str, reward: str | None) -> object | None:
 
 def reward_name(task: str, reward: str | None) -> str:
     """The name of the reward a run on ``task`` trains with."""
-    return "the task's" if not task_type(task).reward_variants else (reward or PUBLISHED_REWARD)
+    return "the task's" if not task_type(task).reward_variants else (reward or PUBLISHED_REWARD_NAME)
 
 
 def check_request(request: TrainingRequest) -> Method:
@@ -235,7 +254,7 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
     trained = chosen.train(request)
     hydro = HYDRODYNAMICS[request.hydrodynamics]
     training = {"task": request.task, "reward": reward_name(request.task, request.reward),
-                "episodes": f"{TRAINING_EPISODES} (held out from the benchmark windows)",
+                "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",
                 "hydrodynamics": f"{hydro.name} {hydro.version}", "code": f"video2swimfish {version('video2swimfish')}",
                 **trained.details}
     metadata = PolicyMetadata(name=f"{chosen.name} ({request.fish_id})", authors=("video2swimfish",),
@@ -246,3 +265,32 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
                 action_space=chosen.action_space, metadata=metadata,
                 observation_specs={request.fish_id: trained.observation_spec})
 
+
+
+def merge_policies(paths: list[Path], out: Path, name: str) -> Path:
+    """One policy file ``out`` with every network of the one-fish files ``paths`` (all of one method, task and
+    action space), keyed by fish id: what ``v2sf-eval submit`` scores on the whole benchmark. Metadata entries
+    the fish share are kept; the others say they vary."""
+    policies = [load(path) for path in paths]
+    if not policies:
+        raise ValueError("no policy files to merge")
+    first = policies[0]
+    for policy in policies[1:]:
+        if (policy.tasks, policy.action_space, policy.metadata.method) != (first.tasks, first.action_space,
+                                                                           first.metadata.method):
+            raise PolicyError(f"{policy.path} is {policy.metadata.method} on {', '.join(policy.tasks)} with "
+                              f"{policy.action_space} actions; {first.path} is {first.metadata.method} on "
+                              f"{', '.join(first.tasks)} with {first.action_space}: only one method merges")
+    networks = {fish: actor for policy in policies for fish, actor in policy.actors.items()}
+    if len(networks) != sum(len(policy.actors) for policy in policies):
+        raise PolicyError("two of the files have a network for the same fish")
+    training = {key: text if all(p.metadata.training.get(key) == text for p in policies) else "varies by fish"
+                for key, text in first.metadata.training.items()}
+    metadata = PolicyMetadata(name=name, authors=first.metadata.authors, method=first.metadata.method,
+                              licence=first.metadata.licence,
+                              training_steps=sum(p.metadata.training_steps for p in policies),
+                              seeds=tuple(sorted({seed for p in policies for seed in p.metadata.seeds})),
+                              training=training)
+    return save(out, {fish: actor.network for fish, actor in networks.items()}, tasks=first.tasks,
+                action_space=first.action_space, metadata=metadata,
+                observation_specs={fish: actor.observation_spec for fish, actor in networks.items()})

@@ -10,7 +10,7 @@ log, the checkpoints and ``--resume`` are the toolkit's own. Settings are the pa
 A checkpoint is written at update boundaries (every ``checkpoint_every`` updates and at
 the end): the agent's modules, optimiser, scalers and schedule, the random generators and
 the counters. A resumed run continues from the last one; the episodes in flight when the
-run was killed start over.
+run was killed start over (and AMP's replay buffer of past features refills).
 """
 
 from __future__ import annotations
@@ -22,19 +22,25 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 import torch
-from skrl.agents.torch.ppo import PPO, PPO_CFG
-from skrl.memories.torch import RandomMemory
-from skrl.models.torch import DeterministicMixin, GaussianMixin, Model
-from skrl.resources.preprocessors.torch import RunningStandardScaler
-from skrl.resources.schedulers.torch import KLAdaptiveLR
+try:
+    from skrl.agents.torch.amp import AMP, AMP_CFG
+    from skrl.agents.torch.ppo import PPO, PPO_CFG
+    from skrl.memories.torch import RandomMemory
+    from skrl.models.torch import DeterministicMixin, GaussianMixin, Model
+    from skrl.resources.preprocessors.torch import RunningStandardScaler
+    from skrl.resources.schedulers.torch import KLAdaptiveLR
+except ImportError:  # pragma: no cover - the extra is missing
+    raise ImportError("training with PPO needs skrl: pip install \"video2swimfish[train]\"") from None
 from torch import nn
 from tqdm.auto import tqdm
 
 from v2sf_eval.importers.skrl import from_skrl
 from v2sf_eval.policy import MLPPolicy
 from v2sf_eval.training.checkpoints import load_checkpoint, save_checkpoint
+from v2sf_eval.training.motion_prior import FEATURE_SIZE, MotionHistory
 from v2sf_eval.training.networks import HIDDEN_LAYERS, LOG_STD_INIT, OBSERVATION_CLIP, mean_network, mlp
 from v2sf_eval.training.training_log import TrainingLog
 from v2sf_sim.envs.batch import FishBatch
@@ -71,6 +77,32 @@ class PPOPreset:
 PAPER_PPO = PPOPreset()
 
 
+@dataclass(frozen=True)
+class AMPPreset:
+    """The adversarial motion prior's settings (``joint_rl_amp``); what the paper leaves open is skrl's default."""
+
+    style_weight: float = 0.2
+    """The paper's style weight: reward = (1 - w) task + w style, as in Peng et al.'s AMP."""
+    discriminator_hidden: tuple[int, ...] = (128, 128)
+    amp_batch_size: int = 512
+    motion_dataset_size: int = 16_384
+    """Reference features held at a time (drawn with replacement from the fish's own clean training frames)."""
+    replay_buffer_size: int = 65_536
+    """The policy's past features the discriminator also sees (skrl's defence against overfitting)."""
+
+
+PAPER_AMP = AMPPreset()
+
+
+@dataclass(frozen=True)
+class MotionPrior:
+    """What ``joint_rl_amp`` adds to PPO: the real fish's features (:mod:`~v2sf_eval.training.motion_prior`)."""
+
+    reference: np.ndarray
+    """(m, 46) features of the fish's own clean training frames."""
+    preset: AMPPreset = PAPER_AMP
+
+
 class GaussianActor(GaussianMixin, Model):
     """The policy: ``mean_network`` (one ``nn.Sequential``, as the skrl importer expects) and a state-independent
     log standard deviation."""
@@ -97,10 +129,23 @@ class Critic(DeterministicMixin, Model):
         return self.net(inputs["observations"]), {}
 
 
-def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO) -> PPO:
-    """A skrl PPO agent with the preset's settings for ``batch``'s observation and action spaces."""
+class Discriminator(DeterministicMixin, Model):
+    """AMP's discriminator: a 46-value feature to one logit."""
+
+    def __init__(self, observation_space: Any, action_space: Any, hidden: tuple[int, ...]) -> None:
+        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
+        DeterministicMixin.__init__(self, clip_actions=False)
+        self.net = mlp([FEATURE_SIZE, *hidden, 1])
+
+    def compute(self, inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict[str, Any]]:
+        return self.net(inputs["observations"]), {}
+
+
+def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO, prior: MotionPrior | None = None) -> PPO | AMP:
+    """A skrl PPO agent with the preset's settings for ``batch``'s observation and action spaces (AMP's, with
+    the discriminator and its reference features, when a motion ``prior`` is given)."""
     observation_space, action_space = batch.observation_space, batch.action_space
-    cfg = PPO_CFG(
+    settings = dict(
         rollouts=preset.horizon, learning_epochs=preset.learning_epochs, mini_batches=preset.mini_batches,
         discount_factor=preset.discount, gae_lambda=preset.gae_lambda, learning_rate=preset.learning_rate,
         learning_rate_scheduler=KLAdaptiveLR, learning_rate_scheduler_kwargs={"kl_threshold": preset.kl_target},
@@ -109,12 +154,28 @@ def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO) -> PPO:
         value_preprocessor=RunningStandardScaler, value_preprocessor_kwargs={"size": 1, "device": "cpu"},
         ratio_clip=preset.ratio_clip, value_clip=preset.value_clip, entropy_loss_scale=preset.entropy_scale,
         value_loss_scale=preset.value_loss_scale, grad_norm_clip=preset.grad_norm_clip, time_limit_bootstrap=True)
-    cfg.experiment.write_interval = 0  # the toolkit writes its own log and checkpoints
-    cfg.experiment.checkpoint_interval = 0
     models = {"policy": GaussianActor(observation_space, action_space, preset.log_std_init),
               "value": Critic(observation_space, action_space)}
-    agent = PPO(models=models, memory=RandomMemory(memory_size=preset.horizon, num_envs=batch.n_envs, device="cpu"),
-                observation_space=observation_space, action_space=action_space, device="cpu", cfg=cfg)
+    memory = RandomMemory(memory_size=preset.horizon, num_envs=batch.n_envs, device="cpu")
+    if prior is None:
+        cfg = PPO_CFG(**settings)
+        agent = PPO(models=models, memory=memory, observation_space=observation_space, action_space=action_space,
+                    device="cpu", cfg=cfg)
+    else:
+        amp = prior.preset
+        feature_space = gymnasium.spaces.Box(-np.inf, np.inf, (FEATURE_SIZE,), np.float32)
+        cfg = AMP_CFG(**settings, task_reward_scale=1.0 - amp.style_weight, style_reward_scale=amp.style_weight,
+                      amp_batch_size=amp.amp_batch_size, amp_observation_preprocessor=RunningStandardScaler,
+                      amp_observation_preprocessor_kwargs={"size": feature_space, "device": "cpu"})
+        reference = torch.as_tensor(prior.reference, dtype=torch.float32)
+        models["discriminator"] = Discriminator(feature_space, action_space, amp.discriminator_hidden)
+        agent = AMP(models=models, memory=memory, observation_space=observation_space, action_space=action_space,
+                    device="cpu", cfg=cfg, amp_observation_space=feature_space,
+                    motion_dataset=RandomMemory(memory_size=amp.motion_dataset_size, device="cpu"),
+                    reply_buffer=RandomMemory(memory_size=amp.replay_buffer_size, device="cpu"),
+                    collect_reference_motions=lambda n: reference[torch.randint(len(reference), (n,))])
+    cfg.experiment.write_interval = 0  # the toolkit writes its own log and checkpoints
+    cfg.experiment.checkpoint_interval = 0
     agent.init()
     agent.enable_training_mode(True)
     return agent
@@ -153,11 +214,12 @@ def _reset(batch: FishBatch, indices: np.ndarray, rng: np.random.Generator) -> N
 
 
 def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, preset: PPOPreset = PAPER_PPO,
-              start_from: Callable[[PPO], None] | None = None, progress: bool = True,
-              description: str = "PPO") -> tuple[MLPPolicy, int]:
+              start_from: Callable[[PPO], None] | None = None, prior: MotionPrior | None = None,
+              progress: bool = True, description: str = "PPO") -> tuple[MLPPolicy, int]:
     """Train PPO on ``batch`` for about ``total_steps`` control steps (whole updates of ``n_envs x horizon``),
     resuming from ``run_dir/checkpoint.safetensors`` when it is there; ``start_from(agent)`` initialises a new
-    run (e.g. :func:`warm_start`). Returns the deterministic policy and the control steps trained."""
+    run (e.g. :func:`warm_start`); with a motion ``prior``, AMP. Returns the deterministic policy and the control
+    steps trained."""
     if batch.n_envs != preset.n_envs:
         raise ValueError(f"the batch has {batch.n_envs} environments, the preset {preset.n_envs}")
     torch.set_num_threads(1)  # the simulator's threads take the cores
@@ -168,7 +230,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
     timesteps = updates * preset.horizon
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    agent = make_agent(batch, preset)
+    agent = make_agent(batch, preset, prior)
     first_update, elapsed = 0, 0.0
     if checkpoint_path.is_file():
         state = load_checkpoint(checkpoint_path)
@@ -182,6 +244,8 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
 
     _reset(batch, np.arange(batch.n_envs), rng)
     observations = torch.as_tensor(batch.observe())
+    history = MotionHistory(batch.n_envs, batch.fish.body_length_m)
+    history.restart(np.arange(batch.n_envs), batch.state.curvature, batch.state.position, batch.state.heading)
     episode_return, episode_length = np.zeros(batch.n_envs), np.zeros(batch.n_envs, int)
     bar = tqdm(total=updates * steps_per_update, initial=first_update * steps_per_update, unit="step",
                desc=description, disable=not progress, dynamic_ncols=True)
@@ -194,12 +258,14 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
                 actions, _ = agent.act(observations, None, timestep=timestep, timesteps=timesteps)
             reward, terminated, truncated, blowup, completed = batch.step(actions.numpy().clip(-1.0, 1.0))
             next_observations = torch.as_tensor(batch.observe())
+            state = batch.state
+            infos = {"amp_obs": history.push(state.curvature, state.position, state.heading)} if prior else {}
             agent.record_transition(
                 observations=observations, states=None, actions=actions,
                 rewards=torch.as_tensor(reward, dtype=torch.float32)[:, None],
                 next_observations=next_observations, next_states=None,
                 terminated=torch.as_tensor(terminated)[:, None], truncated=torch.as_tensor(truncated)[:, None],
-                infos={}, timestep=timestep, timesteps=timesteps)
+                infos=infos, timestep=timestep, timesteps=timesteps)
             episode_return += reward
             episode_length += 1
             done = np.flatnonzero(terminated | truncated)
@@ -211,6 +277,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
                 episode_return[done], episode_length[done] = 0.0, 0
                 _reset(batch, done, rng)
                 next_observations = torch.as_tensor(batch.observe())
+                history.restart(done, batch.state.curvature, batch.state.position, batch.state.heading)
             observations = next_observations
             agent.post_interaction(timestep=timestep, timesteps=timesteps)  # updates after the horizon's last step
         seconds = time.perf_counter() - started

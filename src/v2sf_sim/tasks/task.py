@@ -15,7 +15,7 @@ is rooted at the reset pose (origin at the body's centre of mass, +x along its h
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, ClassVar
 
@@ -134,6 +134,8 @@ class Task:
     """Whether completion and phase monotonicity score it (a task with a path to reach)."""
     time_limit_s: float = EPISODE_FRAMES * CONTROL_DT_S
     """Episodes are truncated after this long (s)."""
+    reward_variants: ClassVar[Mapping[str, object]] = {}
+    """The task's named rewards, each as the preset that selects it (empty: one reward, no preset needed)."""
 
     def __init__(self, n_envs: int, body_length_m: float, preset: object | None = None) -> None:
         if preset is not None:

@@ -223,6 +223,7 @@ class TrajectoryFollowing(Task):
     env_id = "V2SF/TrajectoryFollowing-v0"
     episodes_of = TRAJECTORY_FOLLOWING
     scores_completion = True
+    reward_variants = REWARD_VARIANTS
 
     def __init__(self, n_envs: int, body_length_m: float, preset: TaskPreset | None = None) -> None:
         super().__init__(n_envs, body_length_m)
