@@ -123,7 +123,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tiny_dataset, fish_id,
 def test_a_clone_saved_as_a_policy_file_acts_like_its_network(tiny_dataset, fish_id, tmp_path):
     cloned = train_blm_il(fish_id, TASK, source=tiny_dataset, preset=QUICK, progress=False, starts=STARTS)
     assert cloned.action_space == "blm" and cloned.observation_spec["task"] == TASK
-    assert len(cloned.log) >= 1 and cloned.environment_steps > 0 and cloned.notes == []
+    assert len(cloned.log) >= 1 and cloned.replay_steps > 0 and cloned.interaction_steps == 0 and cloned.notes == []
     path = save(tmp_path / "blm_il.safetensors", {fish_id: cloned.policy_network()}, tasks=[TASK],
                 action_space=cloned.action_space, metadata=PolicyMetadata(name="blm_il", method="blm_il", seeds=(0,)),
                 observation_specs={fish_id: cloned.observation_spec})
@@ -134,3 +134,17 @@ def test_a_clone_saved_as_a_policy_file_acts_like_its_network(tiny_dataset, fish
         expected = cloned.network(normalised(torch.as_tensor(observations, dtype=torch.float32),
                                              cloned.observation_mean, cloned.observation_std)).numpy()
     np.testing.assert_allclose(actor.act(observations.astype(np.float32), expected.shape[1]), expected, atol=1e-6)
+
+
+@given(st.lists(st.integers(0, 300), min_size=2, max_size=200), st.floats(0.05, 0.95))
+def test_the_validation_block_holds_the_latest_frames_and_no_training_frame(frames, fraction):
+    from v2sf_eval.training.imitation import split_frames
+
+    frame = torch.as_tensor(frames)
+    if len(set(frames)) < 2:
+        with pytest.raises(ValueError, match="distinct frame"):
+            split_frames(frame, fraction)
+        return
+    held = split_frames(frame, fraction)
+    assert held.any() and not held.all()
+    assert int(frame[held].min()) > int(frame[~held].max())

@@ -15,7 +15,7 @@ The method, top to bottom (:func:`train_blm_il`):
    inputs it will act on (the video has no hinge angles or controller state).
 3. **Regression.** ``mean_network(obs, action)`` (the paper's [128, 64] ELU MLP) on
    observations normalised as the exported policy normalises them, MSE, Adam, mini-batches,
-   early stopping on a held-out split *of the training starts* (patience 10, the paper's),
+   early stopping on the latest frames of the training segment's labels (patience 10, the paper's),
    the best validation epoch's weights kept (:func:`fit`).
 
 Training starts are never the benchmark windows: the batch's ``episodes="training"`` starts
@@ -67,8 +67,8 @@ class ImitationPreset:
     patience: int = 10
     """Stop after this many epochs without a lower validation loss (the paper's early stopping)."""
     validation_fraction: float = 0.2
-    """Fraction of the training starts (whole replays, never single steps: neighbouring 30 Hz steps are nearly
-    equal) held out for early stopping; at least one start."""
+    """Fraction held out for early stopping: of the labelled real frames (the latest ones, a block in time:
+    neighbouring 30 Hz frames are nearly equal) when cloning; of the random episodes for BCO's inverse model."""
     min_std: float = 1e-2
     """Observations spread less than this in the training data (in their own unit) are scaled by it instead, so
     a value constant in training cannot become huge at evaluation."""
@@ -100,8 +100,10 @@ class ClonedPolicy:
     """One row per epoch: stage, epoch, train_loss, validation_loss (MSE), samples, seconds (since the stage began)."""
     notes: list[str] = field(default_factory=list)
     """What a user of the policy should know (e.g. a species-pooled BLM)."""
-    environment_steps: int = 0
-    """Control steps simulated to make the data (replays and random interaction)."""
+    interaction_steps: int = 0
+    """Control steps of random interaction behind the labels (``bco``'s inverse model; 0 for ``blm_il``)."""
+    replay_steps: int = 0
+    """Control steps replayed by teacher forcing: the cloned samples (training and validation)."""
 
     def policy_network(self) -> MLPPolicy:
         """The network as a policy file's ``MLPPolicy`` (normaliser included), for :func:`v2sf_eval.policy.save`."""
@@ -169,9 +171,10 @@ def replay(batch: FishBatch, episodes: Sequence[int], actions: Sequence[np.ndarr
 
 
 def replay_dataset(batch: FishBatch, labels: np.ndarray, limit: int) -> dict[str, torch.Tensor]:
-    """Observations, actions and episode index of every labelled control step replayed from the batch's episode
-    starts (``labels (T - 1, k)`` per transition of the fish, NaN where there is none; at most ``limit`` steps
-    per start). Starts without a labelled first transition are skipped."""
+    """Every labelled control step replayed from the batch's episode starts (``labels (T - 1, k)`` per transition of
+    the fish, NaN where there is none; at most ``limit`` steps per start): ``observations (n, obs)``, ``actions
+    (n, k)``, ``episode (n,)`` (the start's episode index) and ``frame (n,)`` (the real frame whose transition
+    labels the step). Starts without a labelled first transition are skipped."""
     episodes, actions = [], []
     for episode, start in enumerate(batch.episode_starts):
         length = labelled_run(labels, int(start), limit)
@@ -183,9 +186,11 @@ def replay_dataset(batch: FishBatch, labels: np.ndarray, limit: int) -> dict[str
                          f"(clean frames t and t + 1); check its clean flags or pass other starts")
     observations = replay(batch, episodes, actions)
     rows = [len(o) for o in observations]
+    frames = [int(batch.episode_starts[episode]) + np.arange(n) for episode, n in zip(episodes, rows)]
     return {"observations": torch.as_tensor(np.concatenate(observations)),
             "actions": torch.as_tensor(np.concatenate([a[:n] for a, n in zip(actions, rows)]), dtype=torch.float32),
-            "episode": torch.as_tensor(np.repeat(episodes, rows), dtype=torch.int64)}
+            "episode": torch.as_tensor(np.repeat(episodes, rows), dtype=torch.int64),
+            "frame": torch.as_tensor(np.concatenate(frames), dtype=torch.int64)}
 
 
 # -- 3. regression with early stopping, resumable ------------------------------------------
@@ -240,13 +245,26 @@ def normalised(observations: torch.Tensor, mean: np.ndarray, std: np.ndarray) ->
 
 def split_episodes(episode: torch.Tensor, fraction: float, rng: np.random.Generator) -> torch.Tensor:
     """(n,) bool: the rows of whole episodes (``episode (n,)`` ids) held out for validation, about ``fraction`` of
-    the episodes and at least one; one episode alone is split in time (its last ``fraction`` of rows)."""
+    the episodes and at least one; one episode alone is split in time (its last ``fraction`` of rows). For
+    episodes that share nothing (independent random interaction)."""
     ids = np.unique(episode.numpy())
     if len(ids) == 1:
         rows = np.arange(len(episode))
         return torch.as_tensor(rows >= round(len(rows) * (1 - fraction)))
     held = rng.choice(ids, size=min(max(1, round(fraction * len(ids))), len(ids) - 1), replace=False)
     return torch.as_tensor(np.isin(episode.numpy(), held))
+
+
+def split_frames(frame: torch.Tensor, fraction: float) -> torch.Tensor:
+    """(n,) bool: the rows whose label comes from the latest ``fraction`` of the distinct real frames ``frame (n,)``
+    (at least one frame, never all): a block split in time, so no validation label is also a training label.
+    Replays from different starts overlap (a training start is any valid frame), so splitting by start would
+    validate on frames the network trained on."""
+    frames = np.unique(frame.numpy())
+    if len(frames) < 2:
+        raise ValueError(f"cannot hold out frames for validation: the replays label {len(frames)} distinct frame(s)")
+    held = min(max(1, round(fraction * len(frames))), len(frames) - 1)
+    return frame >= int(frames[-held])
 
 
 def fit(run: TrainingRun, stage: str, network: nn.Module, inputs: torch.Tensor, targets: torch.Tensor,
@@ -317,10 +335,11 @@ def seeded_network(input_size: int, output_size: int, seed: int, hidden: Sequenc
 def clone(run: TrainingRun, data: dict[str, torch.Tensor], preset: ImitationPreset, seed: int, progress: bool,
           on_epoch: Callable[[dict[str, Any]], None] | None = None, stage: str = "clone"
           ) -> tuple[nn.Sequential, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-    """Behaviour cloning of ``data`` (``observations``, ``actions``, ``episode``, as :func:`replay_dataset` makes):
-    the network, the observation mean and std, and the log."""
+    """Behaviour cloning of ``data`` (``observations``, ``actions``, ``frame``, as :func:`replay_dataset` makes),
+    early-stopped on the latest frames' labels (:func:`split_frames`): the network, the observation mean and std,
+    and the log."""
     observations, actions = data["observations"], data["actions"]
-    validation = split_episodes(data["episode"], preset.validation_fraction, np.random.default_rng([seed, 1]))
+    validation = split_frames(data["frame"], preset.validation_fraction)
     mean, std = normaliser(observations[~validation], preset.min_std)
     network = seeded_network(observations.shape[1], actions.shape[1], seed)
     log = fit(run, stage, network, normalised(observations, mean, std), actions, validation, preset, seed, progress,
@@ -373,6 +392,6 @@ def train_blm_il(fish_id: str, task: str, *, source: str | os.PathLike | None = 
         data = run.once("data", lambda: replay_dataset(batch, fish_blm_actions(batch), limit))
         network, mean, std, log = clone(run, data, preset, seed, progress, on_epoch)
         return ClonedPolicy(network, mean, std, "blm", batch.observation_spec, fish_id, task, BLM_IL, seed, log,
-                            blm_notes(batch.blm), environment_steps=len(data["actions"]))
+                            blm_notes(batch.blm), replay_steps=len(data["actions"]))
     finally:
         batch.close()
