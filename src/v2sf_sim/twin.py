@@ -16,8 +16,9 @@ import pyarrow.compute as pc
 
 from loaders import dataset_root, fish_record, load
 from loaders.records import FishRecord
+from v2sf_data.blm import BLM, OWN_BASIS, fit_blm
 from v2sf_data.card import CARD_KEY, card_metadata
-from v2sf_data.contracts import EPISODE_FRAMES, TASKS
+from v2sf_data.contracts import EPISODE_FRAMES, N_STATIONS, TASKS
 from v2sf_data.episodes import (BENCHMARK_EPISODES, BENCHMARK_POOL, TRAINING_POOL, EpisodePreset, check_episode_pool,
                                 split_frame, training_starts)
 from v2sf_data.schema import ASSETS_CONFIG, CARD_FILE, FRAMES, WINDOWS_CONFIG
@@ -44,6 +45,14 @@ class FishTwin:
     asset_problem: str | None = None
     episode_preset: EpisodePreset = BENCHMARK_EPISODES
     """The episode draw the dataset's card records (its training split)."""
+
+    def full_blm(self) -> BLM:
+        """The fish's BLM with all 20 modes (the ``blm_20`` action space), fitted like its own 4-mode one to its
+        clean frames; a fish whose own basis is the species-pooled fallback has none."""
+        if self.record.blm.basis_source != OWN_BASIS:
+            raise ValueError(f"{self.fish_id} has {self.record.blm.n_clean} clean frames, too few for a BLM of its "
+                             "own: the blm_20 action space needs one (use blm)")
+        return fit_blm(self.curvature, self.clean, n_modes=N_STATIONS)
 
     def episode_pool(self, task: str, episodes: str = BENCHMARK_POOL) -> np.ndarray:
         """``(m,)`` the start frames of the fish's ``task`` episodes from pool ``episodes``

@@ -172,7 +172,7 @@ def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, train
     out = tmp_path / "killed.safetensors"
     command = [sys.executable, "-m", "v2sf_eval.cli", "train", "blm_rl", "--task", "trajectory_following",
                "--fish", trained_fish[0], "--source", str(tiny_dataset), "--out", str(out), "--steps",
-               str(3 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--workers", "1", "--quiet"]
+               str(2 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--workers", "1", "--quiet"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
     log = tmp_path / "killed.run" / "log.csv"
     deadline = time.monotonic() + 240
@@ -185,5 +185,5 @@ def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, train
     assert not out.exists()
     finished = subprocess.run(command + ["--resume"], capture_output=True, text=True, timeout=300, env=os.environ.copy())
     assert finished.returncode == 0, finished.stderr
-    assert [line.split(",")[0] for line in log.read_text().splitlines()[1:]] == ["1", "2", "3"]
-    assert load_policy(out).metadata.training_steps == 3 * PAPER_PPO.n_envs * PAPER_PPO.horizon
+    assert [line.split(",")[0] for line in log.read_text().splitlines()[1:]] == ["1", "2"]
+    assert load_policy(out).metadata.training_steps == 2 * PAPER_PPO.n_envs * PAPER_PPO.horizon

@@ -178,3 +178,13 @@ def test_a_pool_without_starts_and_an_unknown_pool_are_named(tiny_dataset):
         gym.make(FREE_SWIM_ID, fish_id=no_free, source=tiny_dataset, episodes="training")
     with pytest.raises(ValueError, match="unknown episodes 'held_out'; .*benchmark, training"):
         gym.make(FREE_SWIM_ID, fish_id=no_free, source=tiny_dataset, episodes="held_out")
+
+
+def test_blm_20_acts_in_all_modes_of_the_fishs_own_basis(tiny_dataset, fish_id):
+    env = gym.make(TRAJECTORY_FOLLOWING_ID, fish_id=fish_id, action_space="blm_20", source=tiny_dataset)
+    check_env(env.unwrapped, skip_render_check=True)
+    full, own = env.unwrapped.batch.controller.blm, load_twin(fish_id, tiny_dataset).record.blm
+    assert env.action_space.shape == (20,) and full.components.shape == (20, 20)
+    np.testing.assert_allclose(full.components @ full.components.T, np.eye(20), atol=1e-9)
+    np.testing.assert_allclose(np.abs(full.components[:own.n_modes]), np.abs(own.components), atol=1e-9)
+    env.close()

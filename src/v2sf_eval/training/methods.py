@@ -5,7 +5,8 @@
 | `joint_rl` | joint | trajectory_following | PPO on the yaw-hinge targets |
 | `joint_rl_amp` | joint | trajectory_following | `joint_rl` plus an adversarial motion prior (46 features) on the fish's own clean training frames, style weight 0.2 |
 | `cpg_rl` | cpg | trajectory_following | PPO on the fish's travelling wave's [dA, df, db] |
-| `blm_rl` | blm | trajectory_following | PPO in the fish's own BLM (its 4 modes) |
+| `blm_rl` | blm | trajectory_following | PPO in the fish's own BLM (its 4 modes, as the paper states) |
+| `blm_rl_20` | blm_20 | trajectory_following | PPO in all 20 modes of its BLM (what the published code silently ran) |
 | `bco_rl` | joint | trajectory_following | `bco`'s clone, then PPO from it |
 | `bco` | joint | free_swimming | an inverse-dynamics model on the twin's random interaction, then behaviour cloning of the real fish's pseudo-labelled joint actions |
 | `blm_il` | blm | free_swimming | behaviour cloning of the real fish's 30 Hz BLM coefficient steps |
@@ -21,6 +22,7 @@ asked), ``log.csv`` (the curves) and the checkpoint a killed run resumes from.
 from __future__ import annotations
 
 import difflib
+import os
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,10 +36,12 @@ from v2sf_data.episodes import TRAINING_POOL, split_frame
 from v2sf_data.files import write_text_atomic
 from v2sf_eval.policy import MLPPolicy, PolicyError, PolicyMetadata, load, save
 from v2sf_eval.training import imitation
+from v2sf_eval.training.inverse_dynamics import train_bco
 from v2sf_eval.training.networks import to_policy_network
 from v2sf_eval.training.motion_prior import reference_features
 from v2sf_eval.training.ppo import PAPER_AMP, PAPER_PPO, MotionPrior, train_ppo, warm_start
 from v2sf_eval.training.training_log import TrainingLog
+from v2sf_sim.controllers import BLMController
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
@@ -55,7 +59,7 @@ class TrainingRequest:
     task: str
     fish_id: str
     out: Path
-    source: str | None = None
+    source: str | os.PathLike | None = None
     """Dataset folder or hub id (None: the embedded default set)."""
     hydrodynamics: str = DEFAULT_HYDRODYNAMICS
     reward: str | None = None
@@ -73,7 +77,8 @@ class TrainingRequest:
 
     def identity(self) -> dict[str, object]:
         """What a resumed run must share with the run it continues (``steps`` may grow)."""
-        return {"method": self.method, "task": self.task, "fish_id": self.fish_id, "source": self.source,
+        return {"method": self.method, "task": self.task, "fish_id": self.fish_id,
+                "source": None if self.source is None else str(self.source),
                 "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed}
 
 
@@ -137,15 +142,15 @@ def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequ
                                        f"style weight {PAPER_AMP.style_weight}")
         if clone is not None:
             details |= {"initialised_from": "bco clone"} | _clone_details(clone)
-        return Trained(network, batch.observation_spec, trained, details | _blm_details(batch, action_space))
+        return Trained(network, batch.observation_spec, trained, details | _blm_details(batch))
     return train
 
 
-def _blm_details(batch: FishBatch, action_space: str) -> dict[str, str]:
-    if action_space != "blm":
+def _blm_details(batch: FishBatch) -> dict[str, str]:
+    if not isinstance(batch.controller, BLMController):
         return {}
-    blm = batch.blm
-    return {"blm": f"{blm.source}, {blm.n_modes} modes"}
+    blm = batch.controller.blm
+    return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"}
 
 
 def _clone(fit: Callable[..., imitation.ClonedPolicy]) -> Callable[[TrainingRequest], imitation.ClonedPolicy]:
@@ -181,11 +186,14 @@ METHODS: dict[str, Method] = {method.name: method for method in (
            "own clean frames", _ppo("joint", PPO_STEPS, adversarial=True), PPO_STEPS),
     Method("cpg_rl", "cpg", TRAJECTORY_FOLLOWING, "PPO on the travelling wave's [dA, df, db]", _ppo("cpg", PPO_STEPS),
            PPO_STEPS),
-    Method("blm_rl", "blm", TRAJECTORY_FOLLOWING, "PPO in the fish's own BLM", _ppo("blm", PPO_STEPS), PPO_STEPS),
+    Method("blm_rl", "blm", TRAJECTORY_FOLLOWING, "PPO in the fish's own BLM (4 modes, as the paper states)",
+           _ppo("blm", PPO_STEPS), PPO_STEPS),
+    Method("blm_rl_20", "blm_20", TRAJECTORY_FOLLOWING, "PPO in all 20 modes of the fish's BLM (what the published "
+           "code ran)", _ppo("blm_20", PPO_STEPS), PPO_STEPS),
     Method("bco_rl", "joint", TRAJECTORY_FOLLOWING, "bco's clone, then PPO from it",
-           _ppo("joint", PPO_STEPS, _clone(imitation.train_bco)), PPO_STEPS),
+           _ppo("joint", PPO_STEPS, _clone(train_bco)), PPO_STEPS),
     Method("bco", "joint", FREE_SWIMMING, "inverse dynamics + behaviour cloning of pseudo-labelled joint actions",
-           _imitation(imitation.train_bco)),
+           _imitation(train_bco)),
     Method("blm_il", "blm", FREE_SWIMMING, "behaviour cloning of the fish's BLM coefficient steps",
            _imitation(imitation.train_blm_il)),
 )}

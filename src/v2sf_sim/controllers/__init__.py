@@ -11,6 +11,7 @@ gives hinge targets directly. :func:`make_controller` builds one by name.
 | action_space | size | meaning |
 |---|---|---|
 | `blm` | n_modes | `a_{t+1} = clip(a_t + a_hat * delta_a_max, -a_max, a_max)` in the fish's own PCA space (4 modes), decoded to yaw targets by Phi |
+| `blm_20` | 20 | the same in all 20 modes of the fish's PCA (what the published code's BLM + RL silently ran); its bounds from the same clean frames |
 | `joint` | n_lateral | hinge targets over +-45 deg: the yaw hinges (``joint_dofs="lateral"``), or 3 x n_lateral with ``joint_dofs="all"`` (yaw, pitch, roll per joint) |
 | `cpg` | 3 | [dA, df, db]: steps of the amplitude scale, frequency and bias of the fish's fitted travelling wave, within bounds fitted from its own windows; zero = the fish's own gait |
 """
@@ -41,10 +42,19 @@ class ControllerInputs:
     """The fish's fitted travelling wave, asked for only by the ``cpg`` controller (it may be fitted on demand)."""
     joint_dofs: str = "lateral"
     """``joint`` only: ``lateral`` or ``all`` hinges."""
+    full_blm: Callable[[], BLM] | None = None
+    """The fish's BLM with all 20 modes, asked for only by the ``blm_20`` controller."""
+
+
+def _full_blm(inputs: ControllerInputs) -> BLM:
+    if inputs.full_blm is None:
+        raise ValueError("the blm_20 action space needs the fish's 20-mode BLM (ControllerInputs.full_blm)")
+    return inputs.full_blm()
 
 
 _FACTORIES: dict[str, Callable[[ControllerInputs], Controller]] = {
     "blm": lambda inputs: BLMController(inputs.blm, inputs.n_envs, inputs.decode),
+    "blm_20": lambda inputs: BLMController(_full_blm(inputs), inputs.n_envs, inputs.decode),
     "joint": lambda inputs: JointController(inputs.fish, inputs.n_envs, inputs.joint_dofs),
     "cpg": lambda inputs: CPGController(inputs.cpg(), inputs.n_envs, inputs.decode),
 }

@@ -76,7 +76,7 @@ class FishBatch:
         self.decode = CurvatureDecoder(self.fish, joint_decoder(self.calibration.phi))
         self.blm = self.twin.record.blm
         self.controller = make_controller(action_space, ControllerInputs(
-            self.fish, n_envs, self.decode, self.blm, lambda: self.twin.cpg, joint_dofs))
+            self.fish, n_envs, self.decode, self.blm, lambda: self.twin.cpg, joint_dofs, self.twin.full_blm))
         self.task: Task = rules(n_envs, self.fish.body_length_m, preset)
         dimensions = Dimensions(self.fish.n_bones - 1, self.controller.state().shape[1], self.blm.n_modes)
         self.observables: tuple[Observable, ...] = self.task.observables()
