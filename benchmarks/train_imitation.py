@@ -45,13 +45,14 @@ ACTION_SPACES = {BLM_IL: "blm", BCO: "joint"}
 
 
 def summary_of(cloned: ClonedPolicy, wall_s: float) -> dict[str, object]:
-    stages = sorted({row["stage"] for row in cloned.log})
+    stages: dict[str, list[dict]] = {}
+    for row in cloned.log:
+        stages.setdefault(row["stage"], []).append(row)
     return {"fish_id": cloned.fish_id, "wall_time_s": round(wall_s, 2), "notes": cloned.notes,
             "interaction_steps": cloned.interaction_steps, "replay_steps": cloned.replay_steps,
-            "stages": {stage: {"epochs": max(r["epoch"] for r in cloned.log if r["stage"] == stage),
-                               "best_validation_mse": min(r["validation_loss"] for r in cloned.log if r["stage"] == stage),
-                               "train_samples": next(r["samples"] for r in cloned.log if r["stage"] == stage)}
-                       for stage in stages}}
+            "stages": {stage: {"epochs": rows[-1]["epoch"], "train_samples": rows[0]["samples"],
+                               "best_validation_mse": min(row["validation_loss"] for row in rows)}
+                       for stage, rows in stages.items()}}
 
 
 def train_fish(method: str, task: str, fish_id: str, source: str, hydrodynamics: str, work: Path, seed: int,
@@ -86,7 +87,8 @@ def combined_policy(method: str, task: str, fish: list[str], work: Path, out: Pa
                 observation_specs=specs)
 
 
-def submit(policy_file: Path, task: str, source: str, hydrodynamics: str, results: Path, fish: list[str] | None) -> Path:
+def submit(policy_file: Path, task: str, source: str, hydrodynamics: str, results: Path,
+           fish: list[str] | None) -> Path:
     """``v2sf-eval submit`` the file (on ``fish`` only, when given); the path of its result JSON."""
     command = [sys.executable, "-m", "v2sf_eval.cli", "submit", str(policy_file), "--task", task, "--source", source,
                "--hydrodynamics", hydrodynamics, "--results", str(results), "--quiet",

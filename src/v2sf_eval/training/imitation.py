@@ -329,7 +329,7 @@ def seeded_network(input_size: int, output_size: int, seed: int, hidden: Sequenc
     """A fresh ``mean_network`` initialised from ``seed`` (the global torch generator is left as it was)."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        return mean_network(input_size, output_size) if hidden is None else mean_network(input_size, output_size, hidden)
+        return mean_network(input_size, output_size, *([] if hidden is None else [hidden]))
 
 
 def clone(run: TrainingRun, data: dict[str, torch.Tensor], preset: ImitationPreset, seed: int, progress: bool,

@@ -218,6 +218,7 @@ def train_bco(fish_id: str, task: str, *, source: str | os.PathLike | None = Non
         notes = [f"inverse model validation MSE {best_inverse:.4f} (constant predictor {model.constant_loss:.4f}) "
                  f"on {len(interaction['actions'])} random transitions", *blm_notes(batch.blm)]
         return ClonedPolicy(network, mean, std, "joint", batch.observation_spec, fish_id, task, BCO, seed,
-                            model.log + log, notes, environment_steps=len(interaction["actions"]) + len(data["actions"]))
+                            model.log + log, notes, interaction_steps=len(interaction["actions"]),
+                            replay_steps=len(data["actions"]))
     finally:
         batch.close()
