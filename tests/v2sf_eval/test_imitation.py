@@ -19,8 +19,10 @@ from v2sf_eval.training.inverse_dynamics import (BCOPreset, fit_inverse_model, m
 pytestmark = pytest.mark.filterwarnings("ignore:.*Box observation space.*infinity")
 
 TASK = "free_swimming"
-STARTS = (0, 4, 8, 12, 16, 20, 24, 28)
-"""Training starts of the tests' own choosing (frames of the 6 s tiny recordings)."""
+POOL_TASK = "trajectory_following"
+"""The tiny fish's training segment holds Task 1 starts (60% clean windows), not always fully clean Task 2 ones."""
+STARTS = (0, 3, 6)
+"""Training starts of a test's own choosing (frames of the tiny recordings' training segment)."""
 QUICK = ImitationPreset(max_epochs=8, patience=3, batch_size=64, n_envs=8)
 QUICK_BCO = BCOPreset(interaction_steps=600, episode_steps=40, inverse=QUICK, clone=QUICK)
 
@@ -31,6 +33,15 @@ def fish_id(tiny_dataset):
 
     assets = load_config("assets", tiny_dataset)
     return next(row["fish_id"] for row in assets if row["mjcf"] and row["fish_id"].startswith("catfish"))
+
+
+@pytest.fixture(scope="module")
+def free_swimming_fish(tiny_dataset):
+    from loaders import list_fish
+    from loaders import load as load_config
+
+    with_asset = {row["fish_id"] for row in load_config("assets", tiny_dataset) if row["mjcf"]}
+    return next(record.fish_id for record in list_fish(source=tiny_dataset, task=TASK) if record.fish_id in with_asset)
 
 
 def a_blm(rng, modes):
@@ -77,7 +88,8 @@ def test_motion_states_measure_a_straight_glide_in_body_lengths():
 
 def test_the_inverse_model_recovers_actions_of_held_out_random_episodes(tiny_dataset, fish_id):
     torch.set_num_threads(1)
-    batch = training_batch(TASK, fish_id, "joint", tiny_dataset, "panel", 8, STARTS)
+    batch = training_batch(POOL_TASK, fish_id, "joint", tiny_dataset, "panel", 8, None)  # the fish's training pool
+    assert batch.episodes == "training" and batch.n_episodes > 1
     preset = replace(QUICK_BCO, interaction_steps=1200, inverse=replace(QUICK, max_epochs=25, patience=25))
     data = random_interaction(batch, preset, np.random.default_rng(0), progress=False)
     model = fit_inverse_model(TrainingRun(None, {}), data, preset, seed=0, progress=False)
@@ -103,26 +115,28 @@ def stop_at(epoch, stage):
 @pytest.mark.parametrize("train, preset, stage", [(train_blm_il, QUICK, "clone"), (train_bco, QUICK_BCO, "inverse")],
                          ids=["blm_il", "bco"])
 def test_a_killed_run_resumes_to_the_uninterrupted_result(tiny_dataset, fish_id, tmp_path, train, preset, stage):
-    arguments = dict(source=tiny_dataset, seed=3, preset=preset, progress=False, starts=STARTS)
-    whole = train(fish_id, TASK, **arguments)
+    arguments = dict(source=tiny_dataset, seed=3, preset=preset, progress=False)
+    whole = train(fish_id, POOL_TASK, **arguments)
     checkpoint = tmp_path / "run.safetensors"
     with pytest.raises(Killed):
-        train(fish_id, TASK, checkpoint=checkpoint, on_epoch=stop_at(3, stage), **arguments)
-    resumed = train(fish_id, TASK, checkpoint=checkpoint, **arguments)
+        train(fish_id, POOL_TASK, checkpoint=checkpoint, on_epoch=stop_at(3, stage), **arguments)
+    resumed = train(fish_id, POOL_TASK, checkpoint=checkpoint, **arguments)
     assert [(r["stage"], r["epoch"], r["validation_loss"]) for r in resumed.log] == \
         [(r["stage"], r["epoch"], r["validation_loss"]) for r in whole.log]
     for name, tensor in whole.network.state_dict().items():
         assert torch.equal(tensor, resumed.network.state_dict()[name]), name
     np.testing.assert_array_equal(whole.observation_mean, resumed.observation_mean)
-    again = train(fish_id, TASK, checkpoint=checkpoint, **arguments)  # a finished checkpoint: the same, at once
+    again = train(fish_id, POOL_TASK, checkpoint=checkpoint, **arguments)  # a finished checkpoint: the same, at once
     assert torch.equal(next(again.network.parameters()), next(whole.network.parameters()))
     with pytest.raises(ValueError, match="checkpoint of another run.*seed"):
-        train(fish_id, TASK, checkpoint=checkpoint, **{**arguments, "seed": 4})
+        train(fish_id, POOL_TASK, checkpoint=checkpoint, **{**arguments, "seed": 4})
 
 
-def test_a_clone_saved_as_a_policy_file_acts_like_its_network(tiny_dataset, fish_id, tmp_path):
+def test_a_clone_saved_as_a_policy_file_acts_like_its_network(tiny_dataset, free_swimming_fish, tmp_path):
+    fish_id = free_swimming_fish
     cloned = train_blm_il(fish_id, TASK, source=tiny_dataset, preset=QUICK, progress=False, starts=STARTS)
     assert cloned.action_space == "blm" and cloned.observation_spec["task"] == TASK
+    assert cloned.replay_steps == 3 * 149  # the three starts' replays, whole (every tiny frame is clean)
     assert len(cloned.log) >= 1 and cloned.replay_steps > 0 and cloned.interaction_steps == 0 and cloned.notes == []
     path = save(tmp_path / "blm_il.safetensors", {fish_id: cloned.policy_network()}, tasks=[TASK],
                 action_space=cloned.action_space, metadata=PolicyMetadata(name="blm_il", method="blm_il", seeds=(0,)),

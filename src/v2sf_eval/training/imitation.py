@@ -45,6 +45,7 @@ from tqdm import tqdm
 
 from v2sf_data.blm import BLM, POOLED_BASIS
 from v2sf_data.contracts import EPISODE_FRAMES
+from v2sf_data.episodes import TRAINING_POOL
 from v2sf_eval.policy import MLPPolicy
 from v2sf_eval.training.checkpoints import load_checkpoint, save_checkpoint
 from v2sf_eval.training.networks import OBSERVATION_CLIP, mean_network, to_policy_network
@@ -357,11 +358,11 @@ def blm_notes(blm: BLM) -> list[str]:
 
 def training_batch(task: str, fish_id: str, action_space: str, source: str | os.PathLike | None, hydrodynamics: str,
                    n_envs: int, starts: Sequence[int] | None) -> FishBatch:
-    """A batch whose episodes are the fish's training starts (``episodes="training"``: never its benchmark
-    windows), or the frames ``starts`` when given."""
+    """A batch whose episodes are the fish's training starts (``episodes="training"``: wholly in the training
+    segment of its recording, never touching a benchmark window), or the frames ``starts`` when given."""
     if starts is None:
         return FishBatch(task, fish_id, action_space, source, hydrodynamics, n_envs=n_envs, threads=1,
-                         episodes="training")
+                         episodes=TRAINING_POOL)
     batch = FishBatch(task, fish_id, action_space, source, hydrodynamics, n_envs=n_envs, threads=1)
     batch.episode_starts = np.asarray(starts, dtype=np.int64)
     return batch
