@@ -3,6 +3,8 @@ Lagrange's equations and the theory's trailing-edge force, the cross-sections ag
 the compiled path, the guard, and assets it cannot use."""
 
 import json
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -155,9 +157,39 @@ def test_a_thousand_random_steps_without_a_blowup_on_a_deep_and_a_long_body(tmp_
         assert blowups == 0, species
 
 
-def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
+def _generalised_reactive_force(fish, hydro, qpos, qvel):
+    data = mujoco.MjData(fish.model)
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(fish.model, data)
+    wrench, force = hydro.reactive_wrench(data), np.zeros(fish.model.nv)
+    for bone, body in enumerate(fish.bone_body_ids):
+        mujoco.mj_applyFT(fish.model, data, wrench[bone, :3], wrench[bone, 3:], data.xipos[body], body, force)
+    return force
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_the_implicit_term_is_minus_dt_times_the_symmetric_velocity_derivative_of_the_forces(bluegill, seed):
+    """The experimental linearised implicit step against central differences of the explicit generalised forces
+    (quadratic in the velocities, so the differences are exact up to rounding), wake included."""
     fish = load_fish_model(bluegill)
-    hydro = make_hydrodynamics("reactive", fish)
+    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=True))
+    data = _moving(fish, seed)
+    derivative = np.zeros((fish.model.nv, fish.model.nv))
+    for j in range(fish.model.nv):
+        step = np.zeros(fish.model.nv)
+        step[j] = 1e-5
+        derivative[:, j] = (_generalised_reactive_force(fish, hydro, data.qpos, data.qvel + step)
+                            - _generalised_reactive_force(fish, hydro, data.qpos, data.qvel - step)) / 2e-5
+    expected = -fish.model.opt.timestep * 0.5 * (derivative + derivative.T)
+    assert np.abs(expected).max() > 0.0
+    np.testing.assert_allclose(hydro.implicit_matrix(data), expected, atol=1e-7 * np.abs(expected).max())
+    assert not ReactiveHydrodynamics(load_fish_model(bluegill)).implicit_matrix(data).any()  # off by default
+
+
+@pytest.mark.parametrize("implicit", [False, True])
+def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch, implicit):
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=implicit))
     rng = np.random.default_rng(4)
     fast, slow, fallback = ([mujoco.MjData(fish.model) for _ in range(2)] for _ in range(3))
     for _ in range(5):

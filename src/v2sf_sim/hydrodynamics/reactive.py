@@ -78,6 +78,14 @@ class ReactivePreset:
     substeps: int = 2
     """MuJoCo steps per physics step of the preset: the explicit velocity products of a large added mass
     need a finer step than the drag (at 1/120 s uniform random actions diverged on most body plans)."""
+    implicit: bool = False
+    """Experimental, off (``docs/simulation.md``: it made uniform random actions diverge more, not less): the
+    symmetric part of the reactive forces' derivative in the joint velocities goes into the matrix the
+    implicit integrator solves with (a linearised implicit step of the velocity products and the wake)."""
+    pivot_floor: float = 0.5
+    """The implicit term is halved (then dropped) while a pivot of the factorised matrix falls below this
+    fraction of the dry body's: where the forces feed energy in faster than the step, the matrix would lose
+    its definiteness."""
     resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0, crossflow=True))
     """The drag: the paper's panels with their normal term from the crossflow only (slender-body theory's
     resistive force; friction along the body), and the speed cap raised to a runaway guard (BL/s) far above
@@ -156,12 +164,34 @@ def _add_force(out, b, xipos, p, force, couple):  # pragma: no cover - compiled
 
 
 @numba.njit(nogil=True, cache=True)
+def _add_congruent(out, arm, s, scale, work):  # pragma: no cover - compiled
+    """``out += scale T^T s T`` for a (6, 6) ``s`` in a point's [angular; linear] velocity and [couple; force],
+    with ``T`` the map from com-based spatial velocity to the point at ``arm``: ``V = v - arm x w``."""
+    for row in range(6):  # work = s T: T's columns are [e_k; -arm x e_k] (k < 3) and [0; e_k]
+        for k in range(3):
+            e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+            lever = _cross(arm, e)
+            work[row, k] = s[row, k] - s[row, 3] * lever[0] - s[row, 4] * lever[1] - s[row, 5] * lever[2]
+            work[row, 3 + k] = s[row, 3 + k]
+    for col in range(6):  # out += scale T^T work
+        for k in range(3):
+            e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+            lever = _cross(arm, e)
+            out[k, col] += scale * (work[k, col] - lever[0] * work[3, col] - lever[1] * work[4, col]
+                                    - lever[2] * work[5, col])
+            out[3 + k, col] += scale * work[3 + k, col]
+
+
+@numba.njit(nogil=True, cache=True)
 def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_ids, dof_bone, row_adr, row_nnz,
-              col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length,
-              out):  # pragma: no cover - compiled
+              col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length, implicit_dt,
+              implicit_part, out):  # pragma: no cover - compiled
     """Add the reactive forces to ``out`` (nbody, 6) and the added inertia to ``mass_matrix`` (MuJoCo's sparse
-    lower triangle, refactorised by the caller)."""
+    lower triangle, refactorised by the caller); with ``implicit_dt`` > 0 add to ``implicit_part`` (the same
+    layout) ``-implicit_dt`` times the symmetric part of the forces' derivative in the joint velocities (the
+    linearised implicit step's term)."""
     n_bones, nv = body_ids.shape[0], qvel.shape[0]
+    implicit = implicit_dt > 0.0
     # bias (zero joint acceleration) spatial acceleration of each bone, com-based [rot; lin]: the chain's sum
     bias = np.zeros((n_bones, 6))
     for j in range(nv):
@@ -171,6 +201,9 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         for k in range(6):
             bias[i, k] += bias[i - 1, k]
     composite = np.zeros((n_bones, 6, 6))
+    damping = np.zeros((n_bones, 6, 6))  # -dt sym(dQ/dqdot) of the forces at fixed bias, per bone (spatial)
+    local = np.zeros((6, 6))
+    work = np.zeros((6, 6))
     for s in range(sec_bone.shape[0]):
         i = sec_bone[s]
         b = body_ids[i]
@@ -196,9 +229,23 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
             for row in range(6):
                 for col in range(6):
                     composite[i, row, col] += m * g[row] * g[col]
+        if implicit:
+            # symmetric part of d[couple; force]/d[w; V] at fixed bias: m/2 [[0, -[V]x P], [P [V]x, tau t^T + t tau^T]]
+            # with t = w x tau, P = I - tau tau^T
+            for k in range(3):
+                e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
+                ve = _cross(v, e)  # [V]x e_k
+                pve = (ve[0] - _dot(tau, ve) * tau[0], ve[1] - _dot(tau, ve) * tau[1], ve[2] - _dot(tau, ve) * tau[2])
+                for row in range(3):
+                    local[row, k] = 0.0
+                    local[3 + row, k] = 0.5 * m * pve[row]  # P [V]x
+                    local[k, 3 + row] = 0.5 * m * pve[row]  # its transpose
+                    local[3 + row, 3 + k] = 0.5 * m * (tau[row] * tau_dot[k] + tau_dot[row] * tau[k])
+            _add_congruent(damping[i], arm, local, -implicit_dt, work)
     # the momentum shed at the trailing edge, while the water leaves there
-    b = body_ids[edge_bone[0]]
-    p, _, tau, _, _, v = _point(b, edge_offset[0], xipos, xmat, cvel, com)
+    i = edge_bone[0]
+    b = body_ids[i]
+    p, arm, tau, lateral, vertical, v = _point(b, edge_offset[0], xipos, xmat, cvel, com)
     u = _dot(v, tau)
     if u > 0.0:
         m = edge_mass[0]
@@ -207,32 +254,119 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         shed = (-u * m * across[0] + half_energy * tau[0], -u * m * across[1] + half_energy * tau[1],
                 -u * m * across[2] + half_energy * tau[2])
         _add_force(out, b, xipos, p, shed, (0.0, 0.0, 0.0))
+        if implicit:  # its derivative's symmetric part is the damping -u m (I - tau tau^T)
+            for e in (lateral, vertical):
+                g0 = _cross(arm, e)
+                g = (g0[0], g0[1], g0[2], e[0], e[1], e[2])
+                for row in range(6):
+                    for col in range(6):
+                        damping[i, row, col] += implicit_dt * u * m * g[row] * g[col]
+    if implicit:
+        # the bias term -A_i b_i: d b_i / d qdot_l = cdof_l x c_i + 2 cdof_dot_l (c_i the bone's velocity), whose
+        # first part gives -dt sym(A_i X(c_i)) here (X the motion cross product), the second the loop below
+        for i in range(n_bones):
+            b = body_ids[i]
+            wx, wy, wz, vx, vy, vz = cvel[b, 0], cvel[b, 1], cvel[b, 2], cvel[b, 3], cvel[b, 4], cvel[b, 5]
+            for row in range(6):
+                a = composite[i, row]
+                # (A X(c))[row, :] with X(c) = [[w]x, 0], [[v]x, [w]x]]
+                x0 = a[1] * wz - a[2] * wy + a[4] * vz - a[5] * vy
+                x1 = a[2] * wx - a[0] * wz + a[5] * vx - a[3] * vz
+                x2 = a[0] * wy - a[1] * wx + a[3] * vy - a[4] * vx
+                x3 = a[4] * wz - a[5] * wy
+                x4 = a[5] * wx - a[3] * wz
+                x5 = a[3] * wy - a[4] * wx
+                xs = (x0, x1, x2, x3, x4, x5)
+                for col in range(6):
+                    work[row, col] = xs[col]
+            for row in range(6):
+                for col in range(6):
+                    damping[i, row, col] -= 0.5 * implicit_dt * (work[row, col] + work[col, row])
     for i in range(n_bones - 2, -1, -1):  # the chain's subtrees: each bone and every bone behind it
         for row in range(6):
             for col in range(6):
                 composite[i, row, col] += composite[i + 1, row, col]
+                damping[i, row, col] += damping[i + 1, row, col]
+    # the free joint's rotations (dofs 3-5) take cdof_dot from the translation only: their d b / d qdot lacks
+    # cdof_l x (rotation part of the head's velocity), a correction y_l = X(v_rot) cdof_l
+    rotation = np.zeros(6)
+    for l in range(3, 6):
+        for k in range(6):
+            rotation[k] += cdof[l, k] * qvel[l]
+    correction = np.zeros((6, 6))  # rows 3-5: y_l; and S_A(head) y_l in `head_y`
+    head_y = np.zeros((6, 6))
+    if implicit:
+        for l in range(3, 6):
+            y = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 0], cdof[l, 1], cdof[l, 2]))
+            y2a = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 3], cdof[l, 4], cdof[l, 5]))
+            y2b = _cross((rotation[3], rotation[4], rotation[5]), (cdof[l, 0], cdof[l, 1], cdof[l, 2]))
+            yl = (y[0], y[1], y[2], y2a[0] + y2b[0], y2a[1] + y2b[1], y2a[2] + y2b[2])
+            for k in range(6):
+                correction[l, k] = yl[k]
+            for row in range(6):
+                for k in range(6):
+                    head_y[l, row] += composite[0, row, k] * yl[k]
+    buf, buf_damp, buf_dot = np.zeros(6), np.zeros(6), np.zeros(6)
     for i in range(nv):  # M(i, j) += cdof_j . (S_subtree(i) cdof_i) over the ancestors j of dof i
         c = composite[dof_bone[i]]
-        buf = np.zeros(6)
+        d = damping[dof_bone[i]]
         for row in range(6):
+            buf[row] = 0.0
+            buf_damp[row] = 0.0
+            buf_dot[row] = 0.0
             for col in range(6):
                 buf[row] += c[row, col] * cdof[i, col]
+                if implicit:
+                    buf_damp[row] += d[row, col] * cdof[i, col]
+                    buf_dot[row] += c[row, col] * cdof_dot[i, col]
         for adr in range(row_adr[i], row_adr[i] + row_nnz[i]):
             j = col_ind[adr]
             mass_matrix[adr] += (cdof[j, 0] * buf[0] + cdof[j, 1] * buf[1] + cdof[j, 2] * buf[2]
                                  + cdof[j, 3] * buf[3] + cdof[j, 4] * buf[4] + cdof[j, 5] * buf[5])
+            if implicit:
+                extra = 0.0
+                for k in range(6):
+                    extra += (cdof[j, k] * buf_damp[k]
+                              + implicit_dt * (cdof_dot[j, k] * buf[k] + cdof[j, k] * buf_dot[k]))
+                    if 3 <= j < 6:  # D(i, j) += -buf . y_j
+                        extra += 0.5 * implicit_dt * buf[k] * correction[j, k]
+                    if 3 <= i < 6:  # D(j, i) += -cdof_j . S_A y_i
+                        extra += 0.5 * implicit_dt * cdof[j, k] * head_y[i, k]
+                implicit_part[adr] += extra
 
 
-_REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M")
+@numba.njit(nogil=True, cache=True)
+def _implicit_try(mass_matrix, base, implicit_part, attempt):  # pragma: no cover - compiled
+    """Set ``mass_matrix`` to ``base`` plus the implicit term scaled by 1, 1/2, 1/4, 0 at ``attempt`` 0-3."""
+    scale = 0.5 ** attempt if attempt < IMPLICIT_TRIES - 1 else 0.0
+    for k in range(mass_matrix.shape[0]):
+        mass_matrix[k] = base[k] + scale * implicit_part[k]
+
+
+@numba.njit(nogil=True, cache=True)
+def _implicit_accepted(pivot_inverse, dry_pivot_inverse, floor):  # pragma: no cover - compiled
+    """Whether every pivot of the factorised matrix is at least ``floor`` times the dry body's."""
+    for k in range(pivot_inverse.shape[0]):
+        if not (0.0 < pivot_inverse[k] * floor <= dry_pivot_inverse[k]):
+            return False
+    return True
+
+
+IMPLICIT_TRIES = 4
+"""The implicit term at full, half, a quarter, then none, until the matrix keeps its pivots."""
+_REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M", "qLDiagInv")
 
 if library.LIBRARY is not None:
     from v2sf_sim.hydrodynamics.library import FACTOR_M, STEP1, STEP2
 
     @numba.njit(nogil=True)
     def _reactive_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot, mass_matrix,
-                        root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
+                        pivot_inverse, root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
                         coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass,
-                        sec_bone, sec_offset, sec_mass, sec_length, guarded):  # pragma: no cover - compiled
+                        sec_bone, sec_offset, sec_mass, sec_length, implicit_dt, floor, guarded,
+                        fallbacks):  # pragma: no cover - compiled
+        base, implicit_part = np.empty(mass_matrix[0].shape[0]), np.empty(mass_matrix[0].shape[0])
+        dry = np.empty(pivot_inverse[0].shape[0])
         for _ in range(steps):
             for e in range(datas.shape[0]):
                 if not active[e]:
@@ -241,10 +375,21 @@ if library.LIBRARY is not None:
                 guarded[e] += _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass,
                                           body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
                                           coefficients, caps, xfrc[e])
+                dry[:] = pivot_inverse[e]
+                implicit_part[:] = 0.0
                 _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e], mass_matrix[e],
                           body_ids, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass, sec_bone,
-                          sec_offset, sec_mass, sec_length, xfrc[e])
-                FACTOR_M(model, datas[e])
+                          sec_offset, sec_mass, sec_length, implicit_dt, implicit_part, xfrc[e])
+                if implicit_dt > 0.0:
+                    base[:] = mass_matrix[e]
+                    for attempt in range(IMPLICIT_TRIES):
+                        _implicit_try(mass_matrix[e], base, implicit_part, attempt)
+                        FACTOR_M(model, datas[e])
+                        if attempt == IMPLICIT_TRIES - 1 or _implicit_accepted(pivot_inverse[e], dry, floor):
+                            break
+                        fallbacks[e] += 1
+                else:
+                    FACTOR_M(model, datas[e])
                 STEP2(model, datas[e])
 
 
@@ -272,6 +417,9 @@ class ReactiveHydrodynamics:
         self._views = library.BatchViews(_REACTIVE_ARRAYS)
         apply_preset(model, fish.preset, self.added_mass_matrix())
         model.opt.timestep = fish.preset.timestep_s / preset.substeps
+        self._implicit_dt = model.opt.timestep if preset.implicit else 0.0
+        self.fallbacks = 0
+        """Factorisations retried with a smaller implicit term (the matrix lost a pivot), since construction."""
         self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # after the step: its caps are per step
 
     def _geometry(self) -> tuple:
@@ -279,9 +427,11 @@ class ReactiveHydrodynamics:
         return (self._dof_bone, *self._sparse, edge.bone, edge.offset_m, edge.added_mass_kg_m, section.bone,
                 section.offset_m, section.added_mass_kg_m, section.length_m)
 
-    def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray) -> None:
+    def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray, implicit_dt: float = 0.0,
+                      implicit_part: np.ndarray | None = None) -> None:
+        implicit_part = mass_matrix if implicit_part is None else implicit_part
         _reactive(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, data.cdof, data.cdof_dot,
-                  mass_matrix, self._body_ids, *self._geometry(), out)
+                  mass_matrix, self._body_ids, *self._geometry(), implicit_dt, implicit_part, out)
 
     def reactive_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """(n_bones, 6) the reactive force and torque on each bone (about its centre of mass, world axes) at the
@@ -296,8 +446,17 @@ class ReactiveHydrodynamics:
         if data is None:
             data = mujoco.MjData(self._model)
             mujoco.mj_forward(self._model, data)
+        return self._dense(data, 0.0)
+
+    def implicit_matrix(self, data: mujoco.MjData) -> np.ndarray:
+        """(nv, nv) what a physics step adds to the mass matrix besides the added inertia at the state of
+        ``data``: ``-dt`` times the symmetric part of the derivative of the reactive generalised forces in the
+        joint velocities (zero when the preset is not ``implicit``)."""
+        return self._dense(data, self._implicit_dt) - self._dense(data, 0.0)
+
+    def _dense(self, data: mujoco.MjData, implicit_dt: float) -> np.ndarray:
         sparse = np.zeros_like(data.M)
-        self._add_reactive(data, sparse, np.zeros_like(data.xfrc_applied))
+        self._add_reactive(data, sparse, np.zeros_like(data.xfrc_applied), implicit_dt)
         dense = np.zeros((self._model.nv, self._model.nv))
         mujoco.mju_sparse2dense(dense, sparse, self._model.M_rownnz, self._model.M_rowadr, self._model.M_colind)
         return dense + np.tril(dense, -1).T
@@ -309,8 +468,19 @@ class ReactiveHydrodynamics:
         for _ in range(self.preset.substeps):
             mujoco.mj_step1(self._model, data)
             guarded += self.resistive.drag(data)
-            self._add_reactive(data, data.M, data.xfrc_applied)
-            mujoco.mj_factorM(self._model, data)
+            dry, implicit_part = data.qLDiagInv.copy(), np.zeros_like(data.M)
+            self._add_reactive(data, data.M, data.xfrc_applied, self._implicit_dt, implicit_part)
+            if self._implicit_dt > 0.0:
+                base = data.M.copy()
+                for attempt in range(IMPLICIT_TRIES):
+                    _implicit_try(data.M, base, implicit_part, attempt)
+                    mujoco.mj_factorM(self._model, data)
+                    if attempt == IMPLICIT_TRIES - 1 or _implicit_accepted(data.qLDiagInv, dry,
+                                                                            self.preset.pivot_floor):
+                        break
+                    self.fallbacks += 1
+            else:
+                mujoco.mj_factorM(self._model, data)
             mujoco.mj_step2(self._model, data)
         return guarded
 
@@ -321,7 +491,9 @@ class ReactiveHydrodynamics:
         if not library.compiled():
             return library.python_steps(self, data, steps, active)
         addresses, *arrays = self._views(data)
-        guarded = np.zeros(len(data), np.int64)
+        guarded, fallbacks = np.zeros(len(data), np.int64), np.zeros(len(data), np.int64)
         _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays,
-                        *self.resistive.drag_arguments, *self._geometry(), guarded)
+                        *self.resistive.drag_arguments, *self._geometry(), self._implicit_dt, self.preset.pivot_floor,
+                        guarded, fallbacks)
+        self.fallbacks += int(fallbacks.sum())
         return guarded
