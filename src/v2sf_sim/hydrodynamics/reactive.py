@@ -39,7 +39,12 @@ How it is computed, and why:
   (``physics.apply_preset`` with the added mass): tuned on the free body's inertia, the
   drives lagged the wave by up to 170 degrees against the water.
 - Two MuJoCo steps per physics step (``substeps``): with one, uniform random actions still
-  diverged on some body plans.
+  diverged on some body plans. A linearised implicit step of the explicit forces (``implicit``:
+  ``-dt`` times the symmetric part of their exact velocity derivative added to the matrix MuJoCo's
+  implicit integrator solves with) does not remove the need, it makes it worse: that symmetric
+  part is indefinite (the velocity products feed energy into the light head and roll directions
+  faster than the step), and the divergence of one step grows from the configuration dependence
+  of the added inertia, not from the velocity derivative (``docs/simulation.md``). Off by default.
 
 The resistive part is the panel model with its normal term from the crossflow only (skin
 friction along the body, pressure drag from the flow across it, as in Taylor's resistive
@@ -201,7 +206,8 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         for k in range(6):
             bias[i, k] += bias[i - 1, k]
     composite = np.zeros((n_bones, 6, 6))
-    damping = np.zeros((n_bones, 6, 6))  # -dt sym(dQ/dqdot) of the forces at fixed bias, per bone (spatial)
+    # -dt sym(dQ/dqdot) of the forces at fixed bias, per bone (spatial); allocated only when used
+    damping = np.zeros((n_bones if implicit else 1, 6, 6))
     local = np.zeros((6, 6))
     work = np.zeros((6, 6))
     for s in range(sec_bone.shape[0]):
@@ -286,16 +292,17 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         for row in range(6):
             for col in range(6):
                 composite[i, row, col] += composite[i + 1, row, col]
-                damping[i, row, col] += damping[i + 1, row, col]
+                if implicit:
+                    damping[i, row, col] += damping[i + 1, row, col]
     # the free joint's rotations (dofs 3-5) take cdof_dot from the translation only: their d b / d qdot lacks
     # cdof_l x (rotation part of the head's velocity), a correction y_l = X(v_rot) cdof_l
-    rotation = np.zeros(6)
-    for l in range(3, 6):
-        for k in range(6):
-            rotation[k] += cdof[l, k] * qvel[l]
     correction = np.zeros((6, 6))  # rows 3-5: y_l; and S_A(head) y_l in `head_y`
     head_y = np.zeros((6, 6))
     if implicit:
+        rotation = np.zeros(6)
+        for l in range(3, 6):
+            for k in range(6):
+                rotation[k] += cdof[l, k] * qvel[l]
         for l in range(3, 6):
             y = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 0], cdof[l, 1], cdof[l, 2]))
             y2a = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 3], cdof[l, 4], cdof[l, 5]))
@@ -309,7 +316,7 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
     buf, buf_damp, buf_dot = np.zeros(6), np.zeros(6), np.zeros(6)
     for i in range(nv):  # M(i, j) += cdof_j . (S_subtree(i) cdof_i) over the ancestors j of dof i
         c = composite[dof_bone[i]]
-        d = damping[dof_bone[i]]
+        d = damping[dof_bone[i] if implicit else 0]
         for row in range(6):
             buf[row] = 0.0
             buf_damp[row] = 0.0
