@@ -3,9 +3,10 @@
     python benchmarks/reactive_single_step.py --steps 1000 --fish lake_sturgeon_004 lake_sturgeon_005 bluegill_004
 
 Uniform random hinge targets, a new one every control step (as ``sim_stability.py``), on
-body-plan fish of the size-range set (with their plan's caudal fin), under three variants
-of ``reactive``: the preset's two MuJoCo steps per physics step, one explicit step, and one
-step with the linearised implicit term (``ReactivePreset.implicit``: -dt times the symmetric
+body-plan fish of the size-range set (with their plan's caudal fin), under variants of
+``reactive``: the preset's two MuJoCo steps per physics step, one explicit step (with and
+without the sections' roll added inertia of version 1.2), and one step with the linearised
+implicit term (``ReactivePreset.implicit``: -dt times the symmetric
 part of the reactive forces' velocity derivative added to the matrix the integrator solves
 with). Counts blow-ups (the simulator's guard) and how often the implicit term was halved to
 keep the matrix's pivots (three halvings in one MuJoCo step drop it).
@@ -26,6 +27,7 @@ from v2sf_sim.hydrodynamics.reactive import REACTIVE, ReactiveHydrodynamics
 from v2sf_sim.simulator import FishSimulator
 
 VARIANTS = {"two steps (preset)": REACTIVE, "one step": replace(REACTIVE, substeps=1),
+            "one step, no roll inertia (1.1)": replace(REACTIVE, substeps=1, roll_coefficient=0.0),
             "one step, implicit": replace(REACTIVE, substeps=1, implicit=True)}
 
 

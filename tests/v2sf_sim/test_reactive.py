@@ -40,14 +40,17 @@ def test_added_inertia_is_the_sections_added_mass_through_mujocos_jacobians(blue
     data = _moving(fish)
     expected = np.zeros((fish.model.nv, fish.model.nv))
     sections = hydro.section
-    for bone, offset, mass, length in zip(sections.bone, sections.offset_m, sections.added_mass_kg_m,
-                                          sections.length_m):
+    for bone, offset, mass, length, roll in zip(sections.bone, sections.offset_m, sections.added_mass_kg_m,
+                                                sections.length_m, sections.roll_inertia_kg_m):
         body = fish.bone_body_ids[bone]
         rotation = data.xmat[body].reshape(3, 3)
-        jacobian = np.zeros((3, fish.model.nv))
-        mujoco.mj_jac(fish.model, data, jacobian, None, data.xipos[body] + rotation @ offset, body)
-        across = np.eye(3) - np.outer(rotation[:, 0], rotation[:, 0])
-        expected += length * mass * jacobian.T @ across @ jacobian
+        jacobian, turning = np.zeros((3, fish.model.nv)), np.zeros((3, fish.model.nv))
+        mujoco.mj_jac(fish.model, data, jacobian, turning, data.xipos[body] + rotation @ offset, body)
+        across, along = np.eye(3) - np.outer(rotation[:, 0], rotation[:, 0]), np.outer(rotation[:, 0], rotation[:, 0])
+        expected += length * (mass * jacobian.T @ across @ jacobian + roll * turning.T @ along @ turning)
+    # a flat section of the depth rolling about the axis: pi/8 rho (depth/2)^4 per length, between the cuts
+    roll = np.pi / 8 * REACTIVE.density * (hydro.sections.depth_m / 2) ** 4
+    np.testing.assert_allclose(sections.roll_inertia_kg_m, 0.5 * (roll[1:] + roll[:-1]), rtol=1e-12)
     np.testing.assert_allclose(hydro.added_mass_matrix(data), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
     # the water moving sideways with a deep body outweighs the body itself
     assert 1.5 * fish.mass_kg < (sections.added_mass_kg_m * sections.length_m).sum() < 10 * fish.mass_kg

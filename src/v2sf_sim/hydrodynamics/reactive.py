@@ -28,6 +28,10 @@ How it is computed, and why:
   moment) are explicit forces.
 - Sections lie on the bones' axes (the theory's forces act on the backbone line), about
   three per bone from the snout to the trailing edge.
+- A section rolling about the body's axis carries water too (``pi/8 rho (depth/2)^4`` per length,
+  a flat section of that span; version 1.2): added to the mass matrix as a rotational inertia
+  about the bone's axis, with its gyroscopic couple. Without it a bone's roll moved no water, and
+  the light roll directions, coupled to the heavy sideways water, diverged first.
 - The added mass is taken the same across both cross-axes (the section's depth sets it
   for vertical motion too, where a flat section's own width would give a smaller value):
   with a small vertical added mass the velocity products couple the bones' light pitch
@@ -76,6 +80,9 @@ class ReactivePreset:
 
     added_mass_coefficient: float = 1.0
     """Lighthill's beta: added mass per length = beta pi/4 rho depth^2 (1: a flat plate of that span)."""
+    roll_coefficient: float = 1.0
+    """The sections' own added inertia for rolling about the body's axis, per length: this times
+    pi/8 rho (depth/2)^4 (1: a flat plate of that span; 0: none, as in version 1.1)."""
     density: float = WATER_DENSITY
     """kg/m^3."""
     stations: int = 48
@@ -112,6 +119,8 @@ class Stations:
     """(n,) added mass per length of motion across the body (from the section's depth)."""
     length_m: np.ndarray
     """(n,) length of body each point stands for (0 for the trailing edge)."""
+    roll_inertia_kg_m: np.ndarray
+    """(n,) added moment of inertia per length for rolling about the body's axis (kg m^2 / m)."""
 
 
 def reactive_stations(sections: CrossSections, bones: tuple[dict, ...], preset: ReactivePreset = REACTIVE
@@ -120,16 +129,18 @@ def reactive_stations(sections: CrossSections, bones: tuple[dict, ...], preset: 
     scale = preset.added_mass_coefficient * np.pi / 4 * preset.density
     centres = np.array([bone["centre_m"] for bone in bones])
 
-    def on_axis(x, added_mass, length):
+    roll = preset.roll_coefficient * np.pi / 8 * preset.density / 16  # pi/8 rho (depth/2)^4
+
+    def on_axis(x, added_mass, length, roll_inertia):
         owner = bone_of_points(x, bones)
         offset = np.zeros((len(x), 3))
         offset[:, 0] = x - centres[owner, 0]
-        return Stations(owner.astype(np.int64), offset, added_mass, length)
+        return Stations(owner.astype(np.int64), offset, added_mass, length, roll_inertia)
 
     depth2 = sections.depth_m ** 2
-    edge = on_axis(sections.x_m[-1:], scale * depth2[-1:], np.zeros(1))
+    edge = on_axis(sections.x_m[-1:], scale * depth2[-1:], np.zeros(1), np.zeros(1))
     section = on_axis(0.5 * (sections.x_m[1:] + sections.x_m[:-1]), scale * 0.5 * (depth2[1:] + depth2[:-1]),
-                      np.abs(np.diff(sections.x_m)))
+                      np.abs(np.diff(sections.x_m)), roll * 0.5 * (depth2[1:] ** 2 + depth2[:-1] ** 2))
     return edge, section
 
 
@@ -189,8 +200,8 @@ def _add_congruent(out, arm, s, scale, work):  # pragma: no cover - compiled
 
 @numba.njit(nogil=True, cache=True)
 def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_ids, dof_bone, row_adr, row_nnz,
-              col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length, implicit_dt,
-              implicit_part, out):  # pragma: no cover - compiled
+              col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length, sec_roll,
+              implicit_dt, implicit_part, out):  # pragma: no cover - compiled
     """Add the reactive forces to ``out`` (nbody, 6) and the added inertia to ``mass_matrix`` (MuJoCo's sparse
     lower triangle, refactorised by the caller); with ``implicit_dt`` > 0 add to ``implicit_part`` (the same
     layout) ``-implicit_dt`` times the symmetric part of the forces' derivative in the joint velocities (the
@@ -228,7 +239,17 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
                  -m * (acc[2] - acc_along * tau[2] - u * tau_dot[2] - v_along_dot * tau[2]))
         across = (v[0] - u * tau[0], v[1] - u * tau[1], v[2] - u * tau[2])
         munk = _cross(across, tau)  # m V_perp x V = m u V_perp x tau
-        _add_force(out, b, xipos, p, force, (m * u * munk[0], m * u * munk[1], m * u * munk[2]))
+        # the section's roll: the water's angular momentum J (w . tau) tau, its rate without the joint
+        # acceleration's part, J ((bias_rot . tau) tau + (w . tau) tau'), as for a rigid inertia J tau tau^T
+        roll = sec_length[s] * sec_roll[s]
+        bias_along, spin_along = _dot((bias[i, 0], bias[i, 1], bias[i, 2]), tau), _dot(w, tau)
+        couple = (m * u * munk[0] - roll * (bias_along * tau[0] + spin_along * tau_dot[0]),
+                  m * u * munk[1] - roll * (bias_along * tau[1] + spin_along * tau_dot[1]),
+                  m * u * munk[2] - roll * (bias_along * tau[2] + spin_along * tau_dot[2]))
+        _add_force(out, b, xipos, p, force, couple)
+        for row in range(3):
+            for col in range(3):
+                composite[i, row, col] += roll * tau[row] * tau[col]
         for e in (lateral, vertical):  # added inertia m (I - tau tau^T): m g g^T per cross-axis, g = [arm x e; e]
             g0 = _cross(arm, e)
             g = (g0[0], g0[1], g0[2], e[0], e[1], e[2])
@@ -243,10 +264,10 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
                 ve = _cross(v, e)  # [V]x e_k
                 pve = (ve[0] - _dot(tau, ve) * tau[0], ve[1] - _dot(tau, ve) * tau[1], ve[2] - _dot(tau, ve) * tau[2])
                 for row in range(3):
-                    local[row, k] = 0.0
                     local[3 + row, k] = 0.5 * m * pve[row]  # P [V]x
                     local[k, 3 + row] = 0.5 * m * pve[row]  # its transpose
                     local[3 + row, 3 + k] = 0.5 * m * (tau[row] * tau_dot[k] + tau_dot[row] * tau[k])
+                    local[row, k] = -0.5 * roll * (tau_dot[row] * tau[k] + tau[row] * tau_dot[k])  # the roll's
             _add_congruent(damping[i], arm, local, -implicit_dt, work)
     # the momentum shed at the trailing edge, while the water leaves there
     i = edge_bone[0]
@@ -370,7 +391,7 @@ if library.LIBRARY is not None:
     def _reactive_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot, mass_matrix,
                         pivot_inverse, root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
                         coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass,
-                        sec_bone, sec_offset, sec_mass, sec_length, implicit_dt, floor, guarded,
+                        sec_bone, sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, floor, guarded,
                         fallbacks):  # pragma: no cover - compiled
         base, implicit_part = np.empty(mass_matrix[0].shape[0]), np.empty(mass_matrix[0].shape[0])
         dry = np.empty(pivot_inverse[0].shape[0])
@@ -386,7 +407,7 @@ if library.LIBRARY is not None:
                 implicit_part[:] = 0.0
                 _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e], mass_matrix[e],
                           body_ids, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass, sec_bone,
-                          sec_offset, sec_mass, sec_length, implicit_dt, implicit_part, xfrc[e])
+                          sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, implicit_part, xfrc[e])
                 if implicit_dt > 0.0:
                     base[:] = mass_matrix[e]
                     for attempt in range(IMPLICIT_TRIES):
@@ -404,7 +425,7 @@ class ReactiveHydrodynamics:
     """Elongated-body reactive forces with added mass in the dynamics, plus resistive panels, on one fish."""
 
     name = "reactive"
-    version = "1.1"
+    version = "1.2"
 
     def __init__(self, fish: FishModel, preset: ReactivePreset = REACTIVE, mesh: trimesh.Trimesh | None = None) -> None:
         self.preset = preset
@@ -432,7 +453,7 @@ class ReactiveHydrodynamics:
     def _geometry(self) -> tuple:
         edge, section = self.trailing_edge, self.section
         return (self._dof_bone, *self._sparse, edge.bone, edge.offset_m, edge.added_mass_kg_m, section.bone,
-                section.offset_m, section.added_mass_kg_m, section.length_m)
+                section.offset_m, section.added_mass_kg_m, section.length_m, section.roll_inertia_kg_m)
 
     def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray, implicit_dt: float = 0.0,
                       implicit_part: np.ndarray | None = None) -> None:
