@@ -88,8 +88,9 @@ class ReactivePreset:
     stations: int = 48
     """Cross-sections from the snout to the trailing edge (the reactive sections lie between them)."""
     substeps: int = 2
-    """MuJoCo steps per physics step of the preset: the explicit velocity products of a large added mass
-    need a finer step than the drag (at 1/120 s uniform random actions diverged on most body plans)."""
+    """MuJoCo steps per physics step of the preset: the added inertia's dependence on the pose and the
+    velocity products, both explicit in the positions, need a finer step than the drag (at 1/120 s uniform
+    random actions diverge on the long body plans; ``docs/simulation.md``)."""
     implicit: bool = False
     """Experimental, off (``docs/simulation.md``: it made uniform random actions diverge more, not less): the
     symmetric part of the reactive forces' derivative in the joint velocities goes into the matrix the
