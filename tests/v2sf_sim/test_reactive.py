@@ -3,6 +3,8 @@ Lagrange's equations and the theory's trailing-edge force, the cross-sections ag
 the compiled path, the guard, and assets it cannot use."""
 
 import json
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -38,14 +40,17 @@ def test_added_inertia_is_the_sections_added_mass_through_mujocos_jacobians(blue
     data = _moving(fish)
     expected = np.zeros((fish.model.nv, fish.model.nv))
     sections = hydro.section
-    for bone, offset, mass, length in zip(sections.bone, sections.offset_m, sections.added_mass_kg_m,
-                                          sections.length_m):
+    for bone, offset, mass, length, roll in zip(sections.bone, sections.offset_m, sections.added_mass_kg_m,
+                                                sections.length_m, sections.roll_inertia_kg_m):
         body = fish.bone_body_ids[bone]
         rotation = data.xmat[body].reshape(3, 3)
-        jacobian = np.zeros((3, fish.model.nv))
-        mujoco.mj_jac(fish.model, data, jacobian, None, data.xipos[body] + rotation @ offset, body)
-        across = np.eye(3) - np.outer(rotation[:, 0], rotation[:, 0])
-        expected += length * mass * jacobian.T @ across @ jacobian
+        jacobian, turning = np.zeros((3, fish.model.nv)), np.zeros((3, fish.model.nv))
+        mujoco.mj_jac(fish.model, data, jacobian, turning, data.xipos[body] + rotation @ offset, body)
+        across, along = np.eye(3) - np.outer(rotation[:, 0], rotation[:, 0]), np.outer(rotation[:, 0], rotation[:, 0])
+        expected += length * (mass * jacobian.T @ across @ jacobian + roll * turning.T @ along @ turning)
+    # a flat section of the depth rolling about the axis: pi/8 rho (depth/2)^4 per length, between the cuts
+    roll = np.pi / 8 * REACTIVE.density * (hydro.sections.depth_m / 2) ** 4
+    np.testing.assert_allclose(sections.roll_inertia_kg_m, 0.5 * (roll[1:] + roll[:-1]), rtol=1e-12)
     np.testing.assert_allclose(hydro.added_mass_matrix(data), expected, rtol=1e-9, atol=1e-12 * np.abs(expected).max())
     # the water moving sideways with a deep body outweighs the body itself
     assert 1.5 * fish.mass_kg < (sections.added_mass_kg_m * sections.length_m).sum() < 10 * fish.mass_kg
@@ -155,9 +160,39 @@ def test_a_thousand_random_steps_without_a_blowup_on_a_deep_and_a_long_body(tmp_
         assert blowups == 0, species
 
 
-def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
+def _generalised_reactive_force(fish, hydro, qpos, qvel):
+    data = mujoco.MjData(fish.model)
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(fish.model, data)
+    wrench, force = hydro.reactive_wrench(data), np.zeros(fish.model.nv)
+    for bone, body in enumerate(fish.bone_body_ids):
+        mujoco.mj_applyFT(fish.model, data, wrench[bone, :3], wrench[bone, 3:], data.xipos[body], body, force)
+    return force
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+def test_the_implicit_term_is_minus_dt_times_the_symmetric_velocity_derivative_of_the_forces(bluegill, seed):
+    """The experimental linearised implicit step against central differences of the explicit generalised forces
+    (quadratic in the velocities, so the differences are exact up to rounding), wake included."""
     fish = load_fish_model(bluegill)
-    hydro = make_hydrodynamics("reactive", fish)
+    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=True))
+    data = _moving(fish, seed)
+    derivative = np.zeros((fish.model.nv, fish.model.nv))
+    for j in range(fish.model.nv):
+        step = np.zeros(fish.model.nv)
+        step[j] = 1e-5
+        derivative[:, j] = (_generalised_reactive_force(fish, hydro, data.qpos, data.qvel + step)
+                            - _generalised_reactive_force(fish, hydro, data.qpos, data.qvel - step)) / 2e-5
+    expected = -fish.model.opt.timestep * 0.5 * (derivative + derivative.T)
+    assert np.abs(expected).max() > 0.0
+    np.testing.assert_allclose(hydro.implicit_matrix(data), expected, atol=1e-7 * np.abs(expected).max())
+    assert not ReactiveHydrodynamics(load_fish_model(bluegill)).implicit_matrix(data).any()  # off by default
+
+
+@pytest.mark.parametrize("implicit", [False, True])
+def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch, implicit):
+    fish = load_fish_model(bluegill)
+    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=implicit))
     rng = np.random.default_rng(4)
     fast, slow, fallback = ([mujoco.MjData(fish.model) for _ in range(2)] for _ in range(3))
     for _ in range(5):
