@@ -1,6 +1,7 @@
 """What behaviour cloning in the BLM could reach at best: the fish's own real coefficient steps replayed open loop.
 
-    python benchmarks/blm_replay_ceiling.py --source data/dataset [--task free_swimming] [--hydrodynamics panel]
+    python benchmarks/blm_replay_ceiling.py [--source DATASET] [--task free_swimming] [--hydrodynamics panel] \
+        [--out baselines/blm_il/replay_ceiling.json]
 
 For every benchmark fish and episode, the ``blm`` action each step is the real label
 ``clip((a_{t+1} - a_t) / delta_a_max, -1, 1)`` of the fish's own frames from the episode's start
@@ -46,7 +47,7 @@ class ReplayActor:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--source", required=True)
+    parser.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
     parser.add_argument("--task", default=FREE_SWIMMING, choices=TASKS)
     parser.add_argument("--hydrodynamics", default=DEFAULT_HYDRODYNAMICS)
     parser.add_argument("--out", help="write the aggregates as JSON here")

@@ -1,111 +1,156 @@
 """Train, submit and tabulate the benchmark's baselines on a dataset's benchmark fish (docs/baselines.md).
 
-    python benchmarks/train_baselines.py --source data/dataset --out baselines [--methods blm_rl blm_il]
-        [--steps 300000] [--fish catfish_001 ...] [--no-submit]
+    python benchmarks/train_baselines.py --source data/dataset [--out baselines] [--methods blm_rl blm_il]
+        [--steps 200000] [--fish catfish_001 ...] [--reward published] [--no-submit]
 
 For every method (default: all), on the task the paper reports it on, and every benchmark
-fish of that task: ``v2sf-eval train`` (skipped when the fish's policy file is there,
-resumed when its run folder is), then one policy file per method with a network per fish
-(``<out>/<method>/policy.safetensors``), submitted with ``v2sf-eval submit``
-(deterministic, the default physics) into ``<out>/results``. Killed at any point, the
-same command continues where it stopped. It ends by printing each method's row beside the
-paper's and the training cost per run.
+fish of that task: ``v2sf-eval train``'s code (skipped when the fish's policy file is
+there, resumed from its checkpoint when its run folder is), then one policy file per
+method with a network per fish, scored with ``v2sf-eval submit``'s code (deterministic
+actions, the default physics). Killed at any point, the same command continues where it
+stopped. Writes, per method (``<out>/<method>[-<reward>]/``):
+
+- ``fish/<fish>.safetensors`` and ``fish/<fish>.run/`` (``run.json``, ``log.csv``, the
+  imitation stages' ``clone_log.csv``; checkpoints are not kept in git);
+- ``policy.safetensors``: every fish's network, the file that was submitted;
+- ``training.json``: per fish the wall time of its run (the session that finished it), its PPO's
+  control steps and steps per second, its clone's epochs;
+
+and the results into ``<out>/results/`` (what ``v2sf-leaderboard build`` reads). It ends by
+printing each task's table beside the paper's.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
+import statistics
 import time
 from pathlib import Path
 
 from leaderboard.reference import paper_tables
 from loaders import list_fish
+from v2sf_data.files import write_text_atomic
 from v2sf_eval.policy import file_sha256
 from v2sf_eval.results.store import list_results, read_result
 from v2sf_eval.runner import EvaluationRequest, evaluate
 from v2sf_eval.training.methods import METHODS, TrainingRequest, merge_policies, train
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+
+RESULTS = "results"
+PPO_LOG = "log.csv"
+CLONE_LOG = "clone_log.csv"
+SUMMARY = "training.json"
 
 
-def fish_policy(out: Path, method: str, fish_id: str) -> Path:
-    return out / method / "fish" / f"{fish_id}.safetensors"
+def method_dir(out: Path, method: str, reward: str | None) -> Path:
+    return out / (method if reward is None else f"{method}-{reward}")
 
 
-def train_method(method: str, fish: list[str], args: argparse.Namespace) -> list[Path]:
+def run_summary(request: TrainingRequest) -> dict[str, object]:
+    """What the run's logs say: its PPO's control steps, seconds and steps/s, its clone's epochs per stage."""
+    summary: dict[str, object] = {}
+    ppo_log, clone_log = request.run_dir / PPO_LOG, request.run_dir / CLONE_LOG
+    if clone_log.is_file():
+        stages: dict[str, list[dict[str, str]]] = {}
+        for row in csv.DictReader(clone_log.open(newline="")):
+            stages.setdefault(row["stage"], []).append(row)
+        summary["stages"] = {stage: {"epochs": int(rows[-1]["epoch"]),
+                                     "best_validation_mse": min(float(row["validation_loss"]) for row in rows)}
+                             for stage, rows in stages.items()}
+    rows = list(csv.DictReader(ppo_log.open(newline=""))) if ppo_log.is_file() else []
+    if rows:
+        steps, seconds = int(rows[-1]["steps"]), float(rows[-1]["seconds"])
+        summary |= {"ppo_steps": steps, "ppo_seconds": seconds, "ppo_steps_per_s": round(steps / seconds, 1)}
+    return summary
+
+
+def train_method(method: str, fish: list[str], folder: Path, args: argparse.Namespace) -> list[Path]:
     """Every fish's policy file of ``method`` (trained, resumed or already there)."""
-    task = METHODS[method].paper_task
-    paths = []
+    summary_file = folder / SUMMARY
+    earlier = {entry["fish_id"]: entry for entry in json.loads(summary_file.read_text())["fish"]} \
+        if summary_file.is_file() else {}
+    paths, summaries = [], []
     for fish_id in fish:
-        path = fish_policy(args.out, method, fish_id)
+        path = folder / "fish" / f"{fish_id}.safetensors"
+        request = TrainingRequest(method, METHODS[method].paper_task, fish_id, path, source=args.source,
+                                  steps=args.steps, seed=args.seed, reward=args.reward,
+                                  hydrodynamics=args.hydrodynamics, progress=not args.quiet)
+        wall = earlier.get(fish_id, {}).get("wall_seconds")
         if not path.is_file():
-            request = TrainingRequest(method, task, fish_id, path, source=args.source, steps=args.steps,
-                                      seed=args.seed, hydrodynamics=args.hydrodynamics, progress=not args.quiet)
             started = time.perf_counter()
             train(request, resume=request.run_dir.exists())
-            print(f"{method} {fish_id}: trained in {time.perf_counter() - started:.0f} s", flush=True)
+            wall = round(time.perf_counter() - started, 1)
+        summaries.append({"fish_id": fish_id, "wall_seconds": wall} | run_summary(request))
+        print(f"{method} {fish_id}: {wall} s", flush=True)
         paths.append(path)
+    write_text_atomic(summary_file, json.dumps({
+        "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
+        "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
+        "fish": summaries}, indent=2) + "\n")
     return paths
 
 
 def submitted(store: Path, sha256: str) -> Path | None:
     """The result in ``store`` of the policy file with ``sha256``, if there is one."""
-    for path in list_results(store):
+    for path in list_results(store) if store.is_dir() else []:
         if read_result(path)["policy"]["sha256"] == sha256:
             return path
     return None
 
 
-def run_costs(out: Path, method: str, fish: list[str]) -> list[dict[str, float]]:
-    """Per fish: wall time (s) and control steps per second of its run, from its log."""
-    costs = []
-    for fish_id in fish:
-        log = fish_policy(out, method, fish_id).with_suffix(".run") / "log.csv"
-        if not log.is_file():
-            continue
-        rows = list(csv.DictReader(log.open()))
-        if rows:
-            seconds, steps = float(rows[-1]["seconds"]), float(rows[-1]["steps"])
-            costs.append({"seconds": seconds, "steps_per_s": steps / seconds if seconds else float("nan")})
-    return costs
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--source", help="dataset folder (default: the embedded synthetic set)")
+    parser.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
     parser.add_argument("--out", type=Path, default=Path("baselines"), help="where policies and results go")
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
     parser.add_argument("--fish", nargs="+", metavar="ID", help="only these fish (default: the task's benchmark fish)")
     parser.add_argument("--steps", type=int, help="control steps of PPO per run (default: the method's)")
+    parser.add_argument("--reward", help="the task's named reward (default: the published one); its own folder")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--hydrodynamics", default=DEFAULT_HYDRODYNAMICS)
+    parser.add_argument("--hydrodynamics", default=DEFAULT_HYDRODYNAMICS, choices=sorted(HYDRODYNAMICS))
     parser.add_argument("--no-submit", action="store_true", help="train only")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args()
-    store = args.out / "results"
-    paper = paper_tables()
+    store = args.out / RESULTS
+    rows: dict[str, dict[str, dict]] = {}
     for method in args.methods:
         task = METHODS[method].paper_task
+        folder = method_dir(args.out, method, args.reward)
         fish = args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]
-        paths = train_method(method, fish, args)
-        costs = run_costs(args.out, method, fish)
-        if costs:
-            print(f"{method}: {len(costs)} runs, median {sorted(c['seconds'] for c in costs)[len(costs) // 2]:.0f} s "
-                  f"and {sorted(c['steps_per_s'] for c in costs)[len(costs) // 2]:.0f} control steps/s per run")
+        paths = train_method(method, fish, folder, args)
+        walls = [entry["wall_seconds"] for entry in json.loads((folder / SUMMARY).read_text())["fish"]
+                 if entry["wall_seconds"] is not None]
+        if walls:
+            print(f"{method}: {len(walls)} runs timed, median {statistics.median(walls):.0f} s per run", flush=True)
         if args.no_submit:
             continue
-        combined = merge_policies(paths, args.out / method / "policy.safetensors", name=method)
+        combined = merge_policies(paths, folder / "policy.safetensors", name=folder.name)
         result = submitted(store, file_sha256(combined))
         if result is None:
             _, result = evaluate(combined, EvaluationRequest(tasks=(task,), hydrodynamics=args.hydrodynamics),
                                  source=args.source, results_dir=store, progress=not args.quiet)
-        overall = read_result(result)["aggregates"][task]["overall"]
-        print(f"{method} ({task}): " + ", ".join(
-            f"{name} {entry['mean']:.3f} [{entry['ci_low']:.3f}, {entry['ci_high']:.3f}]"
-            for name, entry in overall.items() if entry["mean"] is not None) + f"  ({result})")
-        reference = paper.get(f"task{1 if task == 'trajectory_following' else 2}_{task}", {})
-        if method in reference.get("rows", {}):
-            print(f"  paper: {dict(zip(reference['columns'], reference['rows'][method]))}")
+        rows.setdefault(task, {})[folder.name] = read_result(result)["aggregates"][task]["overall"]
+        print(f"{method}: result {result}", flush=True)
+    paper = paper_tables()
+    for task, overall in rows.items():
+        print("\n" + markdown_table(task, overall, paper))
+
+
+def markdown_table(task: str, overall: dict[str, dict], paper: dict) -> str:
+    """The paper's layout for ``task``: our rows (mean [95% interval]) and the paper's, per method."""
+    reference = next(table for key, table in paper.items() if key.endswith(task))
+    columns = reference["columns"]
+    lines = ["| method | " + " | ".join(columns) + " |", "|---|" + "---:|" * len(columns)]
+    for name, metrics in overall.items():
+        cells = [f"{metrics[c]['mean']:.2f} [{metrics[c]['ci_low']:.2f}, {metrics[c]['ci_high']:.2f}]"
+                 if metrics.get(c, {}).get("mean") is not None else "n/a" for c in columns]
+        lines.append(f"| {name} (ours) | " + " | ".join(cells) + " |")
+        method = name.split("-")[0]
+        if method in reference["rows"]:
+            lines.append(f"| {method} (paper) | " + " | ".join(f"{v:g}" for v in reference["rows"][method]) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -106,7 +106,9 @@ class Method:
     """Control steps of PPO when the request gives none (0: no reinforcement learning)."""
 
 
-def _batch(request: TrainingRequest, action_space: str, n_envs: int) -> FishBatch:
+def request_batch(request: TrainingRequest, action_space: str, n_envs: int) -> FishBatch:
+    """``n_envs`` environments of the request's task and fish in ``action_space``, on its training episodes, with
+    its reward and hydrodynamics."""
     return FishBatch(request.task, fish_id=request.fish_id, action_space=action_space, source=request.source,
                      hydrodynamics=request.hydrodynamics, n_envs=n_envs, threads=request.threads,
                      preset=reward_preset(request.task, request.reward), episodes=TRAINING_POOL)
@@ -128,7 +130,7 @@ def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequ
          adversarial: bool = False):
     def train(request: TrainingRequest) -> Trained:
         clone = start_from_clone(request) if start_from_clone is not None else None
-        batch = _batch(request, action_space, PAPER_PPO.n_envs)
+        batch = request_batch(request, action_space, PAPER_PPO.n_envs)
         start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
                                                                         clone.observation_std))
         prior = motion_prior(batch) if adversarial else None

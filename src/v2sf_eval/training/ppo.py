@@ -70,7 +70,7 @@ class PPOPreset:
     grad_norm_clip: float = 1.0
     """(not given by the paper)"""
     log_std_init: float = LOG_STD_INIT
-    checkpoint_every: int = 5
+    checkpoint_every: int = 1
     """Updates between checkpoints."""
 
 
