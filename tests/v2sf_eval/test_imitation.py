@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from v2sf_data.blm import BLM
 from v2sf_eval.policy import PolicyMetadata, load, save
-from v2sf_eval.training.imitation import (ImitationPreset, TrainingRun, blm_actions, normalised, train_blm_il,
-                                          training_batch)
+from v2sf_eval.training.imitation import (ImitationPreset, TrainingRun, blm_actions, blm_notes, normalised,
+                                          train_blm_il, training_batch)
 from v2sf_eval.training.inverse_dynamics import (BCOPreset, fit_inverse_model, motion_states, pseudo_actions,
                                                  random_interaction, train_bco)
 
@@ -75,6 +75,13 @@ def test_a_label_outside_the_bounds_gets_as_close_as_the_update_can(seed, modes)
     reached = blm.step(now, blm_actions(np.vstack([now, target]), blm)[0])
     reachable = np.clip(np.clip(target, now - blm.delta_a_max, now + blm.delta_a_max), -blm.a_max, blm.a_max)
     np.testing.assert_allclose(reached, reachable, atol=1e-9)
+
+
+def test_a_policy_on_the_species_pooled_blm_says_so():
+    own = a_blm(np.random.default_rng(0), 4)
+    assert blm_notes(own) == []
+    (note,) = blm_notes(replace(own, basis_source="species_pooled", n_clean=37))
+    assert "species-pooled" in note and "37 clean frames" in note
 
 
 def test_motion_states_measure_a_straight_glide_in_body_lengths():

@@ -152,7 +152,8 @@ def _blm_details(batch: FishBatch) -> dict[str, str]:
     if not isinstance(batch.controller, BLMController):
         return {}
     blm = batch.controller.blm
-    return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"}
+    notes = imitation.blm_notes(blm)
+    return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"} | ({"notes": "; ".join(notes)} if notes else {})
 
 
 def _clone(fit: Callable[..., imitation.ClonedPolicy]) -> Callable[[TrainingRequest], imitation.ClonedPolicy]:
