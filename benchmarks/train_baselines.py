@@ -29,19 +29,24 @@ import statistics
 import time
 from pathlib import Path
 
+from scipy.stats import spearmanr
+
 from leaderboard.reference import paper_tables
 from loaders import list_fish
 from v2sf_data.files import write_text_atomic
+from v2sf_eval.metrics.names import (COMPLETION_RATE, DOMINANT_FREQ_ERROR_HZ, FRECHET_DIST_BL, SWIM_SPEED_ERROR,
+                                     WASSERSTEIN_CURVATURE)
 from v2sf_eval.policy import file_sha256
 from v2sf_eval.results.store import list_results, read_result
 from v2sf_eval.runner import EvaluationRequest, evaluate
-from v2sf_eval.training.methods import METHODS, TrainingRequest, merge_policies, train
+from v2sf_eval.training.methods import METHODS, RUN_FILE, TrainingRequest, merge_policies, train
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 
 RESULTS = "results"
 PPO_LOG = "log.csv"
 CLONE_LOG = "clone_log.csv"
 SUMMARY = "training.json"
+FIDELITY = (FRECHET_DIST_BL, WASSERSTEIN_CURVATURE, DOMINANT_FREQ_ERROR_HZ, SWIM_SPEED_ERROR)
 
 
 def method_dir(out: Path, method: str, reward: str | None) -> Path:
@@ -78,7 +83,9 @@ def train_method(method: str, fish: list[str], folder: Path, args: argparse.Name
                                   steps=args.steps, seed=args.seed, reward=args.reward,
                                   hydrodynamics=args.hydrodynamics, progress=not args.quiet)
         wall = earlier.get(fish_id, {}).get("wall_seconds")
-        if not path.is_file():
+        if path.is_file():
+            check_same_run(request)
+        else:
             started = time.perf_counter()
             train(request, resume=request.run_dir.exists())
             wall = round(time.perf_counter() - started, 1)
@@ -90,6 +97,17 @@ def train_method(method: str, fish: list[str], folder: Path, args: argparse.Name
         "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
         "fish": summaries}, indent=2) + "\n")
     return paths
+
+
+def check_same_run(request: TrainingRequest) -> None:
+    """Refuse to reuse a finished fish trained with other arguments than this sweep's."""
+    recorded = json.loads((request.run_dir / RUN_FILE).read_text())
+    wanted = request.identity() | {"steps": request.steps}
+    differing = sorted(key for key, value in wanted.items() if recorded.get(key) != value)
+    if differing:
+        raise SystemExit(f"{request.out} was trained with other {', '.join(differing)} "
+                         f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); run the sweep with "
+                         f"those, or move {request.out.parent} aside to retrain")
 
 
 def submitted(store: Path, sha256: str) -> Path | None:
@@ -114,7 +132,8 @@ def main() -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args()
     store = args.out / RESULTS
-    rows: dict[str, dict[str, dict]] = {}
+    rows: dict[str, list[tuple[str, str, dict]]] = {}
+    """Per task: (method folder, method, the result's aggregates of that task)."""
     for method in args.methods:
         task = METHODS[method].paper_task
         folder = method_dir(args.out, method, args.reward)
@@ -131,24 +150,44 @@ def main() -> None:
         if result is None:
             _, result = evaluate(combined, EvaluationRequest(tasks=(task,), hydrodynamics=args.hydrodynamics),
                                  source=args.source, results_dir=store, progress=not args.quiet)
-        rows.setdefault(task, {})[folder.name] = read_result(result)["aggregates"][task]["overall"]
+        rows.setdefault(task, []).append((folder.name, method, read_result(result)["aggregates"][task]))
         print(f"{method}: result {result}", flush=True)
     paper = paper_tables()
-    for task, overall in rows.items():
-        print("\n" + markdown_table(task, overall, paper))
+    for task, results in rows.items():
+        print("\n" + markdown_table(task, results, paper))
+        if len(results) > 2 and COMPLETION_RATE in results[0][2]["overall"]:
+            print("\n" + success_against_fidelity([aggregates for _, _, aggregates in results]))
 
 
-def markdown_table(task: str, overall: dict[str, dict], paper: dict) -> str:
-    """The paper's layout for ``task``: our rows (mean [95% interval]) and the paper's, per method."""
+def success_against_fidelity(results: list[dict]) -> str:
+    """Spearman's rank correlation of completion with each fidelity metric, across the methods (one point per
+    method) and across fish x methods (one point per fish and method): positive where the methods that complete
+    more are also less fish-like (the fidelity metrics are errors)."""
+    lines = ["| fidelity metric (error) | across methods: rho | across fish x methods: rho (n) |", "|---|---:|---:|"]
+    for metric in FIDELITY:
+        by_method = [(r["overall"][COMPLETION_RATE]["mean"], r["overall"][metric]["mean"]) for r in results]
+        by_fish = [(fish[COMPLETION_RATE]["mean"], fish[metric]["mean"]) for r in results
+                   for fish in r["per_fish"].values() if fish[metric]["mean"] is not None]
+        rho_methods = spearmanr(*zip(*by_method)).statistic
+        rho_fish = spearmanr(*zip(*by_fish)).statistic
+        lines.append(f"| {metric} | {rho_methods:+.2f} | {rho_fish:+.2f} ({len(by_fish)}) |")
+    return "\n".join(lines)
+
+
+def markdown_table(task: str, results: list[tuple[str, str, dict]], paper: dict) -> str:
+    """The paper's layout for ``task``: our rows (mean [95% interval]) of ``(name, method, aggregates)``, each
+    method's paper row after its first."""
     reference = next(table for key, table in paper.items() if key.endswith(task))
     columns = reference["columns"]
     lines = ["| method | " + " | ".join(columns) + " |", "|---|" + "---:|" * len(columns)]
-    for name, metrics in overall.items():
+    shown = set()
+    for name, method, aggregates in results:
+        metrics = aggregates["overall"]
         cells = [f"{metrics[c]['mean']:.2f} [{metrics[c]['ci_low']:.2f}, {metrics[c]['ci_high']:.2f}]"
                  if metrics.get(c, {}).get("mean") is not None else "n/a" for c in columns]
         lines.append(f"| {name} (ours) | " + " | ".join(cells) + " |")
-        method = name.split("-")[0]
-        if method in reference["rows"]:
+        if method in reference["rows"] and method not in shown:
+            shown.add(method)
             lines.append(f"| {method} (paper) | " + " | ".join(f"{v:g}" for v in reference["rows"][method]) + " |")
     return "\n".join(lines)
 

@@ -254,7 +254,8 @@ def _train(args: argparse.Namespace) -> None:
                               hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
                               threads=args.workers, progress=not args.quiet)
     path = train(request, resume=args.resume)
-    print(f"wrote {path} (log: {request.run_dir / 'log.csv'})\nnext:\n  v2sf-eval submit {shlex.quote(str(path))}"
+    logs = ", ".join(str(log) for log in sorted(request.run_dir.glob("*.csv")))
+    print(f"wrote {path} (log: {logs})\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"
           + (f" --source {shlex.quote(args.source)}" if args.source else "")
           + (f" --hydrodynamics {args.hydrodynamics}" if args.hydrodynamics != "panel" else ""))
 
@@ -314,8 +315,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     train = add_command(commands, "train", _train, "Train a baseline for one fish and write its policy file "
                         "(docs/baselines.md).")
-    train.add_argument("method", help="joint_rl, cpg_rl, blm_rl, bco_rl (PPO), bco, blm_il (behaviour cloning); "
-                       "the table in docs/baselines.md")
+    train.add_argument("method", help="joint_rl, joint_rl_amp, cpg_rl, blm_rl, blm_rl_20, bco_rl (PPO), bco, blm_il "
+                       "(behaviour cloning); the table in docs/baselines.md")
     train.add_argument("--task", choices=TASKS, required=True, help="the task to train on")
     train.add_argument("--fish", required=True, metavar="ID", help="the fish (one network per fish, as the paper trains)")
     train.add_argument("--out", type=Path, required=True, metavar="POLICY.safetensors",

@@ -91,7 +91,8 @@ from dataclasses import replace
 
 from loaders import list_fish, load
 from v2sf_eval.policy import load as load_policy
-from v2sf_eval.training.methods import TrainingRequest, merge_policies, train
+from v2sf_eval.policy import MAX_TRAINING_ENTRIES, PolicyError
+from v2sf_eval.training.methods import TrainingRequest, merge_policies, merged_training, train
 from v2sf_eval.training.ppo import PAPER_PPO, train_ppo
 from v2sf_sim.envs.batch import FishBatch
 
@@ -143,7 +144,17 @@ def test_unknown_choices_get_one_line_errors_listing_the_valid_ones(tiny_dataset
         train(TrainingRequest("blm_il", "free_swimming", trained_fish[0], out, source=tiny_dataset, reward="v2sf"))
     with pytest.raises(ValueError, match="unknown task"):
         train(TrainingRequest("blm_rl", "swimming", trained_fish[0], out, source=tiny_dataset))
-    assert not out.exists() and not (tmp_path / "p.run").exists()
+    with pytest.raises(ValueError, match="no_such_fish"):
+        train(TrainingRequest("blm_rl", "trajectory_following", "no_such_fish", out, source=tiny_dataset))
+    assert not out.exists() and not (tmp_path / "p.run").exists()  # nothing left that would block the next try
+
+
+def test_the_train_command_lists_every_method():
+    from v2sf_eval.cli import build_parser
+    from v2sf_eval.training.methods import METHODS
+
+    train_help = build_parser()._subparsers._group_actions[0].choices["train"].format_help()
+    assert all(name in train_help for name in METHODS)
 
 
 def test_train_writes_a_policy_saying_how_it_was_trained_and_refuses_to_overwrite_a_run(tiny_dataset, trained_fish,
@@ -166,6 +177,43 @@ def test_train_writes_a_policy_saying_how_it_was_trained_and_refuses_to_overwrit
     train(replace(request, fish_id=trained_fish[1], out=other))
     merged = load_policy(merge_policies([out, other], tmp_path / "merged.safetensors", name="blm_rl"))
     assert set(merged.actors) == set(trained_fish[:2]) and merged.metadata.training_steps == 2 * policy.metadata.training_steps
+    assert merged.metadata.training["reward"] == "published"
+    other_reward = tmp_path / "v2sf.safetensors"
+    train(replace(request, fish_id=trained_fish[1], out=other_reward, reward="v2sf"))
+    with pytest.raises(PolicyError, match="different reward"):
+        merge_policies([out, other_reward], tmp_path / "mixed.safetensors", name="blm_rl")
+
+
+def test_merged_metadata_keeps_what_each_fish_says():
+    trainings = [{"reward": "published", "notes": "pooled BLM"}, {"reward": "published"}, {"reward": "published"}]
+    merged = merged_training(trainings, ["a_001", "b_001", "c_001"])
+    assert merged == {"reward": "published", "notes a_001": "pooled BLM"}
+    many = [{"reward": "published", "motion_prior": f"{n} frames"} for n in range(MAX_TRAINING_ENTRIES + 1)]
+    merged = merged_training(many, [f"fish_{n:03d}" for n in range(len(many))])
+    assert merged["reward"] == "published" and merged["motion_prior"].startswith("varies by fish")
+    assert len(merged) <= MAX_TRAINING_ENTRIES
+
+
+def test_a_warm_started_agent_acts_as_its_clone_and_keeps_its_normalisation(tiny_dataset, trained_fish):
+    from v2sf_eval.training.networks import mean_network, to_policy_network
+    from v2sf_eval.training.ppo import exported_policy, make_agent, warm_start
+
+    batch = _batch(tiny_dataset, trained_fish[0])
+    size, actions = batch.observation_space.shape[-1], batch.controller.action_size
+    torch.manual_seed(0)
+    clone = mean_network(size, actions)
+    rng = np.random.default_rng(0)
+    mean, std = rng.normal(size=size), rng.uniform(0.5, 2.0, size)
+    agent = make_agent(batch, SMALL_PPO)
+    warm_start(agent, clone, mean, std, samples=100_000)
+    observations = torch.as_tensor(rng.normal(mean, std, (64, size)), dtype=torch.float32)
+    with torch.no_grad():
+        expected = to_policy_network(clone, mean, std)(observations)
+        torch.testing.assert_close(exported_policy(agent)(observations), expected, rtol=1e-4, atol=1e-5)
+    scaler = agent._observation_preprocessor
+    scaler(torch.as_tensor(rng.normal(mean + 3 * std, std, (1024, size)), dtype=torch.float32), train=True)
+    shift = (scaler.running_mean.numpy() - mean) / std  # one rollout moves it by about 1,024 / 101,024 of 3 std
+    assert np.all(np.abs(shift) < 0.1)
 
 
 def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, trained_fish, tmp_path):
@@ -174,16 +222,18 @@ def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, train
                "--fish", trained_fish[0], "--source", str(tiny_dataset), "--out", str(out), "--steps",
                str(2 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--workers", "1", "--quiet"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
-    log = tmp_path / "killed.run" / "log.csv"
+    log, checkpoint = tmp_path / "killed.run" / "log.csv", tmp_path / "killed.run" / "checkpoint.safetensors"
     deadline = time.monotonic() + 240
-    while time.monotonic() < deadline and process.poll() is None and not (
-            log.is_file() and len(log.read_text().splitlines()) >= 2):
-        time.sleep(0.2)
+    while time.monotonic() < deadline and process.poll() is None and not checkpoint.is_file():
+        time.sleep(0.02)
     assert process.poll() is None, process.stderr.read().decode()
-    process.send_signal(signal.SIGKILL)
+    process.send_signal(signal.SIGKILL)  # after the first update's checkpoint, before the run's end
     process.wait()
     assert not out.exists()
+    first_update = log.read_text().splitlines()[1]
     finished = subprocess.run(command + ["--resume"], capture_output=True, text=True, timeout=300, env=os.environ.copy())
     assert finished.returncode == 0, finished.stderr
-    assert [line.split(",")[0] for line in log.read_text().splitlines()[1:]] == ["1", "2"]
+    rows = log.read_text().splitlines()[1:]
+    assert [line.split(",")[0] for line in rows] == ["1", "2"]
+    assert rows[0] == first_update  # resumed from the checkpoint: the first update was not trained again
     assert load_policy(out).metadata.training_steps == 2 * PAPER_PPO.n_envs * PAPER_PPO.horizon

@@ -42,7 +42,7 @@ from v2sf_eval.training.imitation import (PAPER_IMITATION, ClonedPolicy, Imitati
                                           seeded_network, split_episodes, training_batch)
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
-from v2sf_sim.tasks.task import to_body_frame
+from v2sf_eval.training.motion_prior import body_motion
 
 BCO = "bco"
 STATE_SIZE = N_STATIONS + 3
@@ -86,9 +86,7 @@ def motion_states(curvature: np.ndarray, xy_m: np.ndarray, heading_rad: np.ndarr
     states = np.full((len(xy_m), STATE_SIZE), np.nan)
     states[:, :N_STATIONS] = curvature
     if len(xy_m) > 1:
-        velocity = np.diff(xy_m, axis=0) / CONTROL_DT_S
-        states[1:, N_STATIONS:N_STATIONS + 2] = to_body_frame(velocity, heading_rad[1:]) / body_length_m
-        states[1:, -1] = np.angle(np.exp(1j * np.diff(heading_rad))) / CONTROL_DT_S
+        states[1:, N_STATIONS:N_STATIONS + 2], states[1:, -1] = body_motion(xy_m, heading_rad, body_length_m)
     states[0] = np.nan
     states[~np.isfinite(states).all(axis=1)] = np.nan
     return states
@@ -120,14 +118,15 @@ def random_interaction(batch: FishBatch, preset: BCOPreset, rng: np.random.Gener
         taken = np.zeros((n, length, k))
         action = np.clip(rng.normal(0.0, preset.action_std, (n, k)), -1, 1)
         active = np.ones(n, bool)
-        for step in range(length + 1):
-            curvature[active, step] = batch.state.curvature[active]
-            position[active, step], heading[active, step] = batch.state.position[active], batch.state.heading[active]
-            if step == length or not active.any():
+        record = _recorder(batch, curvature, position, heading)
+        record(active, 0)
+        for step in range(length):
+            if not active.any():
                 break
             action = np.clip(rho * action + rng.normal(0.0, innovation, (n, k)), -1, 1)
             taken[:, step] = action
             _, terminated, truncated, blowup, _ = batch.step(action, active)
+            record(active, step + 1)  # the state each stepped body reached, the last one of an ending episode too
             curvature[blowup, step + 1] = np.nan  # a blown-up body's state is its last finite one: not a transition
             active &= ~(terminated | truncated)
         for index in range(n):
@@ -141,9 +140,20 @@ def random_interaction(batch: FishBatch, preset: BCOPreset, rng: np.random.Gener
             steps += int(valid.sum())
         bar.update(min(bar.total - bar.n, steps - bar.n))
     bar.close()
-    return {"inputs": torch.as_tensor(np.concatenate(inputs), dtype=torch.float32),
-            "actions": torch.as_tensor(np.concatenate(actions), dtype=torch.float32),
-            "episode": torch.as_tensor(np.concatenate(episodes), dtype=torch.int64)}
+    budget = preset.interaction_steps  # the last round's surplus is dropped: exactly the preset's transitions
+    return {"inputs": torch.as_tensor(np.concatenate(inputs)[:budget], dtype=torch.float32),
+            "actions": torch.as_tensor(np.concatenate(actions)[:budget], dtype=torch.float32),
+            "episode": torch.as_tensor(np.concatenate(episodes)[:budget], dtype=torch.int64)}
+
+
+def _recorder(batch: FishBatch, curvature: np.ndarray, position: np.ndarray,
+              heading: np.ndarray) -> Callable[[np.ndarray, int], None]:
+    """Writes the batch's state now into frame ``step`` of the environments ``which`` (a mask)."""
+    def record(which: np.ndarray, step: int) -> None:
+        state = batch.state
+        curvature[which, step] = state.curvature[which]
+        position[which, step], heading[which, step] = state.position[which], state.heading[which]
+    return record
 
 
 # -- 2. the inverse model ------------------------------------------------------------------

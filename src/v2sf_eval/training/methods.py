@@ -24,22 +24,23 @@ from __future__ import annotations
 import difflib
 import os
 import json
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib.metadata import version
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import TRAINING_POOL, split_frame
 from v2sf_data.files import write_text_atomic
-from v2sf_eval.policy import MLPPolicy, PolicyError, PolicyMetadata, load, save
+from v2sf_eval.policy import MAX_TEXT_CHARS, MAX_TRAINING_ENTRIES, MLPPolicy, PolicyError, PolicyMetadata, load, save
 from v2sf_eval.training import imitation
 from v2sf_eval.training.inverse_dynamics import train_bco
 from v2sf_eval.training.networks import to_policy_network
 from v2sf_eval.training.motion_prior import reference_features
-from v2sf_eval.training.ppo import PAPER_AMP, PAPER_PPO, MotionPrior, train_ppo, warm_start
 from v2sf_eval.training.training_log import TrainingLog
 from v2sf_sim.controllers import BLMController
 from v2sf_sim.envs.batch import FishBatch
@@ -47,8 +48,12 @@ from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
 from v2sf_sim.tasks.trajectory_following import PUBLISHED_REWARD_NAME
 
+if TYPE_CHECKING:
+    from v2sf_eval.training.ppo import MotionPrior
+
 RUN_SUFFIX = ".run"
 RUN_FILE = "run.json"
+CLONE_LOG = "clone_log.csv"
 
 
 @dataclass(frozen=True)
@@ -96,14 +101,28 @@ class Trained:
 
 @dataclass(frozen=True)
 class Method:
+    """A baseline: the action space it acts in, the task the paper reports it on (its row in Table 1 or 2), and
+    how it trains: behaviour cloning (``clone``), PPO (``ppo_steps``), or PPO started from the clone."""
+
     name: str
     action_space: str
     paper_task: str
-    """The task the paper reports it on (its row in Table 1 or 2)."""
     summary: str
-    train: Callable[[TrainingRequest], Trained] = field(repr=False)
-    default_steps: int = 0
+    ppo_steps: int = 0
     """Control steps of PPO when the request gives none (0: no reinforcement learning)."""
+    adversarial: bool = False
+    """PPO with the adversarial motion prior of the fish's own clean training frames (AMP)."""
+    clone: Callable[..., imitation.ClonedPolicy] | None = field(default=None, repr=False)
+    """The behaviour cloning it trains (``imitation.train_blm_il``, ``inverse_dynamics.train_bco``)."""
+
+    def train(self, request: TrainingRequest) -> Trained:
+        """Run ``request`` (already checked) to a deterministic network."""
+        clone = _cloned(self.clone, request) if self.clone is not None else None
+        if not self.ppo_steps:
+            network = to_policy_network(clone.network, clone.observation_mean, clone.observation_std)
+            return Trained(network, clone.observation_spec, clone.interaction_steps,
+                           {"algorithm": "behaviour cloning (MSE, Adam, early stopping)"} | _clone_details(clone))
+        return _train_ppo(self, request, clone)
 
 
 def request_batch(request: TrainingRequest, action_space: str, n_envs: int) -> FishBatch:
@@ -120,32 +139,32 @@ def _clone_details(clone: imitation.ClonedPolicy) -> dict[str, str]:
 
 def motion_prior(batch: FishBatch) -> MotionPrior:
     """The batch's fish's own clean frames of its training segment as AMP's reference motion."""
+    from v2sf_eval.training.ppo import MotionPrior
+
     twin = batch.twin
-    frames = np.arange(split_frame(len(twin.clean)))
+    frames = np.arange(split_frame(len(twin.clean), twin.episode_preset))
     return MotionPrior(reference_features(twin.curvature, twin.xy_m, twin.heading_rad, twin.clean, frames,
                                           twin.body_length_m))
 
 
-def _ppo(action_space: str, steps: int, start_from_clone: Callable[[TrainingRequest], imitation.ClonedPolicy] | None = None,
-         adversarial: bool = False):
-    def train(request: TrainingRequest) -> Trained:
-        clone = start_from_clone(request) if start_from_clone is not None else None
-        batch = request_batch(request, action_space, PAPER_PPO.n_envs)
-        start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
-                                                                        clone.observation_std))
-        prior = motion_prior(batch) if adversarial else None
-        network, trained = train_ppo(batch, request.steps or steps, request.seed, request.run_dir, PAPER_PPO,
-                                     start_from=start, prior=prior, progress=request.progress,
-                                     description=f"{request.method} {request.fish_id}")
-        details = {"algorithm": f"{'AMP' if prior else 'PPO'} (skrl {version('skrl')}), "
-                                f"{PAPER_PPO.n_envs} envs x {PAPER_PPO.horizon} steps"}
-        if prior is not None:
-            details["motion_prior"] = (f"46 features of {len(prior.reference)} own clean training frames, "
-                                       f"style weight {PAPER_AMP.style_weight}")
-        if clone is not None:
-            details |= {"initialised_from": "bco clone"} | _clone_details(clone)
-        return Trained(network, batch.observation_spec, trained, details | _blm_details(batch))
-    return train
+def _train_ppo(chosen: Method, request: TrainingRequest, clone: imitation.ClonedPolicy | None) -> Trained:
+    from v2sf_eval.training.ppo import PAPER_AMP, PAPER_PPO, train_ppo, warm_start  # needs skrl (the train extra)
+
+    batch = request_batch(request, chosen.action_space, PAPER_PPO.n_envs)
+    start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
+                                                                    clone.observation_std, clone.replay_steps))
+    prior = motion_prior(batch) if chosen.adversarial else None
+    network, trained = train_ppo(batch, request.steps or chosen.ppo_steps, request.seed, request.run_dir,
+                                 PAPER_PPO, start_from=start, prior=prior, progress=request.progress,
+                                 description=f"{request.method} {request.fish_id}")
+    details = {"algorithm": f"{'AMP' if prior else 'PPO'} (skrl {version('skrl')}), "
+                            f"{PAPER_PPO.n_envs} envs x {PAPER_PPO.horizon} steps"}
+    if prior is not None:
+        details["motion_prior"] = (f"46 features of {len(prior.reference)} own clean training frames, "
+                                   f"style weight {PAPER_AMP.style_weight}")
+    if clone is not None:
+        details |= {"initialised_from": f"{clone.method} clone"} | _clone_details(clone)
+    return Trained(network, batch.observation_spec, trained, details | _blm_details(batch))
 
 
 def _blm_details(batch: FishBatch) -> dict[str, str]:
@@ -156,49 +175,35 @@ def _blm_details(batch: FishBatch) -> dict[str, str]:
     return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"} | ({"notes": "; ".join(notes)} if notes else {})
 
 
-def _clone(fit: Callable[..., imitation.ClonedPolicy]) -> Callable[[TrainingRequest], imitation.ClonedPolicy]:
-    def run(request: TrainingRequest) -> imitation.ClonedPolicy:
-        clone = fit(request.fish_id, request.task, source=request.source, hydrodynamics=request.hydrodynamics,
-                    seed=request.seed, checkpoint=request.run_dir / "clone_checkpoint.safetensors",
-                    progress=request.progress)
-        log = TrainingLog(request.run_dir / "clone_log.csv")
-        for row in clone.log[len(log.rows):]:
-            log.append(row)
-        return clone
-    return run
-
-
-def _imitation(fit: Callable[..., imitation.ClonedPolicy]):
-    clone_of = _clone(fit)
-
-    def train(request: TrainingRequest) -> Trained:
-        clone = clone_of(request)
-        network = to_policy_network(clone.network, clone.observation_mean, clone.observation_std)
-        return Trained(network, clone.observation_spec, clone.interaction_steps,
-                       {"algorithm": "behaviour cloning (MSE, Adam, early stopping)"} | _clone_details(clone))
-    return train
+def _cloned(fit: Callable[..., imitation.ClonedPolicy], request: TrainingRequest) -> imitation.ClonedPolicy:
+    """The request's clone by ``fit`` (resumed from its checkpoint in the run folder), its epochs in
+    ``clone_log.csv``."""
+    clone = fit(request.fish_id, request.task, source=request.source, hydrodynamics=request.hydrodynamics,
+                seed=request.seed, checkpoint=request.run_dir / "clone_checkpoint.safetensors",
+                progress=request.progress)
+    log = TrainingLog(request.run_dir / CLONE_LOG, keep_rows=0)
+    for row in clone.log:
+        log.append(row)
+    return clone
 
 
 PPO_STEPS = 1_000_000
-"""Default control steps of a PPO run (about 10 minutes at 1,700 steps/s)."""
+"""Default control steps of a PPO run (about 5 minutes at 3,500 steps/s on 2 cores)."""
 
 METHODS: dict[str, Method] = {method.name: method for method in (
-    Method("joint_rl", "joint", TRAJECTORY_FOLLOWING, "PPO on the yaw-hinge targets", _ppo("joint", PPO_STEPS),
-           PPO_STEPS),
+    Method("joint_rl", "joint", TRAJECTORY_FOLLOWING, "PPO on the yaw-hinge targets", PPO_STEPS),
     Method("joint_rl_amp", "joint", TRAJECTORY_FOLLOWING, "joint_rl plus an adversarial motion prior on the fish's "
-           "own clean frames", _ppo("joint", PPO_STEPS, adversarial=True), PPO_STEPS),
-    Method("cpg_rl", "cpg", TRAJECTORY_FOLLOWING, "PPO on the travelling wave's [dA, df, db]", _ppo("cpg", PPO_STEPS),
-           PPO_STEPS),
+           "own clean frames", PPO_STEPS, adversarial=True),
+    Method("cpg_rl", "cpg", TRAJECTORY_FOLLOWING, "PPO on the travelling wave's [dA, df, db]", PPO_STEPS),
     Method("blm_rl", "blm", TRAJECTORY_FOLLOWING, "PPO in the fish's own BLM (4 modes, as the paper states)",
-           _ppo("blm", PPO_STEPS), PPO_STEPS),
+           PPO_STEPS),
     Method("blm_rl_20", "blm_20", TRAJECTORY_FOLLOWING, "PPO in all 20 modes of the fish's BLM (what the published "
-           "code ran)", _ppo("blm_20", PPO_STEPS), PPO_STEPS),
-    Method("bco_rl", "joint", TRAJECTORY_FOLLOWING, "bco's clone, then PPO from it",
-           _ppo("joint", PPO_STEPS, _clone(train_bco)), PPO_STEPS),
+           "code ran)", PPO_STEPS),
+    Method("bco_rl", "joint", TRAJECTORY_FOLLOWING, "bco's clone, then PPO from it", PPO_STEPS, clone=train_bco),
     Method("bco", "joint", FREE_SWIMMING, "inverse dynamics + behaviour cloning of pseudo-labelled joint actions",
-           _imitation(train_bco)),
+           clone=train_bco),
     Method("blm_il", "blm", FREE_SWIMMING, "behaviour cloning of the fish's BLM coefficient steps",
-           _imitation(imitation.train_blm_il)),
+           clone=imitation.train_blm_il),
 )}
 
 
@@ -260,9 +265,15 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
             raise ValueError(f"{run_dir} was a run with other {', '.join(differing)} "
                              f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); "
                              "resume it with the same arguments or choose another --out")
+    new_run = not run_dir.exists()
     run_dir.mkdir(parents=True, exist_ok=True)
     write_text_atomic(run_dir / RUN_FILE, json.dumps(identity | {"steps": request.steps}, indent=2) + "\n")
-    trained = chosen.train(request)
+    try:
+        trained = chosen.train(request)
+    except BaseException:
+        if new_run and [path.name for path in run_dir.iterdir()] == [RUN_FILE]:
+            shutil.rmtree(run_dir)  # failed before training wrote anything (e.g. a fish without an asset)
+        raise
     hydro = HYDRODYNAMICS[request.hydrodynamics]
     training = {"task": request.task, "reward": reward_name(request.task, request.reward),
                 "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",
@@ -276,6 +287,26 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
                 action_space=chosen.action_space, metadata=metadata,
                 observation_specs={request.fish_id: trained.observation_spec})
 
+
+
+MERGE_MUST_MATCH = ("task", "reward", "episodes", "hydrodynamics")
+"""Training facts every fish of a merged file shares (else its scores would mix settings)."""
+
+
+def merged_training(trainings: list[dict[str, str]], fish: list[str]) -> dict[str, str]:
+    """One ``training`` map of per-fish maps: a fact every fish shares once; one that differs per fish as
+    ``"<key> <fish>"`` entries while the map stays within the policy format's limit, else one entry saying it
+    varies (each fish's own file keeps it)."""
+    keys = list(dict.fromkeys(key for training in trainings for key in training))
+    shared = {key: trainings[0][key] for key in keys
+              if key in trainings[0] and all(training.get(key) == trainings[0][key] for training in trainings)}
+    varying = [key for key in keys if key not in shared]
+    per_fish = {f"{key} {name}"[:MAX_TEXT_CHARS]: training[key] for key in varying
+                for name, training in zip(fish, trainings) if key in training}
+    if len(shared) + len(per_fish) <= MAX_TRAINING_ENTRIES:
+        return shared | per_fish
+    return shared | {key: f"varies by fish ({sum(key in t for t in trainings)} of {len(trainings)} fish; "
+                          "see each fish's own policy file)" for key in varying}
 
 
 def merge_policies(paths: list[Path], out: Path, name: str) -> Path:
@@ -295,8 +326,13 @@ def merge_policies(paths: list[Path], out: Path, name: str) -> Path:
     networks = {fish: actor for policy in policies for fish, actor in policy.actors.items()}
     if len(networks) != sum(len(policy.actors) for policy in policies):
         raise PolicyError("two of the files have a network for the same fish")
-    training = {key: text if all(p.metadata.training.get(key) == text for p in policies) else "varies by fish"
-                for key, text in first.metadata.training.items()}
+    for key in MERGE_MUST_MATCH:
+        values = {policy.metadata.training.get(key) for policy in policies}
+        if len(values) > 1:
+            raise PolicyError(f"the files were trained with different {key} ({', '.join(sorted(map(str, values)))}): "
+                              "only runs of one setting merge into one submission")
+    training = merged_training([policy.metadata.training for policy in policies],
+                               [", ".join(policy.actors) for policy in policies])
     metadata = PolicyMetadata(name=name, authors=first.metadata.authors, method=first.metadata.method,
                               licence=first.metadata.licence,
                               training_steps=sum(p.metadata.training_steps for p in policies),

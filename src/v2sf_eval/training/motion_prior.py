@@ -24,6 +24,7 @@ import torch
 
 from v2sf_data.contracts import CONTROL_DT_S, N_STATIONS
 from v2sf_data.planar import rotation_2d
+from v2sf_sim.simulator import BodyState
 
 FEATURE_SIZE = 2 * N_STATIONS + 6
 """The paper's 46 values."""
@@ -31,18 +32,24 @@ HISTORY = 3
 """Frames a feature is computed from."""
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+def body_motion(xy_m: np.ndarray, heading_rad: np.ndarray, body_length_m: float,
+                dt_s: float = CONTROL_DT_S) -> tuple[np.ndarray, np.ndarray]:
+    """The motion over each step of frames ``dt_s`` apart, along the last time axis of ``xy_m (..., T, 2)`` m and
+    ``heading_rad (..., T)``: velocity in the heading frame of the step's end (forward, left) ``(..., T - 1, 2)``
+    BL/s, and yaw rate ``(..., T - 1)`` rad/s (the heading's change wrapped to (-pi, pi])."""
+    xy_m, heading_rad = np.asarray(xy_m, float), np.asarray(heading_rad, float)
+    steps = np.diff(xy_m, axis=-2) / (body_length_m * dt_s)
+    velocity = np.einsum("...ij,...j->...i", rotation_2d(-heading_rad[..., 1:]), steps)
+    yaw_rate = np.angle(np.exp(1j * np.diff(heading_rad, axis=-1))) / dt_s
+    return velocity, yaw_rate
 
 
 def motion_features(curvature: np.ndarray, xy_m: np.ndarray, heading_rad: np.ndarray, body_length_m: float,
                     dt_s: float = CONTROL_DT_S) -> np.ndarray:
     """(n, 46) features of ``n`` bodies from their last three frames: ``curvature (n, 3, 20)`` kappa*BL,
     ``xy_m (n, 3, 2)`` m and ``heading_rad (n, 3)``, oldest first, ``dt_s`` apart (see the module table)."""
-    curvature, xy_m, heading_rad = (np.asarray(a, float) for a in (curvature, xy_m, heading_rad))
-    steps = np.diff(xy_m, axis=1) / (body_length_m * dt_s)                       # (n, 2, 2) BL/s, tank frame
-    velocity = np.einsum("nkij,nkj->nki", rotation_2d(-heading_rad[:, 1:]), steps)  # in each frame's heading frame
-    yaw_rate = _wrap(np.diff(heading_rad, axis=1)) / dt_s                         # (n, 2)
+    curvature = np.asarray(curvature, float)
+    velocity, yaw_rate = body_motion(xy_m, heading_rad, body_length_m, dt_s)      # (n, 2, 2), (n, 2)
     return np.concatenate([curvature[:, -1], (curvature[:, -1] - curvature[:, -2]) / dt_s,
                            velocity[:, -1], (velocity[:, -1] - velocity[:, -2]) / dt_s,
                            yaw_rate[:, -1:], np.diff(yaw_rate, axis=1) / dt_s], axis=1)
@@ -71,12 +78,13 @@ class MotionHistory:
         self.xy = np.zeros((n_envs, HISTORY, 2))
         self.heading = np.zeros((n_envs, HISTORY))
 
-    def restart(self, indices: np.ndarray, curvature: np.ndarray, xy_m: np.ndarray, heading_rad: np.ndarray) -> None:
-        """Fill the history of environments ``indices`` with their state now (a body at rest before its start);
-        the state arrays are the whole batch's."""
-        self.curvature[indices] = curvature[indices, None]
-        self.xy[indices] = xy_m[indices, None]
-        self.heading[indices] = heading_rad[indices, None]
+    def restart(self, indices: np.ndarray, state: BodyState, dt_s: float = CONTROL_DT_S) -> None:
+        """Start the history of environments ``indices`` (of the whole batch's ``state``) at their state now, the
+        frames before it extrapolated back at its velocity and yaw rate (no false acceleration at a start)."""
+        back = (np.arange(HISTORY) - (HISTORY - 1)) * dt_s                       # (3,) s, oldest first, 0 last
+        self.curvature[indices] = state.curvature[indices, None]
+        self.xy[indices] = state.position[indices, None] + back[:, None] * state.velocity[indices, None]
+        self.heading[indices] = state.heading[indices, None] + back * state.yaw_rate[indices, None]
 
     def push(self, curvature: np.ndarray, xy_m: np.ndarray, heading_rad: np.ndarray) -> torch.Tensor:
         """Add every environment's new state, ``(n, 20)``, ``(n, 2)``, ``(n,)``; returns the (n, 46) features."""

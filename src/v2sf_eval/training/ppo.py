@@ -38,6 +38,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from v2sf_eval.importers.skrl import from_skrl
+from v2sf_eval.metrics.names import COMPLETION_RATE
 from v2sf_eval.policy import MLPPolicy
 from v2sf_eval.training.checkpoints import load_checkpoint, save_checkpoint
 from v2sf_eval.training.motion_prior import FEATURE_SIZE, MotionHistory
@@ -153,18 +154,20 @@ def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO, prior: MotionPri
         observation_preprocessor_kwargs={"size": observation_space, "clip_threshold": OBSERVATION_CLIP, "device": "cpu"},
         value_preprocessor=RunningStandardScaler, value_preprocessor_kwargs={"size": 1, "device": "cpu"},
         ratio_clip=preset.ratio_clip, value_clip=preset.value_clip, entropy_loss_scale=preset.entropy_scale,
-        value_loss_scale=preset.value_loss_scale, grad_norm_clip=preset.grad_norm_clip, time_limit_bootstrap=True)
+        value_loss_scale=preset.value_loss_scale, grad_norm_clip=preset.grad_norm_clip,
+        time_limit_bootstrap=prior is None)  # AMP's own would be scaled by the task weight: see truncation_bootstrap
+    experiment = {"write_interval": 0, "checkpoint_interval": 0}  # the toolkit writes its own log and checkpoints
     models = {"policy": GaussianActor(observation_space, action_space, preset.log_std_init),
               "value": Critic(observation_space, action_space)}
     memory = RandomMemory(memory_size=preset.horizon, num_envs=batch.n_envs, device="cpu")
     if prior is None:
-        cfg = PPO_CFG(**settings)
+        cfg = PPO_CFG(**settings, experiment=experiment)
         agent = PPO(models=models, memory=memory, observation_space=observation_space, action_space=action_space,
                     device="cpu", cfg=cfg)
     else:
         amp = prior.preset
         feature_space = gymnasium.spaces.Box(-np.inf, np.inf, (FEATURE_SIZE,), np.float32)
-        cfg = AMP_CFG(**settings, task_reward_scale=1.0 - amp.style_weight, style_reward_scale=amp.style_weight,
+        cfg = AMP_CFG(**settings, experiment=experiment, task_reward_scale=1.0 - amp.style_weight, style_reward_scale=amp.style_weight,
                       amp_batch_size=amp.amp_batch_size, amp_observation_preprocessor=RunningStandardScaler,
                       amp_observation_preprocessor_kwargs={"size": feature_space, "device": "cpu"})
         reference = torch.as_tensor(prior.reference, dtype=torch.float32)
@@ -174,21 +177,35 @@ def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO, prior: MotionPri
                     motion_dataset=RandomMemory(memory_size=amp.motion_dataset_size, device="cpu"),
                     reply_buffer=RandomMemory(memory_size=amp.replay_buffer_size, device="cpu"),
                     collect_reference_motions=lambda n: reference[torch.randint(len(reference), (n,))])
-    cfg.experiment.write_interval = 0  # the toolkit writes its own log and checkpoints
-    cfg.experiment.checkpoint_interval = 0
     agent.init()
     agent.enable_training_mode(True)
     return agent
 
 
-def warm_start(agent: PPO, network: nn.Sequential, mean: np.ndarray, std: np.ndarray) -> None:
+def warm_start(agent: PPO, network: nn.Sequential, mean: np.ndarray, std: np.ndarray, samples: int) -> None:
     """Start the policy from a cloned ``network`` (a ``mean_network``) on observations normalised by
-    ``(mean, std)``: its weights, and the scaler's running statistics set to that normalisation."""
+    ``(mean, std)`` of ``samples`` observations: its weights, and the scaler's running statistics set to that
+    normalisation, weighted by those samples (so the first updates move it as little as they would have)."""
     agent.policy.net.load_state_dict(network.state_dict())
     scaler = agent._observation_preprocessor
     with torch.no_grad():
         scaler.running_mean.copy_(torch.as_tensor(mean, dtype=torch.float64))
         scaler.running_variance.copy_(torch.as_tensor(np.square(std), dtype=torch.float64))
+        scaler.current_count.fill_(float(samples))
+
+
+def truncation_bootstrap(agent: AMP, rewards: torch.Tensor, next_observations: torch.Tensor,
+                         truncated: torch.Tensor) -> torch.Tensor:
+    """AMP's task rewards (n, 1) with ``gamma V(s')`` added where an episode was cut by its time limit, divided by
+    the task weight: skrl's AMP adds the bootstrap to the task reward and then weights it (0.8), which would
+    shrink the value it stands for; this way the combined reward carries it whole."""
+    if not truncated.any():
+        return rewards
+    with torch.no_grad():
+        values, _ = agent.value.act({"observations": agent._observation_preprocessor(next_observations),
+                                     "states": None}, role="value")
+        values = agent._value_preprocessor(values, inverse=True)
+    return rewards + agent.cfg.discount_factor * values * truncated / agent.cfg.task_reward_scale
 
 
 def exported_policy(agent: PPO) -> MLPPolicy:
@@ -245,7 +262,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
     _reset(batch, np.arange(batch.n_envs), rng)
     observations = torch.as_tensor(batch.observe())
     history = MotionHistory(batch.n_envs, batch.fish.body_length_m)
-    history.restart(np.arange(batch.n_envs), batch.state.curvature, batch.state.position, batch.state.heading)
+    history.restart(np.arange(batch.n_envs), batch.state)
     episode_return, episode_length = np.zeros(batch.n_envs), np.zeros(batch.n_envs, int)
     bar = tqdm(total=updates * steps_per_update, initial=first_update * steps_per_update, unit="step",
                desc=description, disable=not progress, dynamic_ncols=True)
@@ -260,9 +277,11 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
             next_observations = torch.as_tensor(batch.observe())
             state = batch.state
             infos = {"amp_obs": history.push(state.curvature, state.position, state.heading)} if prior else {}
+            rewards = torch.as_tensor(reward, dtype=torch.float32)[:, None]
+            if prior is not None:
+                rewards = truncation_bootstrap(agent, rewards, next_observations, torch.as_tensor(truncated)[:, None])
             agent.record_transition(
-                observations=observations, states=None, actions=actions,
-                rewards=torch.as_tensor(reward, dtype=torch.float32)[:, None],
+                observations=observations, states=None, actions=actions, rewards=rewards,
                 next_observations=next_observations, next_states=None,
                 terminated=torch.as_tensor(terminated)[:, None], truncated=torch.as_tensor(truncated)[:, None],
                 infos=infos, timestep=timestep, timesteps=timesteps)
@@ -277,7 +296,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
                 episode_return[done], episode_length[done] = 0.0, 0
                 _reset(batch, done, rng)
                 next_observations = torch.as_tensor(batch.observe())
-                history.restart(done, batch.state.curvature, batch.state.position, batch.state.heading)
+                history.restart(done, batch.state)
             observations = next_observations
             agent.post_interaction(timestep=timestep, timesteps=timesteps)  # updates after the horizon's last step
         seconds = time.perf_counter() - started
@@ -289,7 +308,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
             "episodes": len(finished_returns),
             "mean_return": float(np.mean(finished_returns)) if finished_returns else float("nan"),
             "mean_length": float(np.mean(finished_lengths)) if finished_lengths else float("nan"),
-            "completion_rate": completions / len(finished_returns) if finished_returns else float("nan"),
+            COMPLETION_RATE: completions / len(finished_returns) if finished_returns else float("nan"),
             "blowups": blowups,
             "policy_loss": _last(tracked, "Loss / Policy loss"), "value_loss": _last(tracked, "Loss / Value loss"),
             "entropy_loss": _last(tracked, "Loss / Entropy loss"),
@@ -302,7 +321,7 @@ def train_ppo(batch: FishBatch, total_steps: int, seed: int, run_dir: Path, pres
                                               "numpy_rng": rng.bit_generator.state, "update": update + 1,
                                               "seconds": elapsed})
     bar.close()
-    return exported_policy(agent), updates * steps_per_update
+    return exported_policy(agent), max(first_update, updates) * steps_per_update
 
 
 def _last(tracked: dict[str, list[float]], key: str) -> float:
