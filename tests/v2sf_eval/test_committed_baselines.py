@@ -13,7 +13,7 @@ from v2sf_eval.runner import EvaluationRequest, evaluate
 
 ROOT = Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "tests" / "fixtures" / "baseline_fish" / "dataset"
-FISH = "bluegill_001"
+FISH = "brown_trout_001"
 METHOD = "blm_rl"
 EPISODES = 2
 
