@@ -237,3 +237,28 @@ def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, train
     assert [line.split(",")[0] for line in rows] == ["1", "2"]
     assert rows[0] == first_update  # resumed from the checkpoint: the first update was not trained again
     assert load_policy(out).metadata.training_steps == 2 * PAPER_PPO.n_envs * PAPER_PPO.horizon
+
+
+def test_amp_trains_on_the_fishs_own_motion_and_bootstraps_truncation_whole(tiny_dataset, trained_fish, tmp_path):
+    from v2sf_eval.training.methods import motion_prior
+    from v2sf_eval.training.motion_prior import FEATURE_SIZE
+    from v2sf_eval.training.ppo import make_agent, truncation_bootstrap
+
+    batch = _batch(tiny_dataset, trained_fish[0], "joint")
+    prior = motion_prior(batch)
+    assert prior.reference.shape[1] == FEATURE_SIZE and np.isfinite(prior.reference).all()
+    _, trained = train_ppo(batch, SMALL_PPO.n_envs * SMALL_PPO.horizon, 0, tmp_path, SMALL_PPO, prior=prior,
+                           progress=False)
+    assert trained == SMALL_PPO.n_envs * SMALL_PPO.horizon
+    assert "discriminator" in load_checkpoint(tmp_path / "checkpoint.safetensors")["agent"]
+    agent = make_agent(batch, SMALL_PPO, prior)
+    observations = torch.as_tensor(batch.observe())
+    rewards = torch.ones(batch.n_envs, 1)
+    truncated = (torch.arange(batch.n_envs) % 2 == 0)[:, None]
+    bootstrapped = truncation_bootstrap(agent, rewards, observations, truncated)
+    assert torch.equal(bootstrapped[~truncated[:, 0]], rewards[~truncated[:, 0]])
+    added = bootstrapped[truncated[:, 0]] - 1.0  # gamma V(s') / task weight: the task weight's share is gamma V(s')
+    with torch.no_grad():
+        values, _ = agent.value.act({"observations": agent._observation_preprocessor(observations)}, role="value")
+        values = agent._value_preprocessor(values, inverse=True)[truncated[:, 0]]
+    torch.testing.assert_close(added * agent.cfg.task_reward_scale, SMALL_PPO.discount * values)
