@@ -1,6 +1,7 @@
 """Hub pulls without a network: what is cached is used, what is not is named (the tests run with HF_HUB_OFFLINE=1)."""
 
 import hashlib
+import math
 import os
 import shutil
 from pathlib import Path
@@ -56,8 +57,10 @@ def test_a_repo_id_source_loads_from_the_hub_cache(tiny_dataset):
         fish = loaders.load("fish", source="lab/tiny-fish")
         assert len(fish) == 4
         rows = {row["fish_id"]: row for row in fish}
-        with loaders.open_video(rows["catfish_001"]["top_video"]) as video:
-            assert len(video) == 192
+        local = {row["fish_id"]: row for row in loaders.load("fish", source=tiny_dataset)}
+        with loaders.open_video(rows["catfish_001"]["top_video"]) as video, \
+                loaders.open_video(local["catfish_001"]["top_video"]) as original:
+            assert len(video) == len(original) > 0 and str(snapshot) in rows["catfish_001"]["top_video"]["path"]
         with pytest.raises(FileNotFoundError, match="pull its videos"):
             loaders.open_video(rows["bluegill_001"]["top_video"])
         assert str(snapshot) in rows["bluegill_001"]["top_video"]["path"]
@@ -131,7 +134,8 @@ def test_the_release_is_pulled_built_once_and_served_offline(tiny_release, tmp_p
         for problem in ("top004.mp4: no front004.mp4", "carp/: unknown species folder", "bluegill_007: "):
             assert problem in card
         copy = video_info(row["top_video"]["path"])  # the dataset's copy is seekable H.264, the raw file is not
-        assert (copy.codec, copy.n_keyframes, video_info(raw / "bluegill" / "top003.mp4").n_keyframes) == ("h264", 6, 1)
+        assert (copy.codec, video_info(raw / "bluegill" / "top003.mp4").n_keyframes) == ("h264", 1)
+        assert copy.n_keyframes == math.ceil(copy.n_frames / round(copy.fps)) > 1  # one a second
         with loaders.open_video(row["top_video"]) as video:
             assert video.fps == 32.0
             first, late = video.frame(len(video) - 1), video.frame(3)
