@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from v2sf_eval import policy as policy_module
+from v2sf_eval.sandbox import sandbox_problem
 from v2sf_eval.policy import (ANY_FISH, HEADER_KEY, MLPPolicy, PolicyError, PolicyLimits, PolicyMetadata, ZeroPolicy,
                               describe, load, policy_bytes, save)
 
@@ -270,6 +271,10 @@ def test_a_damaged_v1_file_is_named_by_the_child(tmp_path):
         load(tmp_path / "old.pt")
 
 
+NEEDS_SANDBOX = pytest.mark.skipif(sandbox_problem() is not None, reason=f"no sandbox here: {sandbox_problem()}")
+
+
+@NEEDS_SANDBOX
 def test_torchscript_needs_trust_and_runs_in_a_sandboxed_worker_started_at_its_first_action(tmp_path):
     scripted = torch.jit.script(torch.nn.Linear(5, 2))
     path = tmp_path / "scripted.pt"
@@ -288,6 +293,7 @@ def test_torchscript_needs_trust_and_runs_in_a_sandboxed_worker_started_at_its_f
     actor.close()
 
 
+@NEEDS_SANDBOX
 def test_an_exported_program_needs_trust_and_takes_its_header_from_beside_it(tmp_path):
     network = torch.nn.Linear(4, 3)
     batch = torch.export.Dim("batch")

@@ -161,15 +161,17 @@ def test_every_action_space_keeps_one_contract(bass):
     decode = CurvatureDecoder(bass, joint_decoder(calibrate(bass).phi))
     _, kappa = _wave(1.5)
     blm = fit_blm(kappa, np.ones(len(kappa), bool), n_modes=3)
+    full_blm = fit_blm(kappa, np.ones(len(kappa), bool), n_modes=20)
     params = fit_cpg(kappa, np.ones(len(kappa), bool))
     start = StartingShape(kappa[0], decode(kappa[:1])[0])
     for name in ACTION_SPACES:
-        controller = make_controller(name, ControllerInputs(bass, 2, decode, blm, lambda: params))
+        controller = make_controller(name, ControllerInputs(bass, 2, decode, blm, lambda: params,
+                                                            full_blm=lambda: full_blm))
         controller.reset(1, start)
         targets = controller.step(np.full((2, controller.action_size), 0.3))
         assert targets.shape == (2, bass.model.nu)
         assert np.all(np.abs(targets) <= bass.joint_range_rad + 1e-12)
         if hasattr(controller, "curvature"):
             np.testing.assert_allclose(targets, decode(controller.curvature()))
-    with pytest.raises(ValueError, match="unknown action_space 'torque'; choose one of blm, joint, cpg"):
+    with pytest.raises(ValueError, match="unknown action_space 'torque'; choose one of blm, blm_20, joint, cpg"):
         make_controller("torque", ControllerInputs(bass, 1, decode, blm, lambda: params))

@@ -19,12 +19,18 @@ PROBE_OBSERVATIONS = 1000
 """Observations each import is checked on."""
 PROBE_SCALE = 3.0
 """Standard deviation of the probe observations (the environments' observations are O(1))."""
-ACTION_TOLERANCE = 1e-6
-"""Largest difference allowed between the copy's and the source's executed actions."""
+ACTION_TOLERANCE = 1e-5
+"""Largest difference allowed between the copy's and the source's executed actions (in [-1, 1]). Not 1e-6: a
+library normalising in float32 (skrl) and the copy in float64 differ by ~1e-7 in each input, which a trained
+network's gain can carry past 1e-6; a copy that computes something else is off by orders of magnitude more."""
 
 
 class ImportCheckError(PolicyError):
-    """The imported copy does not act as the source model does."""
+    """The imported copy does not act as the source model does (by up to ``gap``)."""
+
+    def __init__(self, message: str, gap: float = float("inf")) -> None:
+        super().__init__(message)
+        self.gap = gap
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,7 @@ def checked(network: MLPPolicy, reference: Callable[[np.ndarray], np.ndarray], w
     if not gap <= ACTION_TOLERANCE:
         raise ImportCheckError(f"{what}: the imported copy's actions differ from the model's by up to {gap:.3g} "
                                f"(tolerance {ACTION_TOLERANCE:g}); its forward pass does more than Linear layers, "
-                               "one activation kind, an optional tanh and an observation normaliser")
+                               "one activation kind, an optional tanh and an observation normaliser", gap)
     return network
 
 

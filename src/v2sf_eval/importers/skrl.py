@@ -58,9 +58,10 @@ def from_skrl(model: Any, preprocessor: Any | None = None) -> MLPPolicy:
             return outputs["mean_actions"].cpu().numpy()
 
     probe = probe_observations(layers[0].in_features if isinstance(layers[0], nn.Linear) else 1)
+    failures = []
     for squash in ("none", "tanh"):  # the instantiator's output expression may be ACTIONS or tanh(ACTIONS)
         try:
             return checked(mlp_from_layers(layers, normalizer, squash), reference, "skrl model", probe)
         except ImportCheckError as exc:
-            failure = exc
-    raise failure
+            failures.append(exc)
+    raise min(failures, key=lambda failure: failure.gap)  # the closer of the two readings says what is off
