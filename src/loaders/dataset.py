@@ -15,6 +15,8 @@ same way with a warning; a config it lacks is an error listing those it has.
 
 from __future__ import annotations
 
+import difflib
+
 import os
 import re
 import warnings
@@ -144,9 +146,18 @@ def list_fish(species: str | None = None, source: str | os.PathLike | None = Non
     return records
 
 
+MAX_LISTED = 20
+"""Fish ids an error lists at most."""
+
+
 def fish_record(fish_id: str, source: str | os.PathLike | None = None) -> FishRecord:
     """The record of one fish."""
-    for record in list_fish(source=source):
+    records = list_fish(source=source)
+    for record in records:
         if record.fish_id == fish_id:
             return record
-    raise ValueError(f"no fish {fish_id!r} in the dataset")
+    known = [record.fish_id for record in records]
+    close = difflib.get_close_matches(str(fish_id), known, n=1)
+    listed = ", ".join(known[:MAX_LISTED]) + (f", ... ({len(known)} in all)" if len(known) > MAX_LISTED else "")
+    raise ValueError(f"no fish {fish_id!r} in the dataset; {f'did you mean {close[0]!r}? ' if close else ''}"
+                     f"(fish: {listed})")
