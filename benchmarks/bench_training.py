@@ -27,13 +27,16 @@ from v2sf_eval.training.ppo import PAPER_PPO, train_ppo
 from v2sf_sim.envs.batch import FishBatch
 
 PAPER_STEPS_PER_S = 440
+WARM_UP_STEPS = 32
 
 
 def stepping_rate(batch: FishBatch, steps: int) -> float:
-    """Control steps/s of the batch stepped alone with uniform random actions."""
+    """Control steps/s of the batch stepped alone with uniform random actions (after a warm-up)."""
     rng = np.random.default_rng(0)
     for index in range(batch.n_envs):
         batch.reset_env(index, index % batch.n_episodes)
+    for _ in range(WARM_UP_STEPS):  # the first steps compile and fill caches
+        batch.step(rng.uniform(-1, 1, (batch.n_envs, batch.controller.action_size)))
     start = time.perf_counter()
     for _ in range(steps):
         _, terminated, truncated, _, _ = batch.step(rng.uniform(-1, 1, (batch.n_envs, batch.controller.action_size)))
@@ -60,7 +63,7 @@ def main() -> None:
             continue
         request = TrainingRequest(name, TRAJECTORY_FOLLOWING, fish, Path("unused.safetensors"), source=args.source)
         batch = request_batch(request, method.action_space, PAPER_PPO.n_envs)
-        alone = stepping_rate(batch, PAPER_PPO.horizon)
+        alone = stepping_rate(batch, 2 * PAPER_PPO.horizon)
         prior = motion_prior(batch) if method.adversarial else None
         with tempfile.TemporaryDirectory() as folder:
             train_ppo(batch, args.updates * steps_per_update, 0, Path(folder), prior=prior, progress=False)
