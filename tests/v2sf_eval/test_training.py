@@ -79,6 +79,12 @@ def test_the_log_keeps_the_rows_its_checkpoint_covers(tmp_path):
     assert lines[-1] == "3,0.5,2"
     with pytest.raises(ValueError, match="columns"):
         resumed.append({"update": 4})
+    quoted = TrainingLog(tmp_path / "quoted.csv")
+    quoted.append({"stage": 'inverse, "held out"', "epoch": 1})
+    quoted.append({"stage": "clone", "epoch": 2})
+    assert [row["stage"] for row in TrainingLog(tmp_path / "quoted.csv", keep_rows=2).rows] == [
+        'inverse, "held out"', "clone"]  # kept whole through a rewrite
+    assert b"\r" not in (tmp_path / "quoted.csv").read_bytes()
 
 
 # -- PPO and the methods on the tiny set --------------------------------------------------------------------

@@ -7,6 +7,7 @@ trained again), so the log always matches the weights.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from pathlib import Path
@@ -38,15 +39,18 @@ class TrainingLog:
             self._rewrite()
             return
         with self.path.open("a", newline="") as stream:
-            csv.DictWriter(stream, fieldnames=list(text)).writerow(text)
+            csv.DictWriter(stream, fieldnames=list(text), lineterminator="\n").writerow(text)
 
     def _rewrite(self) -> None:
         if not self.rows:
             if self.path.exists():
                 self.path.unlink()
             return
-        lines = [",".join(self.rows[0])] + [",".join(row.values()) for row in self.rows]
-        write_text_atomic(self.path, "\n".join(lines) + "\n")
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=list(self.rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        write_text_atomic(self.path, text.getvalue())
 
 
 def _format(value: float | int | str) -> str:
