@@ -1,6 +1,6 @@
 """Train, submit and tabulate the benchmark's baselines on a dataset's benchmark fish (docs/baselines.md).
 
-    python benchmarks/train_baselines.py --source data/dataset [--out baselines] [--methods blm_rl blm_il]
+    python benchmarks/train_baselines.py [--source DATASET] [--out baselines] [--methods blm_rl blm_il]
         [--steps 200000] [--fish catfish_001 ...] [--reward published] [--no-submit]
 
 For every method (default: all), on the task the paper reports it on, and every benchmark
@@ -16,8 +16,9 @@ stopped. Writes, per method (``<out>/<method>[-<reward>]/``):
 - ``training.json``: per fish the wall time of its run (the session that finished it), its PPO's
   control steps and steps per second, its clone's epochs;
 
-and the results into ``<out>/results/`` (what ``v2sf-leaderboard build`` reads). It ends by
-printing each task's table beside the paper's.
+the results into ``<out>/results/``, and the leaderboard of them into ``<out>/site/``
+(``v2sf-leaderboard build``; not committed). It ends by printing each task's table beside
+the paper's and, for Task 1, how completion correlates with each fidelity error.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pathlib import Path
 from scipy.stats import spearmanr
 
 from leaderboard.reference import paper_tables
+from leaderboard.site import build as build_leaderboard
 from loaders import list_fish
 from v2sf_data.files import write_text_atomic
 from v2sf_eval.metrics.names import (COMPLETION_RATE, DOMINANT_FREQ_ERROR_HZ, FRECHET_DIST_BL, SWIM_SPEED_ERROR,
@@ -43,6 +45,7 @@ from v2sf_eval.training.methods import METHODS, RUN_FILE, TrainingRequest, merge
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 
 RESULTS = "results"
+SITE = "site"
 PPO_LOG = "log.csv"
 CLONE_LOG = "clone_log.csv"
 SUMMARY = "training.json"
@@ -152,6 +155,9 @@ def main() -> None:
                                  source=args.source, results_dir=store, progress=not args.quiet)
         rows.setdefault(task, []).append((folder.name, method, read_result(result)["aggregates"][task]))
         print(f"{method}: result {result}", flush=True)
+    if not args.no_submit:
+        _, written = build_leaderboard(store, args.out / SITE)
+        print(f"leaderboard: {args.out / SITE / 'index.html'} ({len(written)} files)")
     paper = paper_tables()
     for task, results in rows.items():
         print("\n" + markdown_table(task, results, paper))
