@@ -1,7 +1,5 @@
 """Training: checkpoints, the log, PPO's resume, the methods' requests and policy files."""
 
-import json
-
 import numpy as np
 import pytest
 import torch

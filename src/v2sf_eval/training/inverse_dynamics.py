@@ -36,13 +36,13 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, N_STATIONS
+from v2sf_data.contracts import EPISODE_FRAMES, N_STATIONS
 from v2sf_eval.training.imitation import (PAPER_IMITATION, ClonedPolicy, ImitationPreset, TrainingRun, blm_notes,
                                           clone, fit, normalised, normaliser, replay_dataset, run_identity,
                                           seeded_network, split_episodes, training_batch)
+from v2sf_eval.training.motion_prior import body_motion
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
-from v2sf_eval.training.motion_prior import body_motion
 
 BCO = "bco"
 STATE_SIZE = N_STATIONS + 3
