@@ -8,7 +8,7 @@ fish of that task: ``v2sf-eval train``'s code (skipped when the fish's policy fi
 there, resumed from its checkpoint when its run folder is), then one policy file per
 method with a network per fish, scored with ``v2sf-eval submit``'s code (deterministic
 actions, the default physics). Killed at any point, the same command continues where it
-stopped. Writes, per method (``<out>/<method>[-<reward>]/``):
+stopped. Writes, per method (``<out>/<method>[-<reward>][-<hydrodynamics>]/``):
 
 - ``fish/<fish>.safetensors`` and ``fish/<fish>.run/`` (``run.json``, ``log.csv``, the
   imitation stages' ``clone_log.csv``; checkpoints are not kept in git);
@@ -52,8 +52,11 @@ SUMMARY = "training.json"
 FIDELITY = (FRECHET_DIST_BL, WASSERSTEIN_CURVATURE, DOMINANT_FREQ_ERROR_HZ, SWIM_SPEED_ERROR)
 
 
-def method_dir(out: Path, method: str, reward: str | None) -> Path:
-    return out / (method if reward is None else f"{method}-{reward}")
+def method_dir(out: Path, method: str, reward: str | None, hydrodynamics: str) -> Path:
+    """``<out>/<method>[-<reward>][-<hydrodynamics>]``: the reward and fluid model when not the defaults."""
+    parts = [method, *([reward] if reward else []),
+             *([hydrodynamics] if hydrodynamics != DEFAULT_HYDRODYNAMICS else [])]
+    return out / "-".join(parts)
 
 
 def run_summary(request: TrainingRequest) -> dict[str, object]:
@@ -139,7 +142,7 @@ def main() -> None:
     """Per task: (method folder, method, the result's aggregates of that task)."""
     for method in args.methods:
         task = METHODS[method].paper_task
-        folder = method_dir(args.out, method, args.reward)
+        folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
         fish = args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]
         paths = train_method(method, fish, folder, args)
         walls = [entry["wall_seconds"] for entry in json.loads((folder / SUMMARY).read_text())["fish"]
