@@ -22,17 +22,16 @@ import numpy as np
 import torch
 
 from v2sf_data.episodes import BENCHMARK_POOL, TRAINING_POOL
-from v2sf_eval.policy import load
+from v2sf_eval.policy import Policy, load
 from v2sf_sim.envs.batch import FishBatch
 
 TASK = "trajectory_following"
 N_ENVS = 16
 
 
-def completion(policy_file: Path, fish_id: str, pool: str, noise_std: float, episodes: int, source: str | None,
+def completion(policy: Policy, fish_id: str, pool: str, noise_std: float, episodes: int, source: str | None,
                seed: int = 0) -> float:
     """Completion rate of ``episodes`` roll-outs (evenly spread over the pool) with actions + N(0, noise_std)."""
-    policy = load(policy_file)
     actor = policy.actors[fish_id]
     rng = np.random.default_rng(seed)
     batch = FishBatch(TASK, fish_id=fish_id, action_space=policy.action_space, source=source, n_envs=N_ENVS,
@@ -83,7 +82,8 @@ def main() -> None:
     table = []
     for path in files:
         std = final_action_std(path.with_suffix(".run"))
-        row = [completion(path, path.stem, pool, std if noisy else 0.0, args.episodes, args.source)
+        policy = load(path)
+        row = [completion(policy, path.stem, pool, std if noisy else 0.0, args.episodes, args.source)
                for pool, noisy in columns]
         table.append(row)
         print(f"| {path.stem} | {std:.2f} | " + " | ".join(f"{value:.2f}" for value in row) + " |", flush=True)

@@ -65,20 +65,26 @@ def run_summary(request: TrainingRequest) -> dict[str, object]:
     ppo_log, clone_log = request.run_dir / PPO_LOG, request.run_dir / CLONE_LOG
     if clone_log.is_file():
         stages: dict[str, list[dict[str, str]]] = {}
-        for row in csv.DictReader(clone_log.open(newline="")):
+        for row in _rows(clone_log):
             stages.setdefault(row["stage"], []).append(row)
         summary["stages"] = {stage: {"epochs": int(rows[-1]["epoch"]),
                                      "best_validation_mse": min(float(row["validation_loss"]) for row in rows)}
                              for stage, rows in stages.items()}
-    rows = list(csv.DictReader(ppo_log.open(newline=""))) if ppo_log.is_file() else []
+    rows = _rows(ppo_log) if ppo_log.is_file() else []
     if rows:
         steps, seconds = int(rows[-1]["steps"]), float(rows[-1]["seconds"])
         summary |= {"ppo_steps": steps, "ppo_seconds": seconds, "ppo_steps_per_s": round(steps / seconds, 1)}
     return summary
 
 
-def train_method(method: str, fish: list[str], folder: Path, args: argparse.Namespace) -> list[Path]:
-    """Every fish's policy file of ``method`` (trained, resumed or already there)."""
+def _rows(log: Path) -> list[dict[str, str]]:
+    with log.open(newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def train_method(method: str, fish: list[str], folder: Path,
+                 args: argparse.Namespace) -> tuple[list[Path], list[dict[str, object]]]:
+    """Every fish's policy file of ``method`` (trained, resumed or already there) and its run's summary."""
     summary_file = folder / SUMMARY
     earlier = {entry["fish_id"]: entry for entry in json.loads(summary_file.read_text())["fish"]} \
         if summary_file.is_file() else {}
@@ -102,7 +108,7 @@ def train_method(method: str, fish: list[str], folder: Path, args: argparse.Name
         "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
         "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
         "fish": summaries}, indent=2) + "\n")
-    return paths
+    return paths, summaries
 
 
 def check_same_run(request: TrainingRequest) -> None:
@@ -144,9 +150,8 @@ def main() -> None:
         task = METHODS[method].paper_task
         folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
         fish = args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]
-        paths = train_method(method, fish, folder, args)
-        walls = [entry["wall_seconds"] for entry in json.loads((folder / SUMMARY).read_text())["fish"]
-                 if entry["wall_seconds"] is not None]
+        paths, summaries = train_method(method, fish, folder, args)
+        walls = [entry["wall_seconds"] for entry in summaries if entry["wall_seconds"] is not None]
         if walls:
             print(f"{method}: {len(walls)} runs timed, median {statistics.median(walls):.0f} s per run", flush=True)
         if args.no_submit:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from v2sf_eval.policy import file_sha256
 from v2sf_eval.results.store import list_results, read_result
 from v2sf_eval.runner import EvaluationRequest, evaluate
 
@@ -27,8 +28,6 @@ def _committed_result(policy_sha: str) -> dict:
 
 
 def test_a_committed_baseline_scores_its_committed_numbers(tmp_path):
-    from v2sf_eval.policy import file_sha256
-
     policy = ROOT / "baselines" / METHOD / "policy.safetensors"
     committed = _committed_result(file_sha256(policy))
     task = committed["evaluation"]["tasks"][0]

@@ -48,7 +48,7 @@ from v2sf_data.contracts import EPISODE_FRAMES
 from v2sf_data.episodes import TRAINING_POOL
 from v2sf_eval.policy import MLPPolicy
 from v2sf_eval.training.checkpoints import load_checkpoint, save_checkpoint
-from v2sf_eval.training.networks import OBSERVATION_CLIP, mean_network, to_policy_network
+from v2sf_eval.training.networks import HIDDEN_LAYERS, OBSERVATION_CLIP, mean_network, to_policy_network
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 
@@ -169,6 +169,11 @@ def replay(batch: FishBatch, episodes: Sequence[int], actions: Sequence[np.ndarr
             active &= ~(terminated | truncated) & (step < lengths)
         observations += [recorded[index, :done[index]] for index in range(len(chunk))]
     return observations
+
+
+def replay_limit(batch: FishBatch) -> int:
+    """Control steps a start is replayed at most: one episode's transitions, within the batch's time limit."""
+    return min(EPISODE_FRAMES - 1, batch.timeout_steps)
 
 
 def replay_dataset(batch: FishBatch, labels: np.ndarray, limit: int) -> dict[str, torch.Tensor]:
@@ -326,11 +331,12 @@ def fit(run: TrainingRun, stage: str, network: nn.Module, inputs: torch.Tensor, 
     return list(state["log"])
 
 
-def seeded_network(input_size: int, output_size: int, seed: int, hidden: Sequence[int] | None = None) -> nn.Sequential:
+def seeded_network(input_size: int, output_size: int, seed: int,
+                   hidden: Sequence[int] = HIDDEN_LAYERS) -> nn.Sequential:
     """A fresh ``mean_network`` initialised from ``seed`` (the global torch generator is left as it was)."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        return mean_network(input_size, output_size, *([] if hidden is None else [hidden]))
+        return mean_network(input_size, output_size, hidden)
 
 
 def clone(run: TrainingRun, data: dict[str, torch.Tensor], preset: ImitationPreset, seed: int, progress: bool,
@@ -389,8 +395,7 @@ def train_blm_il(fish_id: str, task: str, *, source: str | os.PathLike | None = 
                                                preset=preset))
     batch = training_batch(task, fish_id, "blm", source, hydrodynamics, preset.n_envs, starts)
     try:
-        limit = min(EPISODE_FRAMES - 1, batch.timeout_steps)
-        data = run.once("data", lambda: replay_dataset(batch, fish_blm_actions(batch), limit))
+        data = run.once("data", lambda: replay_dataset(batch, fish_blm_actions(batch), replay_limit(batch)))
         network, mean, std, log = clone(run, data, preset, seed, progress, on_epoch)
         return ClonedPolicy(network, mean, std, "blm", batch.observation_spec, fish_id, task, BLM_IL, seed, log,
                             blm_notes(batch.blm), replay_steps=len(data["actions"]))

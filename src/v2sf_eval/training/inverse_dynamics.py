@@ -38,8 +38,8 @@ from tqdm import tqdm
 
 from v2sf_data.contracts import EPISODE_FRAMES, N_STATIONS
 from v2sf_eval.training.imitation import (PAPER_IMITATION, ClonedPolicy, ImitationPreset, TrainingRun, blm_notes,
-                                          clone, fit, normalised, normaliser, replay_dataset, run_identity,
-                                          seeded_network, split_episodes, training_batch)
+                                          clone, fit, normalised, normaliser, replay_dataset, replay_limit,
+                                          run_identity, seeded_network, split_episodes, training_batch)
 from v2sf_eval.training.motion_prior import body_motion
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
@@ -221,8 +221,7 @@ def train_bco(fish_id: str, task: str, *, source: str | os.PathLike | None = Non
         interaction = run.once("interaction", lambda: random_interaction(
             batch, preset, np.random.default_rng([seed, 0]), progress))
         model = fit_inverse_model(run, interaction, preset, seed, progress, on_epoch)
-        limit = min(EPISODE_FRAMES - 1, batch.timeout_steps)
-        data = run.once("data", lambda: replay_dataset(batch, pseudo_actions(batch, model), limit))
+        data = run.once("data", lambda: replay_dataset(batch, pseudo_actions(batch, model), replay_limit(batch)))
         network, mean, std, log = clone(run, data, preset.clone, seed, progress, on_epoch)
         best_inverse = min(row["validation_loss"] for row in model.log)
         notes = [f"inverse model validation MSE {best_inverse:.4f} (constant predictor {model.constant_loss:.4f}) "

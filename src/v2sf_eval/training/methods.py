@@ -39,7 +39,6 @@ from v2sf_data.files import write_text_atomic
 from v2sf_eval.policy import MAX_TEXT_CHARS, MAX_TRAINING_ENTRIES, MLPPolicy, PolicyError, PolicyMetadata, load, save
 from v2sf_eval.training import imitation
 from v2sf_eval.training.inverse_dynamics import train_bco
-from v2sf_eval.training.networks import to_policy_network
 from v2sf_eval.training.motion_prior import reference_features
 from v2sf_eval.training.training_log import TrainingLog
 from v2sf_sim.controllers import BLMController
@@ -119,9 +118,8 @@ class Method:
         """Run ``request`` (already checked) to a deterministic network."""
         clone = _cloned(self.clone, request) if self.clone is not None else None
         if not self.ppo_steps:
-            network = to_policy_network(clone.network, clone.observation_mean, clone.observation_std)
-            return Trained(network, clone.observation_spec, clone.interaction_steps,
-                           {"algorithm": "behaviour cloning (MSE, Adam, early stopping)"} | _clone_details(clone))
+            return Trained(clone.policy_network(), clone.observation_spec, clone.interaction_steps,
+                           {"algorithm": "behaviour cloning (MSE, Adam, early stopping)"} | _notes(clone.notes))
         return _train_ppo(self, request, clone)
 
 
@@ -133,8 +131,9 @@ def request_batch(request: TrainingRequest, action_space: str, n_envs: int) -> F
                      preset=reward_preset(request.task, request.reward), episodes=TRAINING_POOL)
 
 
-def _clone_details(clone: imitation.ClonedPolicy) -> dict[str, str]:
-    return {"notes": "; ".join(clone.notes)} if clone.notes else {}
+def _notes(notes: list[str]) -> dict[str, str]:
+    """The metadata's ``notes`` entry of ``notes`` (none when there are none)."""
+    return {"notes": "; ".join(notes)} if notes else {}
 
 
 def motion_prior(batch: FishBatch) -> MotionPrior:
@@ -163,7 +162,7 @@ def _train_ppo(chosen: Method, request: TrainingRequest, clone: imitation.Cloned
         details["motion_prior"] = (f"46 features of {len(prior.reference)} own clean training frames, "
                                    f"style weight {PAPER_AMP.style_weight}")
     if clone is not None:
-        details |= {"initialised_from": f"{clone.method} clone"} | _clone_details(clone)
+        details |= {"initialised_from": f"{clone.method} clone"} | _notes(clone.notes)
     return Trained(network, batch.observation_spec, trained, details | _blm_details(batch))
 
 
@@ -171,8 +170,7 @@ def _blm_details(batch: FishBatch) -> dict[str, str]:
     if not isinstance(batch.controller, BLMController):
         return {}
     blm = batch.controller.blm
-    notes = imitation.blm_notes(blm)
-    return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"} | ({"notes": "; ".join(notes)} if notes else {})
+    return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"} | _notes(imitation.blm_notes(blm))
 
 
 def _cloned(fit: Callable[..., imitation.ClonedPolicy], request: TrainingRequest) -> imitation.ClonedPolicy:

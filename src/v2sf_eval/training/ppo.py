@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -118,25 +118,14 @@ class GaussianActor(GaussianMixin, Model):
         return self.net(inputs["observations"]), {"log_std": self.log_std_parameter}
 
 
-class Critic(DeterministicMixin, Model):
-    """The value function: the same hidden layers, one output."""
+class ScalarNetwork(DeterministicMixin, Model):
+    """One value per input through hidden ELU layers ``hidden``: the critic (observation -> value) and AMP's
+    discriminator (46-value feature -> logit)."""
 
-    def __init__(self, observation_space: Any, action_space: Any) -> None:
+    def __init__(self, observation_space: Any, action_space: Any, hidden: Sequence[int]) -> None:
         Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
         DeterministicMixin.__init__(self, clip_actions=False)
-        self.net = mlp([self.num_observations, *HIDDEN_LAYERS, 1])
-
-    def compute(self, inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict[str, Any]]:
-        return self.net(inputs["observations"]), {}
-
-
-class Discriminator(DeterministicMixin, Model):
-    """AMP's discriminator: a 46-value feature to one logit."""
-
-    def __init__(self, observation_space: Any, action_space: Any, hidden: tuple[int, ...]) -> None:
-        Model.__init__(self, observation_space=observation_space, action_space=action_space, device="cpu")
-        DeterministicMixin.__init__(self, clip_actions=False)
-        self.net = mlp([FEATURE_SIZE, *hidden, 1])
+        self.net = mlp([self.num_observations, *hidden, 1])
 
     def compute(self, inputs: dict[str, Any], role: str = "") -> tuple[torch.Tensor, dict[str, Any]]:
         return self.net(inputs["observations"]), {}
@@ -158,7 +147,7 @@ def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO, prior: MotionPri
         time_limit_bootstrap=prior is None)  # AMP's own would be scaled by the task weight: see truncation_bootstrap
     experiment = {"write_interval": 0, "checkpoint_interval": 0}  # the toolkit writes its own log and checkpoints
     models = {"policy": GaussianActor(observation_space, action_space, preset.log_std_init),
-              "value": Critic(observation_space, action_space)}
+              "value": ScalarNetwork(observation_space, action_space, HIDDEN_LAYERS)}
     memory = RandomMemory(memory_size=preset.horizon, num_envs=batch.n_envs, device="cpu")
     if prior is None:
         cfg = PPO_CFG(**settings, experiment=experiment)
@@ -171,7 +160,7 @@ def make_agent(batch: FishBatch, preset: PPOPreset = PAPER_PPO, prior: MotionPri
                       amp_batch_size=amp.amp_batch_size, amp_observation_preprocessor=RunningStandardScaler,
                       amp_observation_preprocessor_kwargs={"size": feature_space, "device": "cpu"})
         reference = torch.as_tensor(prior.reference, dtype=torch.float32)
-        models["discriminator"] = Discriminator(feature_space, action_space, amp.discriminator_hidden)
+        models["discriminator"] = ScalarNetwork(feature_space, action_space, amp.discriminator_hidden)
         agent = AMP(models=models, memory=memory, observation_space=observation_space, action_space=action_space,
                     device="cpu", cfg=cfg, amp_observation_space=feature_space,
                     motion_dataset=RandomMemory(memory_size=amp.motion_dataset_size, device="cpu"),
