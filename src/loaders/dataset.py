@@ -15,7 +15,6 @@ same way with a warning; a config it lacks is an error listing those it has.
 
 from __future__ import annotations
 
-import difflib
 
 import os
 import re
@@ -27,6 +26,7 @@ import pyarrow.parquet as pq
 
 from loaders.hub import DEFAULT_REPO_ID, RAW_RELEASE_VIDEOS, HubError, pull, pull_release
 from loaders.records import FishRecord
+from v2sf_data.argparsing import did_you_mean
 from v2sf_data.card import CARD_KEY, card_metadata
 from v2sf_data.contracts import TASKS
 from v2sf_data.schema import ASSETS, BUILD_DIR, CARD_FILE, CONFIG_NAMES, DATA_DIR, FISH, PATH, SCHEMA_VERSION
@@ -157,7 +157,5 @@ def fish_record(fish_id: str, source: str | os.PathLike | None = None) -> FishRe
         if record.fish_id == fish_id:
             return record
     known = [record.fish_id for record in records]
-    close = difflib.get_close_matches(str(fish_id), known, n=1)
     listed = ", ".join(known[:MAX_LISTED]) + (f", ... ({len(known)} in all)" if len(known) > MAX_LISTED else "")
-    raise ValueError(f"no fish {fish_id!r} in the dataset; {f'did you mean {close[0]!r}? ' if close else ''}"
-                     f"(fish: {listed})")
+    raise ValueError(f"no fish {fish_id!r} in the dataset; {did_you_mean(fish_id, known)}(fish: {listed})")

@@ -9,9 +9,10 @@ goes wrong also ends in one line (exit code 1), and ``--debug`` shows its traceb
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from importlib.metadata import PackageNotFoundError, version
 
 Handler = Callable[[argparse.Namespace], int | None]
@@ -19,6 +20,12 @@ Handler = Callable[[argparse.Namespace], int | None]
 USAGE_ERROR = 2
 DATA_ERROR = 1
 
+
+def did_you_mean(name: object, choices: Iterable[str]) -> str:
+    """``"did you mean 'x'? "`` with the choice closest to ``name``, or ``""`` when none is close: the hint every
+    unknown-name error gives before its list of choices."""
+    close = difflib.get_close_matches(str(name), list(choices), n=1)
+    return f"did you mean {close[0]!r}? " if close else ""
 
 class CommandParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line that points to ``--help``."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import sys
 import tempfile
@@ -16,7 +15,7 @@ from typing import TYPE_CHECKING
 from tqdm import tqdm
 
 from v2sf_data import contracts
-from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
+from v2sf_data.argparsing import add_command, did_you_mean, make_parser, positive_float, positive_int, run
 from v2sf_data.executors import add_executor_arguments, executor_from_arguments
 
 if TYPE_CHECKING:
@@ -40,9 +39,8 @@ def _contracts(args: argparse.Namespace) -> None:
 def _species(text: str) -> str:
     if text in contracts.SPECIES:
         return text
-    close = difflib.get_close_matches(text, contracts.SPECIES, n=1)
-    hint = f"did you mean {close[0]!r}? " if close else ""
-    raise argparse.ArgumentTypeError(f"unknown species {text!r} ({hint}choose from {', '.join(contracts.SPECIES)})")
+    raise argparse.ArgumentTypeError(f"unknown species {text!r} ({did_you_mean(text, contracts.SPECIES)}"
+                                     f"choose from {', '.join(contracts.SPECIES)})")
 
 
 def _fish_id(text: str) -> str:

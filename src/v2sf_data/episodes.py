@@ -39,7 +39,6 @@ array([6])
 
 from __future__ import annotations
 
-import difflib
 import math
 import zlib
 from collections.abc import Iterable
@@ -47,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from v2sf_data.argparsing import did_you_mean
 from v2sf_data.contracts import EPISODE_FRAMES, FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 
 EPISODES_VERSION = "2"
@@ -64,9 +64,8 @@ EPISODE_POOLS = (BENCHMARK_POOL, TRAINING_POOL)
 def check_episode_pool(name: str) -> str:
     """``name`` if it is one of :data:`EPISODE_POOLS`, else a ``ValueError`` naming the closest valid one."""
     if name not in EPISODE_POOLS:
-        close = difflib.get_close_matches(str(name), EPISODE_POOLS, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
-        raise ValueError(f"unknown episodes {name!r}; {hint}(episodes: {', '.join(EPISODE_POOLS)})")
+        raise ValueError(f"unknown episodes {name!r}; {did_you_mean(name, EPISODE_POOLS)}"
+                         f"(episodes: {', '.join(EPISODE_POOLS)})")
     return name
 
 

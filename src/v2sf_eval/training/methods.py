@@ -21,7 +21,6 @@ asked), ``log.csv`` (the curves) and the checkpoint a killed run resumes from.
 
 from __future__ import annotations
 
-import difflib
 import os
 import json
 import shutil
@@ -33,6 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from v2sf_data.argparsing import did_you_mean
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import TRAINING_POOL, split_frame
 from v2sf_data.files import write_text_atomic
@@ -208,9 +208,7 @@ METHODS: dict[str, Method] = {method.name: method for method in (
 def method(name: str) -> Method:
     """The method called ``name``; an unknown one gets the closest and the list."""
     if name not in METHODS:
-        close = difflib.get_close_matches(str(name), METHODS, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
-        raise ValueError(f"unknown method {name!r}; {hint}(methods: {', '.join(METHODS)})")
+        raise ValueError(f"unknown method {name!r}; {did_you_mean(name, METHODS)}(methods: {', '.join(METHODS)})")
     return METHODS[name]
 
 

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import difflib
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
+from v2sf_data.argparsing import did_you_mean
 from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
 
@@ -38,7 +38,6 @@ class EnvArguments:
         names = [field.name for field in fields(cls)]
         for name in keywords:
             if name not in names:
-                close = difflib.get_close_matches(name, names, n=1)
-                hint = f"did you mean {close[0]!r}? " if close else ""
-                raise TypeError(f"{where} got an unknown keyword argument {name!r}; {hint}(arguments: {', '.join(names)})")
+                raise TypeError(f"{where} got an unknown keyword argument {name!r}; {did_you_mean(name, names)}"
+                                f"(arguments: {', '.join(names)})")
         return cls(**keywords)

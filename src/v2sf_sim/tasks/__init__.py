@@ -14,10 +14,10 @@ episodes start from the fixed episodes of the dataset task it names in ``episode
 
 from __future__ import annotations
 
-import difflib
 
 import gymnasium as gym
 
+from v2sf_data.argparsing import did_you_mean
 from v2sf_sim.tasks.free_swimming import FreeSwimming
 from v2sf_sim.tasks.task import Task
 from v2sf_sim.tasks.trajectory_following import TrajectoryFollowing
@@ -45,9 +45,7 @@ def task_names() -> tuple[str, ...]:
 def task_type(name: str) -> type[Task]:
     """The task registered as ``name``; an unknown name gets the closest one."""
     if name not in _REGISTRY:
-        close = difflib.get_close_matches(str(name), _REGISTRY, n=1)
-        hint = f"did you mean {close[0]!r}? " if close else ""
-        raise ValueError(f"unknown task {name!r}; {hint}(tasks: {', '.join(_REGISTRY)})")
+        raise ValueError(f"unknown task {name!r}; {did_you_mean(name, _REGISTRY)}(tasks: {', '.join(_REGISTRY)})")
     return _REGISTRY[name]
 
 

@@ -55,12 +55,12 @@ Those of :class:`~v2sf_sim.envs.env.FishEnv`; ``preset`` is a :class:`TaskPreset
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from v2sf_data.argparsing import did_you_mean
 from v2sf_data.contracts import CONTROL_DT_S, EPISODE_FRAMES, TRAJECTORY_FOLLOWING
 from v2sf_sim.simulator import BodyState
 from v2sf_sim.tasks.task import CONTROLLER_STATE, LATERAL_ANGLES, YAW_RATE, Observable, Task, to_body_frame
@@ -123,9 +123,7 @@ class TaskPreset:
 
 
 def _unknown_reward(name: object) -> str:
-    close = difflib.get_close_matches(str(name), REWARD_NAMES, n=1)
-    hint = f"did you mean {close[0]!r}? " if close else ""
-    return f"unknown Task 1 reward {name!r}; {hint}(rewards: {', '.join(REWARD_NAMES)})"
+    return f"unknown Task 1 reward {name!r}; {did_you_mean(name, REWARD_NAMES)}(rewards: {', '.join(REWARD_NAMES)})"
 
 
 BENCHMARK_TASKS = TaskPreset()
