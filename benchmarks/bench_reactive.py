@@ -16,6 +16,10 @@ Per fish of the dataset, under each fluid model:
    (each with a gait drawn from its species' ranges; see ``plan_own_gait``);
 6. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
    bones, as a ratio to ``panel`` measured in the same run.
+
+``--cpg-fit cruising 1`` plays the wave of that CPG fit (``v2sf_sim.controllers.CPG_PRESETS``) instead of the
+twin's own (``paper``: the build's); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
+blow-up count and ``--no-throughput`` the timing.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from v2sf_data.synth.species import BODY_PLANS
 from v2sf_data.synth.truth import Truth
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
 from v2sf_sim.calibration import calibrate, joint_decoder
-from v2sf_sim.controllers import CPGController, CurvatureDecoder, StartingShape, fit_cpg
+from v2sf_sim.controllers import CPG_PRESETS, PAPER_CPG, CPGController, CPGPreset, CurvatureDecoder, StartingShape, fit_cpg
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator
@@ -81,15 +85,23 @@ def swim_figures(positions: list, midlines: list, fin_length_bl: float, body_len
     return speed, amplitude
 
 
-def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0
-              ) -> tuple[float, float, float]:
+def twin_cpg(twin, preset: CPGPreset):
+    """The twin's CPG under ``preset``: the build's own (``cpg.json``) for the paper's fit, else fitted now to the
+    twin's curvature and clean frames."""
+    return twin.cpg if preset == PAPER_CPG else fit_cpg(twin.curvature, twin.clean, preset)
+
+
+def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0,
+              preset: CPGPreset = PAPER_CPG) -> tuple[float, float, float]:
     """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming, the
-    fish's own wave played ``frequency_scale`` times faster."""
+    fish's own wave (fitted with ``preset``) played ``frequency_scale`` times faster."""
     batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics)
-    if frequency_scale != 1.0:
-        frequency = batch.twin.cpg.frequency_hz * frequency_scale
-        batch.controller = CPGController(replace(batch.twin.cpg, frequency_hz=frequency,
-                                                 frequency_bounds_hz=(frequency, frequency)), 1, batch.decode)
+    params = twin_cpg(batch.twin, preset)
+    if frequency_scale != 1.0 or preset != PAPER_CPG:
+        frequency = params.frequency_hz * frequency_scale
+        if frequency_scale != 1.0:
+            params = replace(params, frequency_hz=frequency, frequency_bounds_hz=(frequency, frequency))
+        batch.controller = CPGController(params, 1, batch.decode)
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []
@@ -105,7 +117,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
 
 
 def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
-                  seconds: float) -> dict:
+                  seconds: float, preset: CPGPreset = PAPER_CPG) -> dict:
     """A body-plan fish of the size-range set with a gait of its own: an individual drawn from its species'
     ranges (seeded by its index), 10 s of its cruising curvature, the CPG fitted to it exactly as the build
     fits a dataset twin's, and that wave played open loop (started at the fish's own speed) under each model.
@@ -124,7 +136,7 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     own = {"stride": fish.stride_bl, "St": fish.cruise_hz * trailing_edge_amplitude_bl(
         midline(plan, fish, swim)[:, :, :2], swim.centroid[:, :2], fin, length_m, fish.cruise_hz, CONTROL_DT_S)
         / (fish.stride_bl * fish.cruise_hz)}
-    params = fit_cpg(kappa, np.ones(n, bool))
+    params = fit_cpg(kappa, np.ones(n, bool), preset)
     asset = plan_asset(species, length_m, folder, caudal_fin=True)
     model_fish = load_fish_model(asset)
     decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
@@ -149,14 +161,14 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     return own
 
 
-def size_range(models: tuple[str, ...], seconds: float) -> None:
+def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG) -> None:
     """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
     print("|---|---|---|---|" + "---|---|" * len(models))
     ratios = {m: [] for m in models}
     with tempfile.TemporaryDirectory() as folder:
         for index, (fish_id, species, length) in enumerate(size_range_set()):
-            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds)
+            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset)
             cells = []
             for m in models:
                 stride, strouhal = own[m]
@@ -204,7 +216,13 @@ def main() -> None:
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
+    parser.add_argument("--cpg-fit", default=PAPER_CPG.name, choices=sorted(CPG_PRESETS),
+                        help="the CPG fit whose wave is played (default: the paper's, the build's cpg.json)")
+    parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
+    parser.add_argument("--no-throughput", action="store_true", help="skip the batched throughput")
     args = parser.parse_args()
+    preset, models = CPG_PRESETS[args.cpg_fit], tuple(args.models)
+    print(f"CPG fit: {preset.name}; models: {', '.join(models)}\n")
     if args.recordings:
         print("| fish | truth, cruising: trailing-edge amplitude (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
         for path in sorted(Path(args.recordings).glob("*/*/truth.npz")):
@@ -229,33 +247,38 @@ def main() -> None:
     if args.skip_simulation:
         return
     if args.size_range:
-        size_range(MODELS, args.swim_seconds)
+        size_range(models, args.swim_seconds, preset)
         return
     if args.sweep is not None:
         sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds)
         return
 
     fish = list_fish(source=args.source)
-    print("| fish | BL (cm) | f (Hz) | real stride | " + " | ".join(
-        f"{m} stride (ratio) | {m} St | {m} blow-ups" for m in MODELS) + " |")
-    print("|---|---|---|---|" + "---|---|---|" * len(MODELS))
-    ratios = {m: [] for m in MODELS}
+    print("| fish | BL (cm) | f (Hz) | real stride | CPG tail amplitude (kappa*BL) | " + " | ".join(
+        f"{m} stride (ratio) | {m} St | {m} blow-ups" for m in models) + " |")
+    print("|---|---|---|---|---|" + "---|---|---|" * len(models))
+    ratios = {m: [] for m in models}
     for record in fish:
-        asset = load_twin(record.fish_id, args.source).asset_dir
+        twin = load_twin(record.fish_id, args.source)
+        asset, tail_amplitude = twin.asset_dir, max(twin_cpg(twin, preset).amplitude)
         cells = []
-        for model in MODELS:
-            speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds)
+        for model in models:
+            speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds,
+                                                    preset=preset)
             ratio = speed / record.swim_speed_bl_s
             ratios[model].append(ratio)
-            blowups = shake(asset, model, args.random_steps)[0]
+            blowups = shake(asset, model, args.random_steps)[0] if args.random_steps else "-"
             cells.append(f"{speed / frequency:.3f} ({ratio:.2f}) | {frequency * amplitude / max(speed, 1e-9):.2f} | {blowups}")
         print(f"| {record.fish_id} | {record.body_length_m * 100:.1f} | {frequency:.2f} "
-              f"| {record.swim_speed_bl_s / frequency:.2f} | " + " | ".join(cells) + " |", flush=True)
-    for model in MODELS:
+              f"| {record.swim_speed_bl_s / frequency:.2f} | {tail_amplitude:.2f} | " + " | ".join(cells) + " |",
+              flush=True)
+    for model in models:
         r = np.array(ratios[model])
         print(f"\n{model}: stride / fish's stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
               f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
 
+    if args.no_throughput or not {"reactive", "panel"} <= set(models):
+        return
     twins = {record.fish_id: load_twin(record.fish_id, args.source) for record in fish}
     bones = {fish_id: load_fish_model(twin.asset_dir).n_bones for fish_id, twin in twins.items()}
     timed = max(bones, key=bones.get)

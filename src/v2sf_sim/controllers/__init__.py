@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from v2sf_data.blm import BLM
 from v2sf_sim.controllers.blm import BLMController
 from v2sf_sim.controllers.contract import Controller, CurvatureDecoder, StartingShape
-from v2sf_sim.controllers.cpg import CPGController, CPGParams, fit_cpg
+from v2sf_sim.controllers.cpg import CPG_PRESETS, CRUISING_CPG, PAPER_CPG, CPGController, CPGParams, CPGPreset, fit_cpg
 from v2sf_sim.controllers.joint import JointController
 from v2sf_sim.physics import FishModel
 
@@ -74,5 +74,6 @@ def make_controller(name: str, inputs: ControllerInputs) -> Controller:
     return _FACTORIES[check_action_space(name)](inputs)
 
 
-__all__ = ["ACTION_SPACES", "BLMController", "CPGController", "CPGParams", "Controller", "ControllerInputs",
+__all__ = ["ACTION_SPACES", "BLMController", "CPG_PRESETS", "CPGController", "CPGParams", "CPGPreset", "CRUISING_CPG",
+           "PAPER_CPG", "Controller", "ControllerInputs",
            "CurvatureDecoder", "JointController", "StartingShape", "check_action_space", "fit_cpg", "make_controller"]
