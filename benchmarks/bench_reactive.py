@@ -274,8 +274,9 @@ def main() -> None:
               flush=True)
     for model in models:
         r = np.array(ratios[model])
+        missed = ", ".join(f"{record.fish_id} {ratio:.3f}" for record, ratio in zip(fish, r) if abs(ratio - 1) > 0.25)
         print(f"\n{model}: stride / fish's stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
-              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
+              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish (outside: {missed or 'none'})")
 
     if args.no_throughput or not {"reactive", "panel"} <= set(models):
         return

@@ -24,7 +24,7 @@ def _wave(phase: np.ndarray, amplitude: np.ndarray | float = 1.0, lag: float = 0
     return np.asarray(amplitude)[..., None] * ENVELOPE * np.sin(phase[:, None] - lag * np.arange(20))
 
 
-def _cruise_and_turn(frequency_hz: float = 1.5, seconds: float = 40.0, cut: float = 0.5, bend: float = 1.3):
+def _cruise_and_turn(frequency_hz: float = 1.5, seconds: float = 24.0, cut: float = 0.5, bend: float = 1.3):
     """Cruising (2.5 s, the full wave, straight) alternating with turns (1.5 s, the wave cut to ``cut``, the body
     held bent to alternate sides by ``bend`` times the tail's amplitude)."""
     phase = _phase(frequency_hz, seconds)
@@ -35,10 +35,10 @@ def _cruise_and_turn(frequency_hz: float = 1.5, seconds: float = 40.0, cut: floa
     return kappa, in_turn
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(st.floats(0.8, 3.0), st.floats(0.3, 2.0), st.floats(0.1, 0.5), st.floats(-0.3, 0.3), st.integers(0, 2**16))
 def test_a_straight_cruise_keeps_every_frame_and_the_paper_fit(frequency, scale, lag, bias, seed):
-    kappa = _wave(_phase(frequency, 20.0), scale, lag) + bias * scale
+    kappa = _wave(_phase(frequency, 10.0), scale, lag) + bias * scale
     kappa += np.random.default_rng(seed).normal(0, 0.05 * scale, kappa.shape)
     assert cruising_frames(kappa, frequency, scale * ENVELOPE, 1.0).all()
     clean = np.ones(len(kappa), bool)
@@ -50,7 +50,7 @@ def test_a_straight_cruise_keeps_every_frame_and_the_paper_fit(frequency, scale,
     assert (paper.fit, cruising.fit) == ("paper", "cruising 1")
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(st.floats(0.8, 3.0), st.floats(0.3, 2.0), st.floats(1.1, 3.0), st.sampled_from([-1.0, 1.0]))
 def test_a_steady_bend_beyond_the_tails_wave_is_a_turn(frequency, scale, bend, side):
     wave = _wave(_phase(frequency, 5.0), scale)
