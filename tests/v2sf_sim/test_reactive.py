@@ -189,10 +189,10 @@ def test_the_implicit_term_is_minus_dt_times_the_symmetric_velocity_derivative_o
     assert not ReactiveHydrodynamics(load_fish_model(bluegill)).implicit_matrix(data).any()  # off by default
 
 
-@pytest.mark.parametrize("implicit", [False, True])
-def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch, implicit):
+@pytest.mark.parametrize("variant", [{}, {"implicit": True}, {"drag_once": True}])
+def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch, variant):
     fish = load_fish_model(bluegill)
-    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=implicit))
+    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, **variant))
     rng = np.random.default_rng(4)
     fast, slow, fallback = ([mujoco.MjData(fish.model) for _ in range(2)] for _ in range(3))
     for _ in range(5):
@@ -210,6 +210,33 @@ def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library
         np.testing.assert_array_equal(a.qpos, b.qpos)
         np.testing.assert_array_equal(a.qvel, b.qvel)
         np.testing.assert_array_equal(a.qvel, c.qvel)
+
+
+def test_the_drag_once_variant_holds_the_drag_over_the_physics_step_and_caps_it_for_that_step(bluegill):
+    """``drag_once``: the second MuJoCo step of a physics step feels the first one's drag, its caps sized for the
+    physics step; the default recomputes it (so the variant differs, by little)."""
+    fish = load_fish_model(bluegill)
+    once = ReactiveHydrodynamics(fish, replace(REACTIVE, drag_once=True))
+    assert once.resistive.drag_arguments[-1][2] == pytest.approx(PAPER_PHYSICS.timestep_s)
+    every_fish = load_fish_model(bluegill)
+    every = ReactiveHydrodynamics(every_fish)
+    assert every.resistive.drag_arguments[-1][2] == pytest.approx(PAPER_PHYSICS.timestep_s / REACTIVE.substeps)
+    held, fresh = _moving(fish), _moving(fish)
+    once.physics_step(held)  # the Python path; the compiled one is tested equal above
+    mujoco.mj_step1(once._model, fresh)  # the first MuJoCo step, by hand
+    once.resistive.drag(fresh)
+    drag = fresh.xfrc_applied[fish.bone_body_ids].copy()
+    once._add_reactive(fresh, fresh.M, fresh.xfrc_applied)
+    mujoco.mj_factorM(once._model, fresh)
+    mujoco.mj_step2(once._model, fresh)
+    mujoco.mj_step1(once._model, fresh)  # the second MuJoCo step: the held drag, plus this step's reactive force
+    reactive = np.zeros_like(fresh.xfrc_applied)
+    once._add_reactive(fresh, np.zeros_like(fresh.M), reactive)
+    np.testing.assert_allclose(held.xfrc_applied[fish.bone_body_ids], drag + reactive[fish.bone_body_ids],
+                               rtol=1e-9, atol=1e-12)
+    default = _moving(every_fish)
+    every.physics_step(default)
+    assert not np.array_equal(default.qvel, held.qvel)
 
 
 def test_the_runaway_guard_does_not_bind_fast_swimming_and_is_counted_when_it_does(bluegill):

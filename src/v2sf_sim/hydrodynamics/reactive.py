@@ -95,6 +95,11 @@ class ReactivePreset:
     """Experimental, off (``docs/simulation.md``: it made uniform random actions diverge more, not less): the
     symmetric part of the reactive forces' derivative in the joint velocities goes into the matrix the
     implicit integrator solves with (a linearised implicit step of the velocity products and the wake)."""
+    drag_once: bool = False
+    """Experimental, off (``docs/simulation.md``, "Throughput"): the drag computed once per physics step, at
+    its first MuJoCo step, and held over the others (as ``panel`` holds it over its one step of the same
+    length), its momentum caps sized for the physics step; the reactive forces and added inertia stay per
+    MuJoCo step."""
     pivot_floor: float = 0.5
     """The implicit term is halved (then dropped) while a pivot of the factorised matrix falls below this
     fraction of the dry body's: where the forces feed energy in faster than the step, the matrix would lose
@@ -392,18 +397,27 @@ if library.LIBRARY is not None:
     def _reactive_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot, mass_matrix,
                         pivot_inverse, root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
                         coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass,
-                        sec_bone, sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, floor, guarded,
+                        sec_bone, sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, floor, hold, guarded,
                         fallbacks):  # pragma: no cover - compiled
         base, implicit_part = np.empty(mass_matrix[0].shape[0]), np.empty(mass_matrix[0].shape[0])
         dry = np.empty(pivot_inverse[0].shape[0])
-        for _ in range(steps):
+        held = np.empty((datas.shape[0], body_ids.shape[0], 6))  # the drag, held over ``hold`` MuJoCo steps
+        for step in range(steps):
             for e in range(datas.shape[0]):
                 if not active[e]:
                     continue
                 STEP1(model, datas[e])
-                guarded[e] += _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass,
-                                          body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
-                                          coefficients, caps, xfrc[e])
+                if step % hold == 0:
+                    guarded[e] += _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass,
+                                              body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
+                                              coefficients, caps, xfrc[e])
+                    for i in range(body_ids.shape[0]):
+                        for k in range(6):
+                            held[e, i, k] = xfrc[e][body_ids[i], k]
+                else:
+                    for i in range(body_ids.shape[0]):
+                        for k in range(6):
+                            xfrc[e][body_ids[i], k] = held[e, i, k]
                 dry[:] = pivot_inverse[e]
                 implicit_part[:] = 0.0
                 _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e], mass_matrix[e],
@@ -445,11 +459,15 @@ class ReactiveHydrodynamics:
                         model.M_colind.astype(np.int64))
         self._views = library.BatchViews(_REACTIVE_ARRAYS)
         apply_preset(model, fish.preset, self.added_mass_matrix())
+        if preset.drag_once:  # held over the physics step: its caps per physics step
+            self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
         model.opt.timestep = fish.preset.timestep_s / preset.substeps
         self._implicit_dt = model.opt.timestep if preset.implicit else 0.0
+        self._hold = preset.substeps if preset.drag_once else 1
         self.fallbacks = 0
         """Factorisations retried with a smaller implicit term (the matrix lost a pivot), since construction."""
-        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # after the step: its caps are per step
+        if not preset.drag_once:
+            self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # after the step: its caps are per step
 
     def _geometry(self) -> tuple:
         edge, section = self.trailing_edge, self.section
@@ -493,10 +511,14 @@ class ReactiveHydrodynamics:
     def physics_step(self, data: mujoco.MjData) -> int:
         """One physics step of one ``MjData`` (``substeps`` MuJoCo steps, from Python; :meth:`advance` is the
         fast path); the number of MuJoCo steps at which the runaway guard bound."""
-        guarded = 0
-        for _ in range(self.preset.substeps):
+        guarded, held = 0, None
+        for substep in range(self.preset.substeps):
             mujoco.mj_step1(self._model, data)
-            guarded += self.resistive.drag(data)
+            if substep % self._hold == 0:
+                guarded += self.resistive.drag(data)
+                held = data.xfrc_applied[self._body_ids].copy()
+            else:
+                data.xfrc_applied[self._body_ids] = held
             dry, implicit_part = data.qLDiagInv.copy(), np.zeros_like(data.M)
             self._add_reactive(data, data.M, data.xfrc_applied, self._implicit_dt, implicit_part)
             if self._implicit_dt > 0.0:
@@ -523,6 +545,6 @@ class ReactiveHydrodynamics:
         guarded, fallbacks = np.zeros(len(data), np.int64), np.zeros(len(data), np.int64)
         _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays,
                         *self.resistive.drag_arguments, *self._geometry(), self._implicit_dt, self.preset.pivot_floor,
-                        guarded, fallbacks)
+                        self._hold, guarded, fallbacks)
         self.fallbacks += int(fallbacks.sum())
         return guarded
