@@ -40,7 +40,8 @@ from v2sf_data.synth.species import BODY_PLANS
 from v2sf_data.synth.truth import Truth
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
 from v2sf_sim.calibration import calibrate, joint_decoder
-from v2sf_sim.controllers import CPG_PRESETS, PAPER_CPG, CPGController, CPGPreset, CurvatureDecoder, StartingShape, fit_cpg
+from v2sf_sim.controllers import (CPG_PRESETS, PAPER_CPG, CPGController, CPGPreset, CurvatureDecoder, StartingShape,
+                                  fit_cpg)
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator

@@ -40,15 +40,19 @@ from v2sf_sim.physics import load_fish_model
 from v2sf_sim.simulator import FishSimulator
 
 
+def _dense(chain: np.ndarray) -> np.ndarray:
+    """``chain (n, 2)`` resampled at ``DENSE_XI`` of its arc length: (101, 2)."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=1))])
+    return np.column_stack([np.interp(DENSE_XI * arc[-1], arc, chain[:, i]) for i in range(2)])
+
+
 def place_like_the_truth(points: np.ndarray, width: np.ndarray) -> np.ndarray:
     """``points (T, n, 2)`` snout to fin base, resampled to ``DENSE_XI`` by arc length and placed as the synthetic
     truth places its midline: the mean segment direction along -x (the fish swims to +x), the centroid weighted by
     ``width (101,)`` at the origin. Returns (T, 101, 2)."""
     out = np.empty((len(points), len(DENSE_XI), 2))
     for k, chain in enumerate(points):
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=1))])
-        dense = np.column_stack([np.interp(DENSE_XI * arc[-1], arc, chain[:, i]) for i in range(2)])
-        step = np.diff(dense, axis=0)
+        step = np.diff(_dense(chain), axis=0)
         angle = np.unwrap(np.arctan2(step[:, 1], step[:, 0]))
         angle = angle - angle.mean() + np.pi
         placed = np.concatenate([[[0.0, 0.0]], np.cumsum(np.linalg.norm(step, axis=1)[:, None]
@@ -147,11 +151,6 @@ def budget(fish_index: int, species: str, length_m: float, folder: Path, seconds
     return row
 
 
-def _dense(chain: np.ndarray) -> np.ndarray:
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(chain, axis=0), axis=1))])
-    return np.column_stack([np.interp(DENSE_XI * arc[-1], arc, chain[:, i]) for i in range(2)])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--fish", nargs="+", default=None, help="size-range fish ids (default: all 30)")
@@ -162,12 +161,14 @@ def main() -> None:
     rows = {}
     with tempfile.TemporaryDirectory() as folder:
         for index, fish_id, species, length in chosen:
-            rows[fish_id] = budget(index, species, length, Path(folder) / fish_id, args.swim_seconds, args.hydrodynamics)
+            rows[fish_id] = budget(index, species, length, Path(folder) / fish_id, args.swim_seconds,
+                                   args.hydrodynamics)
             print(fish_id, {k: round(v, 3) for k, v in rows[fish_id].items()}, flush=True)
     columns = list(next(iter(rows.values())))
     print("\n| fish | " + " | ".join(columns) + " |\n|---|" + "---|" * len(columns))
     for fish_id, row in rows.items():
-        print(f"| {fish_id} | " + " | ".join(f"{row[c]:.3f}" if "deg" not in c else f"{row[c]:.1f}" for c in columns) + " |")
+        cells = (f"{row[c]:.1f}" if "deg" in c else f"{row[c]:.3f}" for c in columns)
+        print(f"| {fish_id} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":

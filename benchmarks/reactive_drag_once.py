@@ -46,7 +46,8 @@ def throughput(fish_id: str | None, source, rounds: int, n_envs: int, steps: int
     from v2sf_sim.twin import load_twin
 
     if fish_id is None:  # the fish with the most bones, as bench_reactive times
-        bones = {r.fish_id: load_fish_model(load_twin(r.fish_id, source).asset_dir).n_bones for r in list_fish(source=source)}
+        bones = {r.fish_id: load_fish_model(load_twin(r.fish_id, source).asset_dir).n_bones
+                 for r in list_fish(source=source)}
         fish_id = max(bones, key=bones.get)
     models = ("reactive", VARIANT, "panel")
     rates = {m: [] for m in models}

@@ -6,8 +6,8 @@ The generator bends the body to
 
 with the amplitude envelope A, phase offsets delta and bias shape B (20 stations each)
 fitted to the fish's clean 5 s windows (by default over every frame of them; with
-``CRUISING_CPG`` over each window's cruising frames only, :func:`steady_bend`). The policy steers three numbers, the amplitude
-scale s, the frequency f (Hz) and a uniform bias b (kappa*BL): its action [dA, df, db]
+``CRUISING_CPG`` over each window's cruising frames only, :func:`cruising_frames`). The
+policy steers three numbers, the amplitude scale s, the frequency f (Hz) and a uniform bias b (kappa*BL): its action [dA, df, db]
 in [-1, 1]^3 moves each by at most ``CPGPreset.step_fraction`` of its range per control
 step, inside bounds fitted from the same windows (their 5th to 95th percentiles). A zero
 action swims at the fish's own median gait: the open-loop baseline.
