@@ -26,8 +26,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import statistics
-import time
 from pathlib import Path
 
 from scipy.stats import spearmanr
@@ -35,13 +35,16 @@ from scipy.stats import spearmanr
 from leaderboard.reference import paper_tables
 from leaderboard.site import build as build_leaderboard
 from loaders import list_fish
+from v2sf_data.executors import Executor, add_executor_arguments, executor_from_arguments
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.files import write_text_atomic
 from v2sf_eval.metrics.names import (COMPLETION_RATE, DOMINANT_FREQ_ERROR_HZ, FRECHET_DIST_BL, SWIM_SPEED_ERROR,
                                      WASSERSTEIN_CURVATURE)
 from v2sf_eval.policy import file_sha256
 from v2sf_eval.results.store import list_results, read_result
 from v2sf_eval.runner import EvaluationRequest, evaluate
-from v2sf_eval.training.methods import METHODS, RUN_FILE, TrainingRequest, merge_policies, train
+from v2sf_eval.training.fan_out import train_runs
+from v2sf_eval.training.methods import METHODS, TrainingRequest, merge_policies
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 
 RESULTS = "results"
@@ -82,44 +85,33 @@ def _rows(log: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(stream))
 
 
-def train_method(method: str, fish: list[str], folder: Path,
-                 args: argparse.Namespace) -> tuple[list[Path], list[dict[str, object]]]:
-    """Every fish's policy file of ``method`` (trained, resumed or already there) and its run's summary."""
+def train_method(method: str, fish: list[str], folder: Path, args: argparse.Namespace,
+                 executor: Executor) -> tuple[list[Path], list[dict[str, object]]]:
+    """Every fish's policy file of ``method`` (trained, resumed or already there: ``train_fish`` jobs on
+    ``executor``) and its run's summary."""
     summary_file = folder / SUMMARY
     earlier = {entry["fish_id"]: entry for entry in json.loads(summary_file.read_text())["fish"]} \
         if summary_file.is_file() else {}
-    paths, summaries = [], []
-    for fish_id in fish:
-        path = folder / "fish" / f"{fish_id}.safetensors"
-        request = TrainingRequest(method, METHODS[method].paper_task, fish_id, path, source=args.source,
-                                  steps=args.steps, seed=args.seed, reward=args.reward,
-                                  hydrodynamics=args.hydrodynamics, progress=not args.quiet)
-        wall = earlier.get(fish_id, {}).get("wall_seconds")
-        if path.is_file():
-            check_same_run(request)
-        else:
-            started = time.perf_counter()
-            train(request, resume=request.run_dir.exists())
-            wall = round(time.perf_counter() - started, 1)
-        summaries.append({"fish_id": fish_id, "wall_seconds": wall} | run_summary(request))
-        print(f"{method} {fish_id}: {wall} s", flush=True)
-        paths.append(path)
+    in_process = isinstance(executor, LocalExecutor) and min(args.workers or os.cpu_count() or 1, len(fish)) == 1
+    requests = [TrainingRequest(method, METHODS[method].paper_task, fish_id, folder / "fish" / f"{fish_id}.safetensors",
+                                source=args.source, steps=args.steps, seed=args.seed, reward=args.reward,
+                                hydrodynamics=args.hydrodynamics, threads=None if in_process else 1,
+                                progress=not args.quiet and in_process)
+                for fish_id in fish]
+    try:
+        runs = train_runs(requests, executor, resume=True, progress=not args.quiet and not in_process)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    summaries = []
+    for request, run in zip(requests, runs):
+        wall = run.wall_seconds if run.trained else earlier.get(run.fish_id, {}).get("wall_seconds")
+        summaries.append({"fish_id": run.fish_id, "wall_seconds": wall} | run_summary(request))
+        print(f"{method} {run.fish_id}: {wall} s", flush=True)
     write_text_atomic(summary_file, json.dumps({
         "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
         "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
         "fish": summaries}, indent=2) + "\n")
-    return paths, summaries
-
-
-def check_same_run(request: TrainingRequest) -> None:
-    """Refuse to reuse a finished fish trained with other arguments than this sweep's."""
-    recorded = json.loads((request.run_dir / RUN_FILE).read_text())
-    wanted = request.identity() | {"steps": request.steps}
-    differing = sorted(key for key, value in wanted.items() if recorded.get(key) != value)
-    if differing:
-        raise SystemExit(f"{request.out} was trained with other {', '.join(differing)} "
-                         f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); run the sweep with "
-                         f"those, or move {request.out.parent} aside to retrain")
+    return [run.out for run in runs], summaries
 
 
 def submitted(store: Path, sha256: str) -> Path | None:
@@ -142,7 +134,16 @@ def main() -> None:
     parser.add_argument("--hydrodynamics", default=DEFAULT_HYDRODYNAMICS, choices=sorted(HYDRODYNAMICS))
     parser.add_argument("--no-submit", action="store_true", help="train only")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--workers", type=int, help="runs at a time (default: local: 1, its simulator on every core; "
+                        "ray: every CPU of the cluster, one simulator thread per run)")
+    add_executor_arguments(parser)
     args = parser.parse_args()
+    with executor_from_arguments(args, local_workers=1) as executor:
+        sweep(args, executor)
+
+
+def sweep(args: argparse.Namespace, executor: Executor) -> None:
+    """Train (on ``executor``), submit and tabulate what ``args`` ask for."""
     store = args.out / RESULTS
     rows: dict[str, list[tuple[str, str, dict]]] = {}
     """Per task: (method folder, method, the result's aggregates of that task)."""
@@ -150,7 +151,7 @@ def main() -> None:
         task = METHODS[method].paper_task
         folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
         fish = args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]
-        paths, summaries = train_method(method, fish, folder, args)
+        paths, summaries = train_method(method, fish, folder, args, executor)
         walls = [entry["wall_seconds"] for entry in summaries if entry["wall_seconds"] is not None]
         if walls:
             print(f"{method}: {len(walls)} runs timed, median {statistics.median(walls):.0f} s per run", flush=True)

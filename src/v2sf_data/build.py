@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +29,7 @@ from v2sf_data.card import write_card
 from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import BENCHMARK_EPISODES, EpisodePreset, FishEpisodes, Window, episode_windows, select_benchmark_fish
 from v2sf_data.executors import Executor
+from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.files import copy_file_atomic, write_parquet_atomic
 from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
 from v2sf_data.release import CALIBRATION_KEY, RELEASE_KEY, scan_release, sha256_file, stage_release
@@ -90,7 +91,8 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                   keep_going: bool = False, problems: Sequence[str] = (),
                   stages: Sequence[BuildStage] | None = None, executor: Executor | None = None) -> BuildReport:
     """Build (or finish building) the dataset folder ``out`` from recording folders; the extraction runs
-    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`).
+    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`), and so do the per-fish
+    stages (one job per fish) when an ``executor`` is given (else they run in this process, one fish after another).
 
     ``stages``: the per-fish stages of other packages, each filling its config (default: every registered
     one, :func:`~v2sf_data.stages.registered_stages`, which fails when the ``assets`` stage is not installed;
@@ -165,8 +167,8 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
     configs: dict[str, Config] = {**dataset_configs(preset.blm.n_modes), **{stage.config.name: stage.config for stage in stages}}
     tables = {FISH: _fish_columns(fish, chosen), FRAMES: _frame_columns(fish), WINDOWS_CONFIG: _window_columns(fish)}
     for stage in stages:
-        rows = [stage.row(folders[f.recording], out, f.info.species, f.info.fish_id)
-                for f in tqdm(fish, desc=stage.config.name, unit="fish", disable=not progress)]
+        rows = _stage_rows(stage, [(folders[f.recording], f.info.species, f.info.fish_id) for f in fish], out,
+                           executor, progress)
         try:
             tables[stage.config.name] = stage_columns(stage, rows, [f.info.fish_id for f in fish])
         except StageError as exc:
@@ -184,6 +186,24 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                problems=problems)
     return BuildReport(out, len(fish), len(todo),
                        {task: sum(w.task == task for f in fish for w in f.windows) for task in TASKS}, problems)
+
+
+def _stage_row(stage: BuildStage, extraction_dir: Path, out: Path, species: str, fish_id: str) -> Mapping[str, object]:
+    """The job of a stage's fan-out: one fish's row (the stage writes its files under ``out``)."""
+    return stage.row(extraction_dir, out, species, fish_id)
+
+
+def _stage_rows(stage: BuildStage, fish: list[tuple[Path, str, str]], out: Path, executor: Executor | None,
+                progress: bool) -> list[Mapping[str, object]]:
+    """``stage``'s row of every ``(extraction folder, species, fish id)``, in that order: one job per fish on
+    ``executor`` (None: one after another in this process); a stage that raises stops the build."""
+    rows: list[Mapping[str, object] | None] = [None] * len(fish)
+    arguments = [(stage, folder, out, species, fish_id) for folder, species, fish_id in fish]
+    with tqdm(total=len(fish), desc=stage.config.name, unit="fish", disable=not progress) as bar:
+        for outcome in (executor or LocalExecutor(1)).map(_stage_row, arguments, shared=[out]):
+            rows[outcome.index] = outcome.result()
+            bar.update()
+    return rows  # type: ignore[return-value]
 
 
 def _fit_blms(folders: list[Path], preset: BLMPreset, keep_going: bool, problems: list[str]) -> dict[Path, BLM]:

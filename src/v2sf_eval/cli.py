@@ -248,14 +248,42 @@ def _format_number(value: float) -> str:
 
 
 def _train(args: argparse.Namespace) -> None:
-    from v2sf_eval.training.methods import TrainingRequest, train
+    import os
 
-    request = TrainingRequest(args.method, args.task, args.fish, args.out, source=args.source,
-                              hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
-                              threads=args.workers, progress=not args.quiet)
-    path = train(request, resume=args.resume)
-    logs = ", ".join(str(log) for log in sorted(request.run_dir.glob("*.csv")))
-    print(f"wrote {path} (log: {logs})\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"
+    from loaders import list_fish
+    from v2sf_data.executors import executors, make_executor
+    from v2sf_eval.training.fan_out import fish_policy, train_runs
+    from v2sf_eval.training.methods import TrainingRequest, merge_policies
+
+    if args.address is not None and not executors()[args.executor].takes_address:
+        args.executor_parser.error(f"--address is for --executor ray, not --executor {args.executor}")
+    fish = list(dict.fromkeys(args.fish))
+    if fish == ["all"]:
+        fish = [record.fish_id for record in list_fish(source=args.source, task=args.task)]
+    elif "all" in fish:
+        args.executor_parser.error("--fish all stands alone (it means every benchmark fish of the task)")
+    several = len(fish) > 1
+    outs = {fish_id: fish_policy(args.out, fish_id) if several else args.out for fish_id in fish}
+    if several and not args.resume:
+        earlier = [fish_id for fish_id, out in outs.items() if out.exists() or out.with_suffix(".run").exists()]
+        if earlier:
+            raise ValueError(f"{outs[earlier[0]].parent} holds earlier runs ({', '.join(earlier)}); pass --resume "
+                             "to continue them (finished fish are kept), or choose another --out")
+    in_process = args.executor == "local" and min(args.jobs or os.cpu_count() or 1, len(fish)) == 1
+    threads = args.workers or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
+    requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
+                                hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
+                                threads=threads, progress=not args.quiet and in_process and not several)
+                for fish_id, out in outs.items()]
+    with make_executor(args.executor, args.jobs, args.address) as executor:
+        runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
+    for run in runs:
+        print(f"{run.method} {run.fish_id}: {run.out}" + (f" ({run.wall_seconds:.0f} s)" if run.trained else
+                                                          " (there already)"))
+    path = merge_policies([run.out for run in runs], args.out, name=args.out.stem) if several else runs[0].out
+    logs = ", ".join(str(log) for log in sorted(requests[0].run_dir.glob("*.csv")))
+    print(f"wrote {path}" + (f" ({len(runs)} fish)" if several else f" (log: {logs})")
+          + f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"
           + (f" --source {shlex.quote(args.source)}" if args.source else "")
           + (f" --hydrodynamics {args.hydrodynamics}" if args.hydrodynamics != "panel" else ""))
 
@@ -313,23 +341,32 @@ def build_parser() -> argparse.ArgumentParser:
                       help="top-view video: av1 (default) re-encodes the frames shown, which rerun's native viewer "
                       "plays by itself; h264 embeds the original file, which it plays only with FFmpeg installed")
 
-    train = add_command(commands, "train", _train, "Train a baseline for one fish and write its policy file "
-                        "(docs/baselines.md).")
+    train = add_command(commands, "train", _train, "Train a baseline for one fish or several (one run each) and "
+                        "write its policy file (docs/baselines.md).")
     train.add_argument("method", help="joint_rl, joint_rl_amp, cpg_rl, blm_rl, blm_rl_20, bco_rl (PPO), bco, blm_il "
                        "(behaviour cloning); the table in docs/baselines.md")
     train.add_argument("--task", choices=TASKS, required=True, help="the task to train on")
-    train.add_argument("--fish", required=True, metavar="ID", help="the fish (one network per fish, as the paper trains)")
+    train.add_argument("--fish", nargs="+", required=True, metavar="ID",
+                       help="the fish (one network per fish, as the paper trains); several, or 'all' (the task's "
+                       "benchmark fish): one run each, as jobs on --executor")
     train.add_argument("--out", type=Path, required=True, metavar="POLICY.safetensors",
-                       help="policy file to write; its run folder (log.csv, checkpoint) is POLICY.run/ beside it")
+                       help="policy file to write; its run folder (log.csv, checkpoint) is POLICY.run/ beside it; "
+                       "with several fish the file of them all, each fish's own in POLICY.fish/<fish>.safetensors "
+                       "(and <fish>.run/)")
     train.add_argument("--steps", type=positive_int, help="control steps of PPO (default: the method's, 1,000,000)")
     train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
                        "or v2sf, the environment's own)")
-    train.add_argument("--workers", type=positive_int, help="simulator threads (default: every core)")
+    train.add_argument("--workers", type=positive_int, help="simulator threads of each run (default: every core for "
+                       "one run in this process, 1 per run when they are spread over processes or Ray)")
+    train.add_argument("--jobs", type=positive_int, help="runs at a time (default: local: one per core; ray: every "
+                       "CPU of the cluster)")
+    add_executor_arguments(train)
     train.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
     train.add_argument("--hydrodynamics", default="panel", help="fluid model to train in (default: panel, the "
                        "environments' default); see docs/simulation.md")
-    train.add_argument("--resume", action="store_true", help="continue the run in POLICY.run/ from its last checkpoint")
+    train.add_argument("--resume", action="store_true", help="continue the run in POLICY.run/ from its last checkpoint "
+                       "(several fish: keep the finished ones, continue the others)")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
