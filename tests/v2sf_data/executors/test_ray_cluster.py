@@ -3,7 +3,6 @@ raises is not retried, a killed worker's job is, and the build gives the local b
 
 import hashlib
 import os
-import shutil
 import signal
 import sys
 import threading
@@ -15,7 +14,6 @@ import pytest
 from v2sf_data.build import build_dataset
 from v2sf_data.executors import SharedFolderError
 from v2sf_data.executors.ray_cluster import MARKER_PREFIX, RayExecutor, _run_job
-from v2sf_data.schema import ASSET_DIR, BUILD_DIR
 
 from .test_local import _processes, check_outcomes
 
@@ -87,11 +85,9 @@ def _files(root: Path) -> dict[str, str]:
 
 def test_the_build_under_ray_with_a_worker_killed_gives_the_local_files(executor, tiny_dataset, tiny_recordings,
                                                                        tmp_path):
-    # The extraction (the build's fan-out) runs again in full; the asset stage's cache is kept (it runs in the
-    # driver either way, and a cache hit needs the extraction's outputs to be the local ones, byte for byte).
+    # Both fan-outs run on Ray: the extraction (a worker killed mid-way) and the asset stage, one job per fish;
+    # the local build (tiny_dataset) ran both in one process.
     out = tmp_path / "dataset"
-    shutil.copytree(tiny_dataset / ASSET_DIR, out / ASSET_DIR)
-    (out / BUILD_DIR).mkdir()
     killer = Killer("_extract_into", after_s=0.5)
     killer.start()
     report = build_dataset(tiny_recordings, out, progress=False, executor=executor)
