@@ -2,10 +2,13 @@
 
     python benchmarks/train_baselines.py [--source DATASET] [--out baselines] [--methods blm_rl blm_il]
         [--steps 200000] [--fish catfish_001 ...] [--reward published] [--no-submit]
+        [--executor local|ray [--address ADDRESS]] [--workers N]
 
 For every method (default: all), on the task the paper reports it on, and every benchmark
-fish of that task: ``v2sf-eval train``'s code (skipped when the fish's policy file is
-there, resumed from its checkpoint when its run folder is), then one policy file per
+fish of that task: ``v2sf-eval train``'s job (``v2sf_eval.training.fan_out.train_fish``:
+skipped when the fish's policy file is there, resumed from its checkpoint when its run
+folder is), every (fish, method) run one job on ``--executor`` (default: one after another
+in this process; ``ray``: on a cluster, docs/scaling.md), then one policy file per
 method with a network per fish, scored with ``v2sf-eval submit``'s code (deterministic
 actions, the default physics). Killed at any point, the same command continues where it
 stopped. Writes, per method (``<out>/<method>[-<reward>][-<hydrodynamics>]/``):
@@ -28,6 +31,7 @@ import csv
 import json
 import os
 import statistics
+from dataclasses import replace
 from pathlib import Path
 
 from scipy.stats import spearmanr
@@ -85,33 +89,45 @@ def _rows(log: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(stream))
 
 
-def train_method(method: str, fish: list[str], folder: Path, args: argparse.Namespace,
-                 executor: Executor) -> tuple[list[Path], list[dict[str, object]]]:
-    """Every fish's policy file of ``method`` (trained, resumed or already there: ``train_fish`` jobs on
-    ``executor``) and its run's summary."""
-    summary_file = folder / SUMMARY
-    earlier = {entry["fish_id"]: entry for entry in json.loads(summary_file.read_text())["fish"]} \
-        if summary_file.is_file() else {}
-    in_process = isinstance(executor, LocalExecutor) and min(args.workers or os.cpu_count() or 1, len(fish)) == 1
-    requests = [TrainingRequest(method, METHODS[method].paper_task, fish_id, folder / "fish" / f"{fish_id}.safetensors",
-                                source=args.source, steps=args.steps, seed=args.seed, reward=args.reward,
-                                hydrodynamics=args.hydrodynamics, threads=None if in_process else 1,
-                                progress=not args.quiet and in_process)
-                for fish_id in fish]
+def train_methods(methods: list[str], args: argparse.Namespace,
+                  executor: Executor) -> dict[str, tuple[list[Path], list[dict[str, object]]]]:
+    """Per method: every fish's policy file (trained, resumed or already there) and its run's summary. Every
+    (fish, method) run of the sweep is one ``train_fish`` job, all of them mapped at once on ``executor``."""
+    plan: dict[str, list[TrainingRequest]] = {}
+    for method in methods:
+        folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
+        task = METHODS[method].paper_task
+        plan[method] = [TrainingRequest(method, task, fish_id, folder / "fish" / f"{fish_id}.safetensors",
+                                        source=args.source, steps=args.steps, seed=args.seed, reward=args.reward,
+                                        hydrodynamics=args.hydrodynamics)
+                        for fish_id in args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]]
+    requests = [request for method_requests in plan.values() for request in method_requests]
+    in_process = isinstance(executor, LocalExecutor) and min(args.workers or os.cpu_count() or 1, len(requests)) == 1
+    requests = [replace(request, threads=None if in_process else 1, progress=not args.quiet and in_process)
+                for request in requests]  # spread runs: one simulator thread per job's CPU, no bars in the workers
     try:
-        runs = train_runs(requests, executor, resume=True, progress=not args.quiet and not in_process)
+        runs = iter(train_runs(requests, executor, resume=True, progress=not args.quiet and not in_process))
     except ValueError as exc:
         raise SystemExit(str(exc)) from None
-    summaries = []
-    for request, run in zip(requests, runs):
-        wall = run.wall_seconds if run.trained else earlier.get(run.fish_id, {}).get("wall_seconds")
-        summaries.append({"fish_id": run.fish_id, "wall_seconds": wall} | run_summary(request))
-        print(f"{method} {run.fish_id}: {wall} s", flush=True)
-    write_text_atomic(summary_file, json.dumps({
-        "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
-        "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
-        "fish": summaries}, indent=2) + "\n")
-    return [run.out for run in runs], summaries
+    trained = {}
+    for method, method_requests in plan.items():
+        folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
+        summary_file = folder / SUMMARY
+        earlier = {entry["fish_id"]: entry for entry in json.loads(summary_file.read_text())["fish"]} \
+            if summary_file.is_file() else {}
+        paths, summaries = [], []
+        for request in method_requests:
+            run = next(runs)
+            wall = run.wall_seconds if run.trained else earlier.get(run.fish_id, {}).get("wall_seconds")
+            summaries.append({"fish_id": run.fish_id, "wall_seconds": wall} | run_summary(request))
+            print(f"{method} {run.fish_id}: {wall} s", flush=True)
+            paths.append(run.out)
+        write_text_atomic(summary_file, json.dumps({
+            "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
+            "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
+            "fish": summaries}, indent=2) + "\n")
+        trained[method] = paths, summaries
+    return trained
 
 
 def submitted(store: Path, sha256: str) -> Path | None:
@@ -147,11 +163,10 @@ def sweep(args: argparse.Namespace, executor: Executor) -> None:
     store = args.out / RESULTS
     rows: dict[str, list[tuple[str, str, dict]]] = {}
     """Per task: (method folder, method, the result's aggregates of that task)."""
-    for method in args.methods:
+    trained = train_methods(args.methods, args, executor)
+    for method, (paths, summaries) in trained.items():
         task = METHODS[method].paper_task
         folder = method_dir(args.out, method, args.reward, args.hydrodynamics)
-        fish = args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]
-        paths, summaries = train_method(method, fish, folder, args, executor)
         walls = [entry["wall_seconds"] for entry in summaries if entry["wall_seconds"] is not None]
         if walls:
             print(f"{method}: {len(walls)} runs timed, median {statistics.median(walls):.0f} s per run", flush=True)
@@ -161,7 +176,7 @@ def sweep(args: argparse.Namespace, executor: Executor) -> None:
         result = submitted(store, file_sha256(combined))
         if result is None:
             _, result = evaluate(combined, EvaluationRequest(tasks=(task,), hydrodynamics=args.hydrodynamics),
-                                 source=args.source, results_dir=store, progress=not args.quiet)
+                                 source=args.source, results_dir=store, progress=not args.quiet, executor=executor)
         rows.setdefault(task, []).append((folder.name, method, read_result(result)["aggregates"][task]))
         print(f"{method}: result {result}", flush=True)
     if not args.no_submit:

@@ -3,7 +3,7 @@
 The job, :func:`train_fish`, is ``v2sf-eval train``'s own run (:func:`~v2sf_eval.training.methods.train`)
 with the sweep's resume rule in front of it: a fish whose policy file is there is done (and checked
 to be this run's, never redone), a fish whose run folder is there without it continues from its
-last checkpoint, any other starts afresh. What a job writes: its policy file (a partial name, then
+last checkpoint, any other starts afresh (a finished run asked for more steps trains on). What a job writes: its policy file (a partial name, then
 a rename: it appears whole, and only at the end) and its run folder beside it (``run.json``,
 ``log.csv``, the checkpoints, each written atomically); it returns a small :class:`FishRun`. So
 a job killed mid-run and run again by Ray, or an interrupted sweep started again, counts nothing
@@ -54,26 +54,29 @@ class FishRun:
     """This job's process CPU time in seconds, all its threads (None when nothing was run)."""
 
 
-def check_same_run(request: TrainingRequest) -> None:
-    """Refuse to reuse a finished fish's policy file trained with other arguments than ``request``'s."""
+def recorded_run(request: TrainingRequest) -> dict:
+    """What the run folder's ``run.json`` says was asked ({} when there is none); raises when it was a run with
+    another identity than ``request``'s (method, task, fish, source, physics, reward, seed)."""
     recorded_file = request.run_dir / RUN_FILE
     recorded = json.loads(recorded_file.read_text()) if recorded_file.is_file() else {}
-    wanted = request.identity() | {"steps": request.steps}
-    differing = sorted(key for key, value in wanted.items() if recorded.get(key) != value)
+    differing = sorted(key for key, value in request.identity().items() if recorded.get(key) != value)
     if differing:
         raise ValueError(f"{request.out} was trained with other {', '.join(differing)} "
-                         f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); train with those, move "
-                         f"{request.out.name} and {request.run_dir.name} aside to train it again, or (other steps "
-                         f"only) delete {request.out.name} to continue its run from its checkpoint")
+                         f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); train with those, "
+                         f"or move {request.out.name} and {request.run_dir.name} aside to train it again")
+    return recorded
 
 
 def train_fish(request: TrainingRequest, resume: bool = True) -> FishRun:
-    """The job: ``request``'s policy file, trained (resumed from its run folder with ``resume``) or, with
-    ``resume``, found there already (checked to be this run's). Module-level, so an executor can map it."""
+    """The job: ``request``'s policy file, trained, or with ``resume`` continued from its run folder or found
+    there already (checked to be this run's; a finished run asked for other ``steps`` trains on from its
+    checkpoint, its old policy file removed first so that only a finished run has one). Module-level, so an
+    executor can map it."""
     check_request(request)
     if resume and request.out.is_file():
-        check_same_run(request)
-        return FishRun(request.fish_id, request.method, request.out, False, None, None)
+        if recorded_run(request).get("steps") == request.steps:
+            return FishRun(request.fish_id, request.method, request.out, False, None, None)
+        request.out.unlink()
     wall, cpu = time.perf_counter(), time.process_time()
     with threadpool_limits(limits=BLAS_THREADS):
         train(request, resume=resume)
