@@ -1,15 +1,20 @@
-"""Wall time of the build and the evaluation on each executor, Ray's cost per job, and the projection to many cores.
+"""Wall time of the build, the evaluation and training on each executor, Ray's cost per job, and the projection
+to many cores.
 
     python benchmarks/bench_scaling.py data/recordings [--species S ...] [--episodes N] [--full-release-fish-s 313]
 
 In one run, for ``local`` 1 worker, ``local`` 2 workers and ``ray`` 2 workers (a local Ray instance
 of 2 CPUs): the build of the recordings (its fan-out, the extraction of every fish, timed apart
-from the rest, which runs in the driver: BLMs, tables, videos, the asset stage), checked to give
-the same files on every executor; then the full evaluation of the CPG baseline on the dataset
-(every benchmark fish and episode, or the first ``--episodes``), checked to give the same result.
-Then Ray's own cost: no-op jobs on warm workers (per job) and a cold start (``ray.init`` to the
-first job's return on every worker). Last, the projected full-release build and evaluation on
-16, 64 and 256 cores from the measured per-fish costs (docs/scaling.md).
+from the rest: the BLMs, tables and videos in the driver and the asset stage, one job per fish),
+checked to give the same files on every executor; then the full evaluation of the CPG baseline on
+the dataset (every benchmark fish and episode, or the first ``--episodes``), checked to give the
+same result; the asset stage alone (CPU per fish); then training: one PPO update of ``blm_rl`` on
+two Task 1 fish as two ``train_fish`` jobs, on a cold and then a warm executor of each kind,
+checked to give the same files, with the driver's wall against the jobs' own (the overhead per
+job), and a 3-update run for the cost of an update apart from a run's set-up. Then Ray's own
+cost: no-op jobs on warm workers (per job) and a cold start (``ray.init`` to the first job's
+return on every worker). Last, the projected full-release build, evaluation and baseline sweep
+on 16, 64 and 256 cores from the measured per-job costs (docs/scaling.md).
 """
 
 from __future__ import annotations
@@ -24,22 +29,37 @@ import tempfile
 import time
 from pathlib import Path
 
+from loaders import list_fish
 from v2sf_data.behavior.extract import extract_recordings
 from v2sf_data.build import build_dataset
+from v2sf_data.contracts import FREE_SWIMMING, TRAJECTORY_FOLLOWING
 from v2sf_data.executors import make_executor
 from v2sf_data.recording import RecordingInfo
 from v2sf_data.schema import BUILD_DIR
 from v2sf_eval.baselines import save_cpg_baseline
 from v2sf_eval.results.store import content_digest
 from v2sf_eval.runner import EvaluationRequest, evaluate
+from v2sf_eval.training.fan_out import FishRun, train_runs
+from v2sf_eval.training.methods import METHODS, TrainingRequest, merge_policies
+from v2sf_eval.training.ppo import PAPER_PPO
+from v2sf_sim.assets.pipeline import ASSETS_STAGE
 
 CONFIGS = (("local", 1), ("local", 2), ("ray", 2))
 RELEASE_FISH = 120
 RELEASE_BENCHMARK_JOBS = 18
 """Evaluation jobs of the full benchmark: 2 Task 1 fish and 1 Task 2 fish per species, 6 species."""
 CORES = (16, 64, 256)
-SWEEP_METHODS = 6
-"""The baselines' training methods: a sweep evaluates one policy per method (and trains up to 6 x 120 jobs)."""
+SWEEP_METHODS = len(METHODS)
+"""The baselines' training methods: a sweep trains and evaluates one policy per method."""
+RELEASE_TASK_FISH = {TRAJECTORY_FOLLOWING: 12, FREE_SWIMMING: 6}
+"""The full release's benchmark fish per task (2 Task 1 and 1 Task 2 per species): a sweep's runs per method."""
+SWEEP_STEPS = 200_000
+"""Control steps of PPO per run in the baselines' sweep (docs/baselines.md)."""
+TRAINED_METHOD = "blm_rl"
+SWEEP_MEDIAN_S = {"joint_rl": 55, "joint_rl_amp": 62, "cpg_rl": 55, "blm_rl": 50, "blm_rl_20": 50, "bco_rl": 63,
+                  "bco": 16, "blm_il": 3}
+"""docs/baselines.md, the sweep on the mini set (2 cores): median wall seconds of one 200,000-step run per method;
+used only as each method's cost relative to ``blm_rl``, whose cost per core this script measures."""
 
 
 def _files(root: Path) -> dict[str, str]:
@@ -68,6 +88,38 @@ def _ray_cost(jobs: int = 200) -> tuple[float, float]:
         list(executor.map(int, [()] * jobs))
         per_job = (time.perf_counter() - start) / jobs
     return cold, per_job * 1000
+
+
+def _untimed(folder: Path) -> dict[str, object]:
+    """A training run's files without what times it: policy files and run.json by hash, logs without their
+    seconds and steps/s columns (checkpoints record seconds too: left out, their state is in the policy)."""
+    files: dict[str, object] = {}
+    for path in sorted(folder.rglob("*")):
+        name = path.relative_to(folder).as_posix()
+        if path.name == "log.csv":
+            lines = [line.split(",") for line in path.read_text().splitlines()]
+            keep = [i for i, column in enumerate(lines[0]) if column not in ("seconds", "steps_per_s")]
+            files[name] = [[line[i] for i in keep] for line in lines]
+        elif path.is_file() and path.name != "checkpoint.safetensors":
+            files[name] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return files
+
+
+def _train(executor, dataset: Path, fish: list[str], folder: Path, steps: int) -> tuple[float, list[FishRun]]:
+    """(driver's wall s, the runs) of ``TRAINED_METHOD`` on ``fish`` for ``steps`` control steps, fresh in ``folder``."""
+    requests = [TrainingRequest(TRAINED_METHOD, TRAJECTORY_FOLLOWING, fish_id, folder / f"{fish_id}.safetensors",
+                                source=dataset, steps=steps, threads=1, progress=False) for fish_id in fish]
+    start = time.perf_counter()
+    runs = train_runs(requests, executor, resume=False, progress=False)
+    return time.perf_counter() - start, runs
+
+
+def _makespan(jobs: list[float], cores: int) -> float:
+    """Seconds for ``jobs`` (seconds each, one core) on ``cores``, longest first onto the least loaded core."""
+    loads = [0.0] * min(cores, max(len(jobs), 1))
+    for job in sorted(jobs, reverse=True):
+        loads[loads.index(min(loads))] += job
+    return max(loads)
 
 
 def main() -> None:
@@ -108,6 +160,28 @@ def main() -> None:
                                 len({(e["task"], e["fish_id"]) for e in result["episodes"]}), cpu_evaluated - cpu_built)
             print(f"{key}: extraction {builds[key][0]:.1f} s, rest of the build {builds[key][1]:.1f} s, "
                   f"evaluation {evaluations[key][0]:.1f} s (load average {os.getloadavg()[0]:.1f})", flush=True)
+        # the asset stage alone, one fish after another in this process, on fresh folders (CPU per fish)
+        cpu_start = _cpu_s()
+        for recording in recordings:
+            info = RecordingInfo.load(recording)
+            ASSETS_STAGE.row(datasets[0] / BUILD_DIR / info.fish_id, work / "assets-alone", info.species, info.fish_id)
+        asset_fish_s = (_cpu_s() - cpu_start) / len(recordings)
+        # training: one PPO update per fish, 2 fish, on each executor, twice (a cold and a warm executor)
+        train_fish = [record.fish_id for record in list_fish(source=datasets[0], task=TRAJECTORY_FOLLOWING)][:2]
+        trainings = {}
+        for name, workers in CONFIGS:
+            with make_executor(name, workers) as executor:
+                for round_ in ("cold", "warm"):
+                    wall, runs = _train(executor, datasets[0], train_fish, work / f"train-{name}-{workers}-{round_}", 1)
+                    trainings[(name, workers, round_)] = (wall, runs, _untimed(work / f"train-{name}-{workers}-{round_}"))
+                    print(f"train {name} {workers} {round_}: {wall:.1f} s, jobs {[run.wall_seconds for run in runs]} s "
+                          f"(load average {os.getloadavg()[0]:.1f})", flush=True)
+        with make_executor("local", 1) as executor:  # the cost of an update apart from the run's set-up
+            _, long_runs = _train(executor, datasets[0], train_fish[:1], work / "train-3-updates", 3 * PAPER_PPO.n_envs
+                                  * PAPER_PPO.horizon)
+        start = time.perf_counter()
+        merge_policies([run.out for run in trainings[("local", 1, "cold")][1]], work / "merged.safetensors", "bench")
+        merge_s = time.perf_counter() - start
         cold, per_job_ms = _ray_cost()
     finally:
         shutil.rmtree(work, ignore_errors=True)
@@ -134,23 +208,63 @@ def main() -> None:
           "on warm workers")
 
     # per-job costs in CPU seconds of the one-process run (robust to other work on the machine)
-    serial_per_fish = builds[local1][4] / n  # BLMs, tables, videos, assets: in the driver, one fish after another
+    serial_per_fish = builds[local1][4] / n  # BLMs, tables, videos, assets: one fish after another (local 1)
     eval_job_s = evaluations[local1][4] / jobs
     extract_fish_s = args.full_release_fish_s
-    print(f"\nCPU per fish (local 1): extraction {builds[local1][3] / n:.1f} s of this set, the driver's serial part "
-          f"{serial_per_fish:.1f} s; evaluation {eval_job_s:.1f} s per job ({evaluations[first][1] // jobs} episodes); "
+    driver_fish_s = max(serial_per_fish - asset_fish_s, 0.0)  # what the driver does alone: BLMs, tables, videos
+    print(f"\nCPU per fish (local 1): extraction {builds[local1][3] / n:.1f} s of this set, the rest of the build "
+          f"{serial_per_fish:.1f} s, of which the asset stage {asset_fish_s:.1f} s (a fan-out now) and the driver's "
+          f"serial part {driver_fish_s:.2f} s; evaluation {eval_job_s:.1f} s per job ({evaluations[first][1] // jobs} episodes); "
           f"full-release extraction {extract_fish_s:.0f} s per fish (given)")
-    print("\n| cores | full-release build (h) | of which serial (h) | one full evaluation (min) | "
-          f"the sweep's {SWEEP_METHODS} evaluations (min) |\n|---|---|---|---|---|")
+    print("\n| cores | full-release build (h) | of which serial (h) | one full evaluation (min) |\n|---|---|---|---|")
     for cores in CORES:
-        fan_out = math.ceil(RELEASE_FISH / cores) * extract_fish_s
-        serial = RELEASE_FISH * serial_per_fish
+        fan_out = math.ceil(RELEASE_FISH / cores) * (extract_fish_s + asset_fish_s)  # a fish's two jobs
+        serial = RELEASE_FISH * driver_fish_s
         evaluation = math.ceil(RELEASE_BENCHMARK_JOBS / cores) * eval_job_s
-        sweep = math.ceil(SWEEP_METHODS * RELEASE_BENCHMARK_JOBS / cores) * eval_job_s
-        print(f"| {cores} | {(fan_out + serial) / 3600:.2f} | {serial / 3600:.2f} | {evaluation / 60:.1f} | "
-              f"{sweep / 60:.1f} |")
+        print(f"| {cores} | {(fan_out + serial) / 3600:.2f} | {serial / 3600:.2f} | {evaluation / 60:.1f} |")
     print(f"(jobs of the mean measured length; with {RELEASE_BENCHMARK_JOBS} or more cores an evaluation takes its "
-          f"longest job. The sweep's training, {SWEEP_METHODS} x {RELEASE_FISH} jobs, waits for 'v2sf-eval train'.)")
+          "longest job.)")
+
+    reference = trainings[("local", 1, "cold")][2]
+    same_training = all(files == reference for *_, files in trainings.values())
+    print(f"\ntraining: {TRAINED_METHOD}, 1 PPO update ({PAPER_PPO.n_envs * PAPER_PPO.horizon} control steps) on each "
+          f"of {', '.join(train_fish)}, one simulator thread per job; the same files on every executor (timing "
+          f"aside): {'yes' if same_training else 'NO'}")
+    print("\n| executor | workers | executor | driver's wall (s) | the jobs' own wall (s) | overhead per job (s) |"
+          "\n|---|---|---|---|---|---|")
+    for (name, workers, round_), (wall, runs, _) in trainings.items():
+        walls = [run.wall_seconds for run in runs]
+        busy = sum(walls) if workers == 1 else max(walls)
+        overhead = (wall - busy) / (len(runs) if workers == 1 else 1)
+        print(f"| {name} | {workers} | {round_} | {wall:.1f} | {', '.join(f'{w:.1f}' for w in walls)} | {overhead:.2f} |")
+    one = trainings[("local", 1, "cold")][1][0]
+    update_cpu = (long_runs[0].cpu_seconds - one.cpu_seconds) / 2
+    setup_cpu = one.cpu_seconds - update_cpu
+    updates = math.ceil(SWEEP_STEPS / (PAPER_PPO.n_envs * PAPER_PPO.horizon))
+    run_cpu = setup_cpu + updates * update_cpu
+    print(f"\nCPU of one {TRAINED_METHOD} run on one core: set-up {setup_cpu:.1f} s, {update_cpu:.1f} s per update of "
+          f"{PAPER_PPO.n_envs * PAPER_PPO.horizon} steps ({PAPER_PPO.n_envs * PAPER_PPO.horizon / update_cpu:.0f} "
+          f"steps/s); a {SWEEP_STEPS:,}-step run ({updates} updates): {run_cpu:.0f} s; merging 2 fish' files "
+          f"{merge_s * 1000:.0f} ms")
+    per_method = {method: run_cpu * SWEEP_MEDIAN_S[method] / SWEEP_MEDIAN_S[TRAINED_METHOD] for method in METHODS}
+    print("per method (scaled by docs/baselines.md's sweep medians): " + ", ".join(
+        f"{method} {seconds:.0f} s" for method, seconds in per_method.items()))
+    runs_of = {method: RELEASE_TASK_FISH[METHODS[method].paper_task] for method in METHODS}
+    sweep_jobs = [per_method[method] for method in METHODS for _ in range(runs_of[method])]
+    every_fish_jobs = [per_method[method] for method in METHODS for _ in range(RELEASE_FISH)]
+    evaluation_jobs = [eval_job_s] * sum(runs_of.values())  # each method's submission: one job per benchmark fish
+    print(f"\nthe full release's sweep: {len(sweep_jobs)} runs ({SWEEP_STEPS:,} steps of PPO), "
+          f"{sum(sweep_jobs) / 3600:.1f} CPU hours; then {SWEEP_METHODS} submissions ({len(evaluation_jobs)} evaluation "
+          f"jobs); every fish of the release instead: {len(every_fish_jobs)} runs, {sum(every_fish_jobs) / 3600:.1f} CPU hours")
+    print("\n| cores | the sweep's training (min) | its submissions (min) | the sweep (min) | every fish's training (h) |"
+          "\n|---|---|---|---|---|")
+    for cores in CORES:
+        training = _makespan(sweep_jobs, cores)
+        submissions = sum(_makespan([eval_job_s] * runs_of[method], cores) for method in METHODS)
+        print(f"| {cores} | {training / 60:.1f} | {submissions / 60:.1f} | {(training + submissions) / 60:.1f} | "
+              f"{_makespan(every_fish_jobs, cores) / 3600:.2f} |")
+    print(f"(the longest job: one {max(per_method, key=per_method.get)} run, {max(per_method.values()):.0f} s; the "
+          "submissions run one after another, each on all the cores)")
 
 
 if __name__ == "__main__":
