@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -123,3 +124,31 @@ def _assert_all_gone(children: dict[int, str]) -> None:
 def test_no_worker_or_tracker_outlives_a_killed_build(tiny_recordings, tmp_path):
     command = [str(BIN / "v2sf-data"), "build", *map(str, tiny_recordings), str(tmp_path / "dataset"), "--workers", "2"]
     _assert_all_gone(_kill_once_the_pool_runs(command))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_a_killed_pool_worker_stops_the_map_with_every_job_reported_once():
+    # the local pool does not retry (Ray does): a worker killed mid-job breaks the pool, and every job still
+    # running or waiting comes back once, at once, as BrokenProcessPool, which stops a submit (a build lists it)
+    from concurrent.futures.process import BrokenProcessPool
+
+    killed = []
+
+    def kill_a_worker() -> None:
+        deadline = time.monotonic() + 60
+        while not killed and time.monotonic() < deadline:
+            workers = [pid for pid, command in _children(os.getpid()).items() if "multiprocessing.spawn" in command]
+            if len(workers) == 2:
+                time.sleep(0.5)  # both are in their first job
+                os.kill(workers[0], signal.SIGKILL)
+                killed.append(workers[0])
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_a_worker, daemon=True)
+    killer.start()
+    outcomes = list(LocalExecutor(2).map(time.sleep, [(3.0,), (3.0,), (0.0,)]))
+    killer.join()
+    assert killed
+    assert sorted(outcome.index for outcome in outcomes) == [0, 1, 2]
+    assert any(isinstance(outcome.error, BrokenProcessPool) for outcome in outcomes)
+    assert not _alive(killed)
