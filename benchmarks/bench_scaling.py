@@ -176,9 +176,9 @@ def main() -> None:
                     trainings[(name, workers, round_)] = (wall, runs, _untimed(work / f"train-{name}-{workers}-{round_}"))
                     print(f"train {name} {workers} {round_}: {wall:.1f} s, jobs {[run.wall_seconds for run in runs]} s "
                           f"(load average {os.getloadavg()[0]:.1f})", flush=True)
-        with make_executor("local", 1) as executor:  # the cost of an update apart from the run's set-up
-            _, long_runs = _train(executor, datasets[0], train_fish[:1], work / "train-3-updates", 3 * PAPER_PPO.n_envs
-                                  * PAPER_PPO.horizon)
+            if (name, workers) == ("local", 1):  # in this process, warm: an update's cost apart from the set-up
+                _, long_runs = _train(executor, datasets[0], train_fish[:1], work / "train-3-updates",
+                                      3 * PAPER_PPO.n_envs * PAPER_PPO.horizon)
         start = time.perf_counter()
         merge_policies([run.out for run in trainings[("local", 1, "cold")][1]], work / "merged.safetensors", "bench")
         merge_s = time.perf_counter() - start
@@ -213,7 +213,7 @@ def main() -> None:
     extract_fish_s = args.full_release_fish_s
     driver_fish_s = max(serial_per_fish - asset_fish_s, 0.0)  # what the driver does alone: BLMs, tables, videos
     print(f"\nCPU per fish (local 1): extraction {builds[local1][3] / n:.1f} s of this set, the rest of the build "
-          f"{serial_per_fish:.1f} s, of which the asset stage {asset_fish_s:.1f} s (a fan-out now) and the driver's "
+          f"{serial_per_fish:.1f} s, of which the asset stage {asset_fish_s:.1f} s (a fan-out on Ray) and the driver's "
           f"serial part {driver_fish_s:.2f} s; evaluation {eval_job_s:.1f} s per job ({evaluations[first][1] // jobs} episodes); "
           f"full-release extraction {extract_fish_s:.0f} s per fish (given)")
     print("\n| cores | full-release build (h) | of which serial (h) | one full evaluation (min) |\n|---|---|---|---|")
@@ -230,14 +230,14 @@ def main() -> None:
     print(f"\ntraining: {TRAINED_METHOD}, 1 PPO update ({PAPER_PPO.n_envs * PAPER_PPO.horizon} control steps) on each "
           f"of {', '.join(train_fish)}, one simulator thread per job; the same files on every executor (timing "
           f"aside): {'yes' if same_training else 'NO'}")
-    print("\n| executor | workers | executor | driver's wall (s) | the jobs' own wall (s) | overhead per job (s) |"
+    print("\n| executor | workers | round | driver's wall (s) | the jobs' own wall (s) | overhead per job (s) |"
           "\n|---|---|---|---|---|---|")
     for (name, workers, round_), (wall, runs, _) in trainings.items():
         walls = [run.wall_seconds for run in runs]
         busy = sum(walls) if workers == 1 else max(walls)
         overhead = (wall - busy) / (len(runs) if workers == 1 else 1)
         print(f"| {name} | {workers} | {round_} | {wall:.1f} | {', '.join(f'{w:.1f}' for w in walls)} | {overhead:.2f} |")
-    one = trainings[("local", 1, "cold")][1][0]
+    one = trainings[("local", 1, "warm")][1][0]  # the same fish in the same warm process as the 3-update run
     update_cpu = (long_runs[0].cpu_seconds - one.cpu_seconds) / 2
     setup_cpu = one.cpu_seconds - update_cpu
     updates = math.ceil(SWEEP_STEPS / (PAPER_PPO.n_envs * PAPER_PPO.horizon))

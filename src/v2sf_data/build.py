@@ -91,8 +91,9 @@ def build_dataset(recordings: Sequence[str | os.PathLike], out: str | os.PathLik
                   keep_going: bool = False, problems: Sequence[str] = (),
                   stages: Sequence[BuildStage] | None = None, executor: Executor | None = None) -> BuildReport:
     """Build (or finish building) the dataset folder ``out`` from recording folders; the extraction runs
-    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`), and so do the per-fish
-    stages (one job per fish) when an ``executor`` is given (else they run in this process, one fish after another).
+    ``workers`` processes at a time, or on ``executor`` (:mod:`v2sf_data.executors`); the per-fish stages run
+    on ``executor`` too when it is not the local one (one job per fish), else in this process, one fish after
+    another.
 
     ``stages``: the per-fish stages of other packages, each filling its config (default: every registered
     one, :func:`~v2sf_data.stages.registered_stages`, which fails when the ``assets`` stage is not installed;
@@ -196,11 +197,14 @@ def _stage_row(stage: BuildStage, extraction_dir: Path, out: Path, species: str,
 def _stage_rows(stage: BuildStage, fish: list[tuple[Path, str, str]], out: Path, executor: Executor | None,
                 progress: bool) -> list[Mapping[str, object]]:
     """``stage``'s row of every ``(extraction folder, species, fish id)``, in that order: one job per fish on
-    ``executor`` (None: one after another in this process); a stage that raises stops the build."""
+    ``executor``, except on the local executor (or None): one after another in this process, where a fish's
+    stage costs less than starting a pool's workers (docs/scaling.md); a stage that raises stops the build."""
+    if executor is None or isinstance(executor, LocalExecutor):
+        executor = LocalExecutor(1)
     rows: list[Mapping[str, object] | None] = [None] * len(fish)
     arguments = [(stage, folder, out, species, fish_id) for folder, species, fish_id in fish]
     with tqdm(total=len(fish), desc=stage.config.name, unit="fish", disable=not progress) as bar:
-        for outcome in (executor or LocalExecutor(1)).map(_stage_row, arguments, shared=[out]):
+        for outcome in executor.map(_stage_row, arguments, shared=[out]):
             rows[outcome.index] = outcome.result()
             bar.update()
     return rows  # type: ignore[return-value]
