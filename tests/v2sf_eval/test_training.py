@@ -266,3 +266,23 @@ def test_amp_trains_on_the_fishs_own_motion_and_bootstraps_truncation_whole(tiny
         values, _ = agent.value.act({"observations": agent._observation_preprocessor(observations)}, role="value")
         values = agent._value_preprocessor(values, inverse=True)[truncated[:, 0]]
     torch.testing.assert_close(added * agent.cfg.task_reward_scale, SMALL_PPO.discount * values)
+
+
+def test_a_fan_out_job_skips_a_finished_run_trains_on_for_other_steps_and_refuses_another_run(tiny_dataset, tmp_path):
+    import json
+
+    from v2sf_eval.training.fan_out import train_fish
+
+    request = TrainingRequest("blm_il", "free_swimming", "bluegill_001", tmp_path / "il.safetensors",
+                              source=tiny_dataset, steps=1, threads=1, progress=False)
+    first = train_fish(request, resume=True)
+    assert first.trained and first.cpu_seconds > 0 and request.out.is_file()
+    written = request.out.read_bytes()
+    again = train_fish(request, resume=True)
+    assert not again.trained and again.wall_seconds is None and request.out.read_bytes() == written
+    more = train_fish(replace(request, steps=2), resume=True)  # the same run, other steps: trained on
+    assert more.trained and json.loads((request.run_dir / "run.json").read_text())["steps"] == 2
+    with pytest.raises(ValueError, match=r"il.safetensors was trained with other seed \(seed=0\)"):
+        train_fish(replace(request, steps=2, seed=1), resume=True)
+    with pytest.raises(ValueError, match="exists .* pass --resume"):
+        train_fish(request, resume=False)
