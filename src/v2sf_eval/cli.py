@@ -269,13 +269,13 @@ def _train(args: argparse.Namespace) -> None:
         if earlier:
             raise ValueError(f"{outs[earlier[0]].parent} holds earlier runs ({', '.join(earlier)}); pass --resume "
                              "to continue them (finished fish are kept), or choose another --out")
-    in_process = args.executor == "local" and min(args.jobs or os.cpu_count() or 1, len(fish)) == 1
-    threads = args.workers or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
+    in_process = args.executor == "local" and min(args.workers or os.cpu_count() or 1, len(fish)) == 1
+    threads = args.threads or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
     requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
                                 hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
                                 threads=threads, progress=not args.quiet and in_process and not several)
                 for fish_id, out in outs.items()]
-    with make_executor(args.executor, args.jobs, args.address) as executor:
+    with make_executor(args.executor, args.workers, args.address) as executor:
         runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
     for run in runs:
         print(f"{run.method} {run.fish_id}: {run.out}" + (f" ({run.wall_seconds:.0f} s)" if run.trained else
@@ -357,10 +357,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
                        "or v2sf, the environment's own)")
-    train.add_argument("--workers", type=positive_int, help="simulator threads of each run (default: every core for "
+    train.add_argument("--workers", type=positive_int, help="runs at a time, as in submit (default: local: one per "
+                       "core; ray: every CPU of the cluster)")
+    train.add_argument("--threads", type=positive_int, help="simulator threads of each run (default: every core for "
                        "one run in this process, 1 per run when they are spread over processes or Ray)")
-    train.add_argument("--jobs", type=positive_int, help="runs at a time (default: local: one per core; ray: every "
-                       "CPU of the cluster)")
     add_executor_arguments(train)
     train.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
     train.add_argument("--hydrodynamics", default="panel", help="fluid model to train in (default: panel, the "

@@ -224,7 +224,7 @@ def test_a_killed_training_command_resumes_with_nothing_lost(tiny_dataset, train
     out = tmp_path / "killed.safetensors"
     command = [sys.executable, "-m", "v2sf_eval.cli", "train", "blm_rl", "--task", "trajectory_following",
                "--fish", trained_fish[0], "--source", str(tiny_dataset), "--out", str(out), "--steps",
-               str(2 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--workers", "1", "--quiet"]
+               str(2 * PAPER_PPO.n_envs * PAPER_PPO.horizon), "--threads", "1", "--quiet"]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
     log, checkpoint = tmp_path / "killed.run" / "log.csv", tmp_path / "killed.run" / "checkpoint.safetensors"
     deadline = time.monotonic() + 240

@@ -40,7 +40,7 @@ def _untimed(folder):
 
 
 def test_ray_trains_the_local_files_with_a_worker_killed_mid_run(ray_cluster, tiny_dataset, tmp_path, capsys):
-    assert _train(tiny_dataset, tmp_path / "local" / "p.safetensors", "--steps", "1", "--jobs", "1") == 0
+    assert _train(tiny_dataset, tmp_path / "local" / "p.safetensors", "--steps", "1", "--workers", "1") == 0
     killer = Killer("train_fish", after_s=2.0)  # mid-run: the job loads its fish, then trains one PPO update
     killer.start()
     assert _train(tiny_dataset, tmp_path / "ray" / "p.safetensors", "--steps", "1", "--executor", "ray") == 0
@@ -72,7 +72,7 @@ def test_a_data_error_is_one_line_and_the_others_are_kept_and_not_redone(ray_clu
     # several fish with earlier runs there: --resume, or another --out
     assert _train(tiny_dataset, out, method="blm_il", task="free_swimming", fish=("bluegill_001", "catfish_002")) == 1
     assert "holds earlier runs (bluegill_001); pass --resume" in capsys.readouterr().err
-    assert _train(tiny_dataset, out, "--resume", "--jobs", "1", method="blm_il", task="free_swimming",
+    assert _train(tiny_dataset, out, "--resume", "--workers", "1", method="blm_il", task="free_swimming",
                   fish=("bluegill_001", "catfish_002")) == 0
     assert "blm_il bluegill_001: " + str(fish_policy(out, "bluegill_001")) + " (there already)" in capsys.readouterr().out
     assert fish_policy(out, "bluegill_001").stat().st_mtime_ns == before
