@@ -203,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         kinds = KINDS if label == "original" and not args.skip_copies else LONG_KINDS
         kinds = tuple(kind for kind in kinds if kind != "track" or not args.skip_tracking)
-        compared = ("track", "extract") if args.compare_with else ()
+        compared = tuple(kind for kind in ("track", "extract") if kind in kinds) if args.compare_with else ()
         rounds = [{**{kind: _run_child(kind, recording, out) for kind in kinds},
                    **{f"{kind} (compared)": _run_child(kind, recording, out / "compared", args.compare_with)
                       for kind in compared}} for _ in range(args.repeats)]

@@ -20,6 +20,12 @@ Method, chosen by the expected positional noise ``noise_bl`` (body lengths):
   the rising tail curvature by 30-50% at 0.0016 BL noise), a local fit keeps the end
   stations' error about that of its neighbours (docs/extraction.md).
 
+The noisy estimator has two implementations of the same fits: NumPy (``compiled=False``, the
+reference) and a numba kernel (the default; :func:`local_curvature_of_midlines` runs a batch of
+midlines, e.g. every frame of a video, in one call: 0.4-0.8 ms a midline in NumPy, some 10 us
+compiled). They agree to float rounding (the kernel sums and solves its 3 x 3 systems in its own
+order; ``tests/v2sf_data/test_midline.py``).
+
 Signed curvature ``(x' y'' - y' x'') / |r'|^3`` does not depend on the parameter; it is
 multiplied by the body length. Positive = counter-clockwise (the tank frame is
 right-handed, seen from above).
@@ -65,6 +71,7 @@ def curvature_at_stations(
     body_length: float | None = None,
     noise_bl: float = 0.0,
     stations: np.ndarray = STATIONS,
+    compiled: bool = True,
 ) -> np.ndarray:
     """Signed kappa*BL of an ordered head-to-tail midline at ``stations``.
 
@@ -81,6 +88,8 @@ def curvature_at_stations(
         body lengths; sets the width of the local fits. 0 interpolates.
     stations : (k,) float
         Fractions of the midline's arc length, 0 = snout.
+    compiled : bool
+        ``noise_bl > 0``: the numba kernel (default) or the NumPy reference (False).
 
     Returns
     -------
@@ -104,6 +113,8 @@ def curvature_at_stations(
     normalised = points / scale
     if noise_bl == 0:
         return _interpolated(normalised, np.asarray(stations, dtype=float))
+    if compiled:
+        return local_curvature_of_midlines(points[None], scale, noise_bl, stations)[0]
     return _local_quadratic(normalised, np.asarray(stations, dtype=float), local_window_bl(noise_bl))
 
 
@@ -203,6 +214,117 @@ def _local_quadratic(points: np.ndarray, stations: np.ndarray, window: float) ->
     coefficients = np.linalg.solve(normal, moments)                     # rows: value, slope, half the 2nd derivative
     (xu, yu), (xuu, yuu) = coefficients[:, 1].T, 2 * coefficients[:, 2].T
     return (xu * yuu - yu * xuu) / np.power(xu**2 + yu**2, 1.5)
+
+
+_KERNEL_ERRORS = {1: f"points needs at least {SPLINE_DEGREE + 1} distinct points", 2: "midline has zero length",
+                  3: "a local fit's normal equations are singular"}
+
+
+def local_curvature_of_midlines(points: np.ndarray, body_length: float, noise_bl: float,
+                                stations: np.ndarray = STATIONS) -> np.ndarray:
+    """kappa*BL at ``stations`` of a batch of noisy midlines ``points (B, n, 2)`` (snout first, m), all
+    normalised by one ``body_length`` (m): :func:`curvature_at_stations`'s ``noise_bl > 0`` estimator
+    for each midline, compiled (the same fits; equal to float rounding). Returns ``(B, k)``."""
+    points = np.ascontiguousarray(points, dtype=float)
+    if points.ndim != 3 or points.shape[2] != 2:
+        raise ValueError(f"points must be a (B, n, 2) batch of midlines, got shape {points.shape}")
+    if not np.isfinite(points).all():
+        raise ValueError("points contain NaN or infinite values")
+    scale = float(body_length)
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"body_length must be a finite number > 0, got {body_length!r}")
+    if not noise_bl > 0:
+        raise ValueError(f"noise_bl must be > 0 for the local fits, got {noise_bl}")
+    stations = np.ascontiguousarray(stations, dtype=float)
+    out = np.empty((points.shape[0], len(stations)))
+    status = _local_quadratic_kernel(points, scale, stations, local_window_bl(noise_bl), MIN_WINDOW_POINTS, out)
+    if status:
+        raise ValueError(_KERNEL_ERRORS[status])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _local_quadratic_kernel(points, scale, stations, window_bl, min_window_points, out):  # pragma: no cover - compiled
+    """:func:`_local_quadratic` of each midline of ``points (B, n, 2)`` (m, repeated points dropped, divided
+    by ``scale``) into ``out (B, k)``. Returns 0, or the :data:`_KERNEL_ERRORS` code of the first failure."""
+    batch, n = points.shape[0], points.shape[1]
+    kept, smoothed, along = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    system, rhs = np.empty((3, 3)), np.empty((3, 2))
+    for b in range(batch):
+        m = 0
+        for i in range(n):
+            dx = points[b, i, 0] - points[b, i - 1, 0] if i > 0 else 1.0
+            dy = points[b, i, 1] - points[b, i - 1, 1] if i > 0 else 1.0
+            if np.sqrt(dx * dx + dy * dy) > 0:
+                kept[m, 0], kept[m, 1] = points[b, i, 0] / scale, points[b, i, 1] / scale
+                m += 1
+        if m <= 5:
+            return 1
+        smoothed[0], smoothed[m - 1] = kept[0], kept[m - 1]
+        for i in range(1, m - 1):
+            for d in range(2):
+                smoothed[i, d] = (kept[i - 1, d] + kept[i, d] + kept[i + 1, d]) / 3
+        along[0] = 0.0
+        for i in range(1, m):
+            dx, dy = smoothed[i, 0] - smoothed[i - 1, 0], smoothed[i, 1] - smoothed[i - 1, 1]
+            along[i] = along[i - 1] + np.sqrt(dx * dx + dy * dy)
+        total = along[m - 1]
+        if total <= 0:
+            return 2
+        window = max(window_bl, min_window_points * (total / (m - 1)))
+        for k in range(stations.shape[0]):
+            centre = stations[k] * total
+            s0 = s1 = s2 = s3 = s4 = 0.0
+            x0 = x1 = x2 = y0 = y1 = y2 = 0.0
+            for i in range(m):
+                offset = along[i] - centre
+                reach = abs(offset / window)
+                if reach >= 1.0:
+                    continue
+                weight = (1.0 - reach**3.0) ** 3.0
+                square = offset * offset
+                s0 += weight
+                s1 += weight * offset
+                s2 += weight * square
+                s3 += weight * offset * square
+                s4 += weight * square * square
+                x0 += weight * kept[i, 0]
+                y0 += weight * kept[i, 1]
+                x1 += weight * offset * kept[i, 0]
+                y1 += weight * offset * kept[i, 1]
+                x2 += weight * square * kept[i, 0]
+                y2 += weight * square * kept[i, 1]
+            system[0, 0], system[0, 1], system[0, 2] = s0, s1, s2
+            system[1, 0], system[1, 1], system[1, 2] = s1, s2, s3
+            system[2, 0], system[2, 1], system[2, 2] = s2, s3, s4
+            rhs[0, 0], rhs[0, 1], rhs[1, 0], rhs[1, 1], rhs[2, 0], rhs[2, 1] = x0, y0, x1, y1, x2, y2
+            for column in range(3):  # Gaussian elimination with partial pivoting
+                pivot = column
+                for row in range(column + 1, 3):
+                    if abs(system[row, column]) > abs(system[pivot, column]):
+                        pivot = row
+                if system[pivot, column] == 0.0:
+                    return 3
+                if pivot != column:
+                    for j in range(3):
+                        system[column, j], system[pivot, j] = system[pivot, j], system[column, j]
+                    for j in range(2):
+                        rhs[column, j], rhs[pivot, j] = rhs[pivot, j], rhs[column, j]
+                for row in range(column + 1, 3):
+                    factor = system[row, column] / system[column, column]
+                    for j in range(column, 3):
+                        system[row, j] -= factor * system[column, j]
+                    for j in range(2):
+                        rhs[row, j] -= factor * rhs[column, j]
+            for row in range(2, -1, -1):
+                for j in range(2):
+                    value = rhs[row, j]
+                    for col in range(row + 1, 3):
+                        value -= system[row, col] * rhs[col, j]
+                    rhs[row, j] = value / system[row, row]
+            xu, yu, xuu, yuu = rhs[1, 0], rhs[1, 1], 2 * rhs[2, 0], 2 * rhs[2, 1]
+            out[b, k] = (xu * yuu - yu * xuu) / (xu * xu + yu * yu) ** 1.5
+    return 0
 
 
 def midline_heading(midlines: np.ndarray) -> np.ndarray:

@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from v2sf_data.contracts import SPECIES, STATIONS
-from v2sf_data.midline import curvature_at_stations
+from v2sf_data.midline import (MIN_WINDOW_POINTS, _local_quadratic_kernel, curvature_at_stations, local_curvature_of_midlines,
+                               local_window_bl)
 from v2sf_data.synth import BODY_PLANS, kinematics
 from v2sf_data.synth.kinematics import Individual, Swim
 
@@ -106,3 +107,52 @@ def test_straight_line_and_circle():
 def test_bad_input(points, kwargs, message):
     with pytest.raises(ValueError, match=message):
         curvature_at_stations(points, **kwargs)
+
+
+CURVATURE_TOLERANCE = 1e-9
+"""kappa*BL: the compiled local fits sum and solve in another order than NumPy's einsum and LAPACK;
+they agree to about 1e-10 on these midlines."""
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(fish_shapes, st.integers(0, 10_000), st.sampled_from([0.0005, 0.0016, 0.008]))
+def test_the_compiled_local_fits_are_the_numpy_ones(shape, seed, noise_bl):
+    midline, _ = exact_fish(*shape)
+    rng = np.random.default_rng(seed)
+    noisy = midline + rng.normal(0, noise_bl * shape[1], midline.shape)
+    noisy[7] = noisy[6]  # a repeated point is dropped by both
+    body_length = shape[1] * rng.uniform(0.9, 1.1)
+    reference = curvature_at_stations(noisy, body_length, noise_bl, compiled=False)
+    np.testing.assert_allclose(curvature_at_stations(noisy, body_length, noise_bl), reference,
+                               rtol=0, atol=CURVATURE_TOLERANCE)
+    batch = local_curvature_of_midlines(np.stack([noisy, noisy[::-1], noisy]), body_length, noise_bl)
+    np.testing.assert_array_equal(batch[0], batch[2])  # each midline on its own, whatever the batch
+    np.testing.assert_allclose(batch[0], reference, rtol=0, atol=CURVATURE_TOLERANCE)
+    np.testing.assert_allclose(batch[1], curvature_at_stations(noisy[::-1], body_length, noise_bl, compiled=False),
+                               rtol=0, atol=CURVATURE_TOLERANCE)
+
+
+def test_the_local_fit_kernel_run_as_python_gives_the_compiled_result():
+    midline, _ = exact_fish("bluegill", 0.1, 1.0, 1.5, 0.2, 0.3)
+    noisy = np.stack([midline + np.random.default_rng(seed).normal(0, 1e-4, midline.shape) for seed in range(3)])
+    outputs = []
+    for kernel in (_local_quadratic_kernel, _local_quadratic_kernel.py_func):
+        out = np.empty((3, len(STATIONS)))
+        assert kernel(noisy, 0.1, STATIONS, local_window_bl(0.001), MIN_WINDOW_POINTS, out) == 0
+        outputs.append(out)
+    np.testing.assert_array_equal(*outputs)
+
+
+@pytest.mark.parametrize(
+    ("points", "args", "message"),
+    [
+        (np.zeros((2, 10, 3)), (1.0, 0.001), r"\(B, n, 2\) batch"),
+        (np.zeros((2, 10, 2)), (1.0, 0.001), "at least 6 distinct points"),
+        (np.full((1, 10, 2), np.nan), (1.0, 0.001), "NaN"),
+        (np.random.default_rng(0).normal(size=(1, 10, 2)), (0.0, 0.001), "body_length must be"),
+        (np.random.default_rng(0).normal(size=(1, 10, 2)), (1.0, 0.0), "noise_bl must be > 0"),
+    ],
+)
+def test_bad_batches(points, args, message):
+    with pytest.raises(ValueError, match=message):
+        local_curvature_of_midlines(points, *args)

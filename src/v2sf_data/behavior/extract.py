@@ -34,7 +34,7 @@ from v2sf_data.contracts import CONTROL_DT_S, CONTROL_RATE_HZ, N_STATIONS, SPECI
 from v2sf_data.executors import Executor
 from v2sf_data.executors.local import LocalExecutor
 from v2sf_data.locomotion import dominant_frequency, swim_speed, tail_beat_frequency
-from v2sf_data.midline import curvature_at_stations, midline_heading
+from v2sf_data.midline import curvature_at_stations, local_curvature_of_midlines, midline_heading
 from v2sf_data.planar import unwrap_finite
 from v2sf_data.recording import FRONT_VIDEO, PAPER_TANK, TOP_ROTATION, TOP_VIDEO, Camera, RecordingInfo, Tank
 from v2sf_data.synth.species import species_median_body_length
@@ -175,8 +175,11 @@ def _extract(top: ViewTrack, camera: Camera, species: str, fish_id: str, preset:
     scale_m = top_length or float(np.nanmedian(length_m))
     noise_bl = preset.midline_noise_px / camera.px_per_m / scale_m
     kappa_per_m = np.full((len(top.t_s), N_STATIONS), np.nan)
-    for index in np.flatnonzero(top.measured):
-        kappa_per_m[index] = curvature_at_stations(midline_m[index], body_length=scale_m, noise_bl=noise_bl) / scale_m
+    if noise_bl > 0:  # every frame's local fits in one compiled call
+        kappa_per_m[top.measured] = local_curvature_of_midlines(midline_m[top.measured], scale_m, noise_bl) / scale_m
+    else:
+        for index in np.flatnonzero(top.measured):
+            kappa_per_m[index] = curvature_at_stations(midline_m[index], body_length=scale_m) / scale_m
     front_length = None
     if front is not None:
         front_track, front_camera, offset = front

@@ -9,7 +9,7 @@ third resolution to a 31 cm catfish at full resolution. Frames are grey levels
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -75,6 +75,18 @@ class Background:
     """(H, W) bool, pixels that look into the water."""
     threshold: float
     """Grey levels a pixel must be darker than the background by to be a candidate."""
+    _grids: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
+    """``image[row::step, column::step]`` by ``(step, row, column)``: the candidate search's strided reads,
+    copied once per background instead of once per frame."""
+
+    def strided(self, v0: int, v1: int, u0: int, u1: int, step: int) -> np.ndarray:
+        """``image[v0:v1:step, u0:u1:step]`` (rows contiguous), cut from a grid kept for the next frames."""
+        key = (step, v0 % step, u0 % step)
+        grid = self._grids.get(key)
+        if grid is None:
+            grid = self._grids[key] = np.ascontiguousarray(self.image[key[1] :: step, key[2] :: step])
+        rows, columns = (max(0, -(-(end - begin) // step)) for begin, end in ((v0, v1), (u0, u1)))
+        return grid[v0 // step : v0 // step + rows, u0 // step : u0 // step + columns]
 
     @classmethod
     def from_frames(cls, frames: list[np.ndarray], mask: np.ndarray,
@@ -188,19 +200,22 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     one's box at full resolution (relative body threshold, largest part, outline)."""
     u0, v0, u1, v1 = window
     step = _coarse_step(body_length_px, frame.shape, preset)
-    coarse = cv2.subtract(np.ascontiguousarray(background.image[v0:v1:step, u0:u1:step]),
-                          np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
+    coarse = cv2.subtract(background.strided(v0, v1, u0, u1, step), np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
     candidates = _above(coarse, background.threshold)
-    _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
-    labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * step**2 >= preset.min_area_px) + 1
-    if not labels_big.size:
+    # 16-bit labels where they cannot overflow (8-connected regions: at most one per 2 x 2 block): 2.5x faster
+    label_type = cv2.CV_16U if -(-coarse.shape[0] // 2) * -(-coarse.shape[1] // 2) < 2**16 else cv2.CV_32S
+    _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8, ltype=label_type)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    big = area * step**2 >= preset.min_area_px
+    if not big.any():
         return None
-    order = labels_big[np.argsort(-stats[labels_big, cv2.CC_STAT_AREA], kind="stable")]
-    chosen = order[0]
+    # the largest region (the lowest label among equals), or the largest one near the previous centroid
+    chosen = int(np.argmax(np.where(big, area, -1))) + 1
     if previous is not None and body_length_px:
-        distance = np.linalg.norm(centroids[order] * step + (u0, v0) - previous, axis=1)
-        near = order[distance <= preset.gate_bl * body_length_px]
-        chosen = near[0] if near.size else chosen
+        distance = np.linalg.norm(centroids[1:] * step + (u0, v0) - previous, axis=1)
+        near = big & (distance <= preset.gate_bl * body_length_px)
+        if near.any():
+            chosen = int(np.argmax(np.where(near, area, -1))) + 1
     x, y, w, h = (int(stats[chosen, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     pad = step + 2
     height, width = frame.shape

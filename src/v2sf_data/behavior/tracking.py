@@ -10,6 +10,7 @@ side silhouette's length for the body length).
 from __future__ import annotations
 
 import os
+import statistics
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -123,7 +124,7 @@ def track_fish(path: str | os.PathLike, camera: Camera, tank: Tank, *,
             line = orient(line, previous_head if since_seen <= HEAD_MEMORY_FRAMES else None)
             previous_centroid, previous_head, since_seen = blob.centroid, line.points[0], 0
             recent_lengths = (recent_lengths + [line.length])[-LENGTH_MEMORY_FRAMES:]
-            length_px = float(np.median(recent_lengths))
+            length_px = float(statistics.median(recent_lengths))  # np.median's value, without its 0.1 ms a call
         else:
             since_seen += 1
         decoded = in_flight.popleft() if on_measured is not None else None  # frames come out in decoding order
