@@ -97,7 +97,7 @@ class Background:
         if any(frame.shape != mask.shape for frame in frames):
             raise ValueError(f"frames of {frames[0].shape} do not match the view's {mask.shape} pixels; "
                              "is the calibration in recording.json for this video?")
-        median = _median(frames)
+        median = _median(frames, mask.any(axis=1))  # rows without water stay 0, as the mask leaves them
         grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2  # every k-th row and column sets the noise
         inside = mask[grid]
         residual = np.stack([frame[grid][inside] for frame in frames]).astype(np.int16) - median[grid][inside]
@@ -126,11 +126,15 @@ def _median_network(n: int) -> tuple[tuple[int, int, bool, bool], ...]:
     return tuple(reversed(kept))
 
 
-def _median(frames: list[np.ndarray]) -> np.ndarray:
+def _median(frames: list[np.ndarray], rows: np.ndarray | None = None) -> np.ndarray:
     """Per-pixel (upper) median of uint8 frames by a sorting network of element-wise min/max (a few
-    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`)."""
+    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`);
+    with ``rows (H,) bool``, bands holding none of those rows are left 0 (not computed)."""
     median, network = np.empty_like(frames[0]), _median_network(len(frames))
     for start in range(0, median.shape[0], MEDIAN_BAND_ROWS):
+        if rows is not None and not rows[start : start + MEDIAN_BAND_ROWS].any():
+            median[start : start + MEDIAN_BAND_ROWS] = 0
+            continue
         band = [frame[start : start + MEDIAN_BAND_ROWS] for frame in frames]
         for i, j, keep_min, keep_max in network:
             low = cv2.min(band[i], band[j]) if keep_min else band[i]

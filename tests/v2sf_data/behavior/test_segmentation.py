@@ -27,3 +27,13 @@ def test_the_one_pass_threshold_is_the_comparison(image, threshold):
     from v2sf_data.behavior.segmentation import _above
 
     np.testing.assert_array_equal(_above(image, threshold), (image > threshold).astype(np.uint8))
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.uint8, st.tuples(st.integers(1, 60), st.integers(1, 60))),
+       st.lists(st.tuples(st.integers(0, 70), st.integers(0, 70), st.integers(0, 70), st.integers(0, 70),
+                          st.integers(1, 9)), min_size=1, max_size=6))
+def test_the_kept_strided_grids_are_the_strided_slices(image, windows):
+    background = Background(image, np.ones(image.shape, bool), 3.0)
+    for v0, v1, u0, u1, step in windows:  # windows may repeat a grid, run past the image or be empty
+        np.testing.assert_array_equal(background.strided(v0, v1, u0, u1, step), image[v0:v1:step, u0:u1:step])
