@@ -24,7 +24,7 @@ from huggingface_hub.errors import (CacheNotFound, HFValidationError, LocalEntry
                                     RevisionNotFoundError)
 
 from v2sf_data.contracts import SPECIES, parse_fish_id
-from v2sf_data.release import RAW_VIDEO_DIR, RELEASE_REPO_ID, SIZES_FILE, VIEWS, release_video_name
+from v2sf_data.release import RAW_VIDEO_DIR, RELEASE_CACHE_DIR, RELEASE_REPO_ID, SIZES_FILE, VIEWS, release_video_name
 from v2sf_data.schema import CARD_FILE, DATA_DIR, VIDEO_DIR
 
 DEFAULT_REPO_ID = RELEASE_REPO_ID
@@ -96,7 +96,7 @@ def pull(repo_id: str = DEFAULT_REPO_ID, revision: str | None = None, videos: bo
     return folder
 
 
-RELEASE_HOME = "release"
+RELEASE_HOME = RELEASE_CACHE_DIR
 """``$V2SF_HOME/release/<repo>/<commit>/<selection>/dataset``: datasets built from the release."""
 
 

@@ -274,7 +274,8 @@ def _cache(args: argparse.Namespace) -> int:
 
 def _add_cache_command(commands: argparse._SubParsersAction) -> None:
     cache = add_command(commands, "cache", _cache,
-                        "Show the cached data under $V2SF_HOME (embedded sets: size, current or stale) and clear it.")
+                        "Show the cached data under $V2SF_HOME (embedded sets and release builds: size, current or "
+                        "stale) and clear it.")
     cache.add_argument("--clear", choices=("stale", "all"), default=None,
                        help="remove the stale sets (made by other code) or all of them; results are never removed")
 # -- end of v2sf-data cache -------------------------------------------------------------

@@ -32,6 +32,9 @@ from v2sf_data.video import VideoError, probe_decodable, video_info
 
 RELEASE_REPO_ID = "video2swimfish/video2swimfish-dataset"
 """The public release of the 120 real fish on the Hugging Face hub (a dataset repo)."""
+RELEASE_CACHE_DIR = "release"
+"""Under ``V2SF_HOME``: ``<repo>/<commit>/<selection>/dataset``, the datasets built from the release
+(:func:`loaders.hub.pull_release`; listed and cleared by ``v2sf-data cache``)."""
 RAW_VIDEO_DIR = "data/raw_videos"
 """The raw videos of the release, one folder per species."""
 USD_ASSET_DIR = "data/usd_assets"

@@ -142,6 +142,12 @@ def test_the_release_is_pulled_built_once_and_served_offline(tiny_release, tmp_p
             assert late.shape == first.shape and video.seeks <= 2
         built = (root / "data" / "fish.parquet").stat().st_mtime_ns
         assert loaders.dataset_root("hub") == root and (root / "data" / "fish.parquet").stat().st_mtime_ns == built
+        from v2sf_data.cache import cached_sets, clear
+
+        (entry,) = cached_sets()  # `v2sf-data cache` lists the release build, and clears it with its empty parents
+        assert entry.root == root.parent and entry.current and entry.name == root.parent.relative_to(tmp_path / "home").as_posix()
+        assert entry.describe().startswith(f"release/{DEFAULT_REPO_ID.replace('/', '--')}/{snapshot.name}/all: ")
+        assert clear([entry]) == ([entry], []) and not any((tmp_path / "home" / "release").iterdir())
     finally:
         shutil.rmtree(snapshot.parent.parent)
 
