@@ -142,9 +142,13 @@ def test_a_killed_build_resumes_without_half_written_files(tiny_recordings, tmp_
     script = ("import sys; from v2sf_data.build import build_dataset; "
               f"build_dataset({[str(r) for r in tiny_recordings]!r}, {str(out)!r}, workers=1, progress=False)")
     process = subprocess.Popen([sys.executable, "-c", script], start_new_session=True)
-    deadline = time.monotonic() + 120
-    while not list((out / BUILD_DIR).glob("*/summary.json")) and time.monotonic() < deadline:
+    # killed as soon as its first fish is written, however long that takes on a loaded machine (no
+    # fixed wait to run out); the bound only keeps a hung build from hanging the suite
+    deadline = time.monotonic() + 1800
+    while not list((out / BUILD_DIR).glob("*/summary.json")) and process.poll() is None:
+        assert time.monotonic() < deadline, "the build wrote no fish in 30 minutes"
         time.sleep(0.05)
+    assert process.poll() is None, f"the build ended (exit status {process.returncode}) before its first fish was seen"
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     finished = len(list((out / BUILD_DIR).glob("*/summary.json")))

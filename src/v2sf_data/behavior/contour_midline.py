@@ -15,6 +15,7 @@ order where NumPy hands a product to BLAS.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numba
@@ -60,8 +61,12 @@ def midline_from_contour(contour: np.ndarray, centroid: np.ndarray, n_points: in
     """Midline of a closed silhouette contour ``(k, 2)`` (pixels), head first. ``compiled=False``:
     the NumPy reference implementation of the same steps (equal to float rounding)."""
     contour = np.asarray(contour, dtype=float)
+    if contour.ndim != 2 or contour.shape[1] != 2:
+        raise ValueError(f"contour must be (k, 2) points, got shape {contour.shape}")
     if len(contour) < 8:
         raise ValueError(f"contour has {len(contour)} points; a fish outline needs at least 8")
+    if not np.isfinite(contour).all():
+        raise ValueError("contour contains NaN or infinite values")
     if n_points < 2 * TIP_ANCHOR + 2:
         raise ValueError(f"a midline needs at least {2 * TIP_ANCHOR + 2} points, got {n_points}")
     sigma = max(1.0, CONTOUR_SMOOTHING * len(contour))
@@ -142,13 +147,16 @@ def _place_tip(centre: np.ndarray, outline: np.ndarray, length: float) -> np.nda
     return placed
 
 
+@functools.lru_cache(maxsize=4096)
 def _gaussian_weights(sigma: float) -> np.ndarray:
     """The taps ``(2 r + 1,)`` of :func:`scipy.ndimage.gaussian_filter1d` at ``sigma`` (its default
     truncation at 4 sigma), which the kernel applies as that filter does."""
     radius = int(4.0 * sigma + 0.5)
     x = np.arange(-radius, radius + 1)
     weights = np.exp(-0.5 / (sigma * sigma) * x**2)
-    return weights / weights.sum()
+    weights /= weights.sum()
+    weights.setflags(write=False)  # shared by every call at this sigma
+    return weights
 
 
 @numba.njit(cache=True, nogil=True)
@@ -237,16 +245,19 @@ def _midline_kernel(contour, weights, cx, cy, max_outline, anchor_index, tip_fac
     for c in range(2):  # scipy.ndimage's correlate1d of a symmetric kernel, periodic ends, in its order of sums
         for i in range(k + 2 * radius):
             line[i] = contour[(i - radius) % k, c]
+        centre, middle = line[radius:], weights[radius]
         for i in range(k):
-            total[i] = line[i + radius] * weights[radius]
-        for j in range(-radius, 0):  # term by term over the whole line: the inner loop vectorises
-            w = weights[radius + j]
-            for i in range(k):
-                total[i] += (line[i + radius + j] + line[i + radius - j]) * w
+            total[i] = centre[i] * middle
+        for j in range(radius, 0, -1):  # term by term over the whole line (the outermost first, as scipy)
+            before, after, w = line[radius - j :], line[radius + j :], weights[radius - j]
+            for i in range(k):  # on views indexed from 0: no negative-index check, so it vectorises
+                total[i] += (before[i] + after[i]) * w
         smooth[:, c] = total
-    perimeter = 0.0
+    moves = False  # the perimeter is > 0: some point differs from the next
     for i in range(k):
-        perimeter += np.hypot(contour[(i + 1) % k, 0] - contour[i, 0], contour[(i + 1) % k, 1] - contour[i, 1])
+        if contour[(i + 1) % k, 0] != contour[i, 0] or contour[(i + 1) % k, 1] != contour[i, 1]:
+            moves = True
+            break
     first, best = 0, -1.0
     for i in range(k):
         d = np.hypot(smooth[i, 0] - cx, smooth[i, 1] - cy)
@@ -263,12 +274,12 @@ def _midline_kernel(contour, weights, cx, cy, max_outline, anchor_index, tip_fac
     for i in range(side_b.shape[0]):  # smooth[end:], then smooth[:start + 1], reversed
         source = end + i
         side_b[side_b.shape[0] - 1 - i] = smooth[source if source < k else source - k]
-    if side_a.shape[0] < 3 or side_b.shape[0] < 3 or not perimeter > 0:
+    if side_a.shape[0] < 3 or side_b.shape[0] < 3 or not moves:
         return False
     a, b = np.empty((n, 2)), np.empty((n, 2))
     _resample_into(side_a, n, a)
     _resample_into(side_b, n, b)
-    outline = smooth[:: max(1, k // max_outline)]
+    outline = np.ascontiguousarray(smooth[:: max(1, k // max_outline)])
     m = outline.shape[0]
     centre = (a + b) / 2
     tangent, steps = np.empty((n, 2)), np.empty(n - 1)

@@ -9,6 +9,7 @@ third resolution to a 31 cm catfish at full resolution. Frames are grey levels
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -198,6 +199,45 @@ def _coarse_step(body_length_px: float | None, shape: tuple[int, int], preset: S
     return max(1, min(shape) // (4 * preset.coarse_px_per_bl))
 
 
+CHOICE_IN_PYTHON = 64
+"""Up to this many regions the choice among them is a loop over Python numbers (a tenth of the time of
+the array calls for the few regions of a frame); more go through NumPy."""
+
+
+def _choose(stats: np.ndarray, centroids: np.ndarray, step: int, origin: tuple[int, int], previous: np.ndarray | None,
+            gate_px: float, min_area_px: int) -> int | None:
+    """The label of the largest region (the lowest label among equals) whose area (in full-resolution
+    pixels) is at least ``min_area_px`` or, with a ``previous`` centroid, the largest one of those within
+    ``gate_px`` of it when there is one; None if no region is large enough. ``stats``, ``centroids``:
+    OpenCV's connected components on the grid of every ``step``-th pixel from ``origin`` (u, v)."""
+    area = stats[1:, cv2.CC_STAT_AREA]
+    if len(area) <= CHOICE_IN_PYTHON:
+        best = near = -1
+        best_area = near_area = -1
+        u0, v0 = origin
+        pu, pv = (float(previous[0]), float(previous[1])) if previous is not None else (0.0, 0.0)
+        for label, (size, (cu, cv)) in enumerate(zip(area.tolist(), centroids[1:].tolist())):
+            if size * step * step < min_area_px:
+                continue
+            if size > best_area:
+                best, best_area = label, size
+            if previous is not None and size > near_area:
+                du, dv = cu * step + u0 - pu, cv * step + v0 - pv
+                if math.sqrt(du * du + dv * dv) <= gate_px:
+                    near, near_area = label, size
+        return None if best < 0 else (near if near >= 0 else best) + 1
+    big = area * step**2 >= min_area_px
+    if not big.any():
+        return None
+    chosen = int(np.argmax(np.where(big, area, -1))) + 1
+    if previous is not None:
+        distance = np.linalg.norm(centroids[1:] * step + origin - previous, axis=1)
+        near = big & (distance <= gate_px)
+        if near.any():
+            chosen = int(np.argmax(np.where(near, area, -1))) + 1
+    return chosen
+
+
 def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, int, int], previous: np.ndarray | None,
              body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
     """Coarse to fine: candidate regions on every ``step``-th pixel of the window, then the chosen
@@ -209,17 +249,10 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     # 16-bit labels where they cannot overflow (8-connected regions: at most one per 2 x 2 block): 2.5x faster
     label_type = cv2.CV_16U if -(-coarse.shape[0] // 2) * -(-coarse.shape[1] // 2) < 2**16 else cv2.CV_32S
     _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8, ltype=label_type)
-    area = stats[1:, cv2.CC_STAT_AREA]
-    big = area * step**2 >= preset.min_area_px
-    if not big.any():
+    chosen = _choose(stats, centroids, step, (u0, v0), previous if body_length_px else None,
+                     preset.gate_bl * (body_length_px or 0.0), preset.min_area_px)
+    if chosen is None:
         return None
-    # the largest region (the lowest label among equals), or the largest one near the previous centroid
-    chosen = int(np.argmax(np.where(big, area, -1))) + 1
-    if previous is not None and body_length_px:
-        distance = np.linalg.norm(centroids[1:] * step + (u0, v0) - previous, axis=1)
-        near = big & (distance <= preset.gate_bl * body_length_px)
-        if near.any():
-            chosen = int(np.argmax(np.where(near, area, -1))) + 1
     x, y, w, h = (int(stats[chosen, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     pad = step + 2
     height, width = frame.shape

@@ -76,6 +76,10 @@ def test_the_kernel_smooths_as_scipy_does():
 def test_degenerate_contours_are_refused_by_both(compiled):
     with pytest.raises(ValueError, match="at least 8"):
         midline_from_contour(np.zeros((4, 2)), np.zeros(2), compiled=compiled)
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        midline_from_contour(np.full((10, 2), np.nan), np.zeros(2), compiled=compiled)
+    with pytest.raises(ValueError, match=r"\(k, 2\) points"):
+        midline_from_contour(np.zeros((10, 3)), np.zeros(2), compiled=compiled)
     line = np.column_stack([np.arange(10.0), np.zeros(10)])
     with pytest.raises(ValueError, match="degenerate contour"):
         midline_from_contour(np.vstack([line, line[::-1]]) * 0, np.zeros(2), compiled=compiled)

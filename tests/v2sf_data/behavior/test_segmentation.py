@@ -37,3 +37,24 @@ def test_the_kept_strided_grids_are_the_strided_slices(image, windows):
     background = Background(image, np.ones(image.shape, bool), 3.0)
     for v0, v1, u0, u1, step in windows:  # windows may repeat a grid, run past the image or be empty
         np.testing.assert_array_equal(background.strided(v0, v1, u0, u1, step), image[v0:v1:step, u0:u1:step])
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 40), st.floats(0, 200), st.floats(0, 200)), min_size=1, max_size=40),
+       st.integers(1, 9), st.booleans(), st.floats(0, 300))
+def test_the_region_choice_in_python_is_the_numpy_one(regions, step, tracked, gate_px):
+    import cv2
+
+    from v2sf_data.behavior import segmentation
+
+    stats = np.zeros((len(regions) + 1, 5), np.int32)
+    stats[1:, cv2.CC_STAT_AREA] = [area for area, _, _ in regions]
+    centroids = np.vstack([[0.0, 0.0], [(u, v) for _, u, v in regions]])
+    previous = np.array([700.25, 480.5]) if tracked else None
+    args = (stats, centroids, step, (613, 402), previous, gate_px, 12)
+    in_python = segmentation._choose(*args)
+    limit, segmentation.CHOICE_IN_PYTHON = segmentation.CHOICE_IN_PYTHON, -1
+    try:
+        assert segmentation._choose(*args) == in_python
+    finally:
+        segmentation.CHOICE_IN_PYTHON = limit
