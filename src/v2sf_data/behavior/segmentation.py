@@ -76,7 +76,8 @@ class Background:
     """(H, W) bool, pixels that look into the water."""
     threshold: float
     """Grey levels a pixel must be darker than the background by to be a candidate."""
-    _grids: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _grids: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict, init=False, repr=False,
+                                                           compare=False)
     """``image[row::step, column::step]`` by ``(step, row, column)``: the candidate search's strided reads,
     copied once per background instead of once per frame."""
 
