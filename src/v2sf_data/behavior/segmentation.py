@@ -9,7 +9,8 @@ third resolution to a 31 cm catfish at full resolution. Frames are grey levels
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -75,6 +76,19 @@ class Background:
     """(H, W) bool, pixels that look into the water."""
     threshold: float
     """Grey levels a pixel must be darker than the background by to be a candidate."""
+    _grids: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict, init=False, repr=False,
+                                                           compare=False)
+    """``image[row::step, column::step]`` by ``(step, row, column)``: the candidate search's strided reads,
+    copied once per background instead of once per frame."""
+
+    def strided(self, v0: int, v1: int, u0: int, u1: int, step: int) -> np.ndarray:
+        """``image[v0:v1:step, u0:u1:step]`` (rows contiguous), cut from a grid kept for the next frames."""
+        key = (step, v0 % step, u0 % step)
+        grid = self._grids.get(key)
+        if grid is None:
+            grid = self._grids[key] = np.ascontiguousarray(self.image[key[1] :: step, key[2] :: step])
+        rows, columns = (max(0, -(-(end - begin) // step)) for begin, end in ((v0, v1), (u0, u1)))
+        return grid[v0 // step : v0 // step + rows, u0 // step : u0 // step + columns]
 
     @classmethod
     def from_frames(cls, frames: list[np.ndarray], mask: np.ndarray,
@@ -85,7 +99,7 @@ class Background:
         if any(frame.shape != mask.shape for frame in frames):
             raise ValueError(f"frames of {frames[0].shape} do not match the view's {mask.shape} pixels; "
                              "is the calibration in recording.json for this video?")
-        median = _median(frames)
+        median = _median(frames, mask.any(axis=1))  # rows without water stay 0, as the mask leaves them
         grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2  # every k-th row and column sets the noise
         inside = mask[grid]
         residual = np.stack([frame[grid][inside] for frame in frames]).astype(np.int16) - median[grid][inside]
@@ -114,11 +128,15 @@ def _median_network(n: int) -> tuple[tuple[int, int, bool, bool], ...]:
     return tuple(reversed(kept))
 
 
-def _median(frames: list[np.ndarray]) -> np.ndarray:
+def _median(frames: list[np.ndarray], rows: np.ndarray | None = None) -> np.ndarray:
     """Per-pixel (upper) median of uint8 frames by a sorting network of element-wise min/max (a few
-    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`)."""
+    times faster than a partition along a stacked axis), band by band (:data:`MEDIAN_BAND_ROWS`);
+    with ``rows (H,) bool``, bands holding none of those rows are left 0 (not computed)."""
     median, network = np.empty_like(frames[0]), _median_network(len(frames))
     for start in range(0, median.shape[0], MEDIAN_BAND_ROWS):
+        if rows is not None and not rows[start : start + MEDIAN_BAND_ROWS].any():
+            median[start : start + MEDIAN_BAND_ROWS] = 0
+            continue
         band = [frame[start : start + MEDIAN_BAND_ROWS] for frame in frames]
         for i, j, keep_min, keep_max in network:
             low = cv2.min(band[i], band[j]) if keep_min else band[i]
@@ -182,25 +200,60 @@ def _coarse_step(body_length_px: float | None, shape: tuple[int, int], preset: S
     return max(1, min(shape) // (4 * preset.coarse_px_per_bl))
 
 
+CHOICE_IN_PYTHON = 64
+"""Up to this many regions the choice among them is a loop over Python numbers (a tenth of the time of
+the array calls for the few regions of a frame); more go through NumPy."""
+
+
+def _choose(stats: np.ndarray, centroids: np.ndarray, step: int, origin: tuple[int, int], previous: np.ndarray | None,
+            gate_px: float, min_area_px: int) -> int | None:
+    """The label of the largest region (the lowest label among equals) whose area (in full-resolution
+    pixels) is at least ``min_area_px`` or, with a ``previous`` centroid, the largest one of those within
+    ``gate_px`` of it when there is one; None if no region is large enough. ``stats``, ``centroids``:
+    OpenCV's connected components on the grid of every ``step``-th pixel from ``origin`` (u, v)."""
+    area = stats[1:, cv2.CC_STAT_AREA]
+    if len(area) <= CHOICE_IN_PYTHON:
+        best = near = -1
+        best_area = near_area = -1
+        u0, v0 = origin
+        pu, pv = (float(previous[0]), float(previous[1])) if previous is not None else (0.0, 0.0)
+        for label, (size, (cu, cv)) in enumerate(zip(area.tolist(), centroids[1:].tolist())):
+            if size * step * step < min_area_px:
+                continue
+            if size > best_area:
+                best, best_area = label, size
+            if previous is not None and size > near_area:
+                du, dv = cu * step + u0 - pu, cv * step + v0 - pv
+                if math.sqrt(du * du + dv * dv) <= gate_px:
+                    near, near_area = label, size
+        return None if best < 0 else (near if near >= 0 else best) + 1
+    big = area * step**2 >= min_area_px
+    if not big.any():
+        return None
+    chosen = int(np.argmax(np.where(big, area, -1))) + 1
+    if previous is not None:
+        distance = np.linalg.norm(centroids[1:] * step + origin - previous, axis=1)
+        near = big & (distance <= gate_px)
+        if near.any():
+            chosen = int(np.argmax(np.where(near, area, -1))) + 1
+    return chosen
+
+
 def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, int, int], previous: np.ndarray | None,
              body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
     """Coarse to fine: candidate regions on every ``step``-th pixel of the window, then the chosen
     one's box at full resolution (relative body threshold, largest part, outline)."""
     u0, v0, u1, v1 = window
     step = _coarse_step(body_length_px, frame.shape, preset)
-    coarse = cv2.subtract(np.ascontiguousarray(background.image[v0:v1:step, u0:u1:step]),
-                          np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
+    coarse = cv2.subtract(background.strided(v0, v1, u0, u1, step), np.ascontiguousarray(frame[v0:v1:step, u0:u1:step]))
     candidates = _above(coarse, background.threshold)
-    _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8)
-    labels_big = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] * step**2 >= preset.min_area_px) + 1
-    if not labels_big.size:
+    # 16-bit labels where they cannot overflow (8-connected regions: at most one per 2 x 2 block): 2.5x faster
+    label_type = cv2.CV_16U if -(-coarse.shape[0] // 2) * -(-coarse.shape[1] // 2) < 2**16 else cv2.CV_32S
+    _, labels, stats, centroids = cv2.connectedComponentsWithStats(candidates, connectivity=8, ltype=label_type)
+    chosen = _choose(stats, centroids, step, (u0, v0), previous if body_length_px else None,
+                     preset.gate_bl * (body_length_px or 0.0), preset.min_area_px)
+    if chosen is None:
         return None
-    order = labels_big[np.argsort(-stats[labels_big, cv2.CC_STAT_AREA], kind="stable")]
-    chosen = order[0]
-    if previous is not None and body_length_px:
-        distance = np.linalg.norm(centroids[order] * step + (u0, v0) - previous, axis=1)
-        near = order[distance <= preset.gate_bl * body_length_px]
-        chosen = near[0] if near.size else chosen
     x, y, w, h = (int(stats[chosen, k]) for k in (cv2.CC_STAT_LEFT, cv2.CC_STAT_TOP, cv2.CC_STAT_WIDTH, cv2.CC_STAT_HEIGHT))
     pad = step + 2
     height, width = frame.shape
