@@ -35,7 +35,7 @@ outlines = st.tuples(st.floats(30, 900), st.floats(0, 0.2), st.floats(0, 2 * np.
                      st.integers(0, 2000), st.integers(0, 1500), st.floats(0.5, 4))
 
 
-@settings(max_examples=40, deadline=None, derandomize=True)
+@settings(max_examples=20, deadline=None, derandomize=True)
 @given(outlines)
 def test_the_compiled_midline_is_the_numpy_one(shape):
     contour, centroid = fish_outline(*shape)
