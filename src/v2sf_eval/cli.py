@@ -251,12 +251,9 @@ def _train(args: argparse.Namespace) -> None:
     import os
 
     from loaders import list_fish
-    from v2sf_data.executors import executors, make_executor
     from v2sf_eval.training.fan_out import fish_policy, train_runs
     from v2sf_eval.training.methods import TrainingRequest, merge_policies
 
-    if args.address is not None and not executors()[args.executor].takes_address:
-        args.executor_parser.error(f"--address is for --executor ray, not --executor {args.executor}")
     fish = list(dict.fromkeys(args.fish))
     if fish == ["all"]:
         fish = [record.fish_id for record in list_fish(source=args.source, task=args.task)]
@@ -275,12 +272,12 @@ def _train(args: argparse.Namespace) -> None:
                                 hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
                                 threads=threads, progress=not args.quiet and in_process and not several)
                 for fish_id, out in outs.items()]
-    with make_executor(args.executor, args.workers, args.address) as executor:
+    with executor_from_arguments(args) as executor:
         runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
-    for run in runs:
-        print(f"{run.method} {run.fish_id}: {run.out}" + (f" ({run.wall_seconds:.0f} s)" if run.trained else
-                                                          " (there already)"))
-    path = merge_policies([run.out for run in runs], args.out, name=args.out.stem) if several else runs[0].out
+    for fish_run in runs:
+        print(f"{fish_run.method} {fish_run.fish_id}: {fish_run.out}"
+              + (f" ({fish_run.wall_seconds:.0f} s)" if fish_run.trained else " (there already)"))
+    path = merge_policies([fish_run.out for fish_run in runs], args.out, name=args.out.stem) if several else runs[0].out
     logs = ", ".join(str(log) for log in sorted(requests[0].run_dir.glob("*.csv")))
     print(f"wrote {path}" + (f" ({len(runs)} fish)" if several else f" (log: {logs})")
           + f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"

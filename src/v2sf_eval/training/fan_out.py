@@ -19,7 +19,6 @@ and a local pool worker does not. The weights are then the same on every executo
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -29,7 +28,7 @@ from threadpoolctl import threadpool_limits
 from tqdm.auto import tqdm
 
 from v2sf_data.executors import Executor
-from v2sf_eval.training.methods import RUN_FILE, TrainingRequest, check_request, train
+from v2sf_eval.training.methods import TrainingRequest, check_request, recorded_identity, train
 
 BLAS_THREADS = 1
 """Threads of the BLAS and OpenMP pools inside a training job (the simulator has its own, ``request.threads``)."""
@@ -57,9 +56,7 @@ class FishRun:
 def recorded_run(request: TrainingRequest) -> dict:
     """What the run folder's ``run.json`` says was asked ({} when there is none); raises when it was a run with
     another identity than ``request``'s (method, task, fish, source, physics, reward, seed)."""
-    recorded_file = request.run_dir / RUN_FILE
-    recorded = json.loads(recorded_file.read_text()) if recorded_file.is_file() else {}
-    differing = sorted(key for key, value in request.identity().items() if recorded.get(key) != value)
+    recorded, differing = recorded_identity(request)
     if differing:
         raise ValueError(f"{request.out} was trained with other {', '.join(differing)} "
                          f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); train with those, "

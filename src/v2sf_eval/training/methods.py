@@ -246,6 +246,14 @@ def check_request(request: TrainingRequest) -> Method:
     return chosen
 
 
+def recorded_identity(request: TrainingRequest) -> tuple[dict, list[str]]:
+    """What ``request``'s run folder's ``run.json`` recorded ({} when there is none) and the identity keys
+    (method, task, fish, source, physics, reward, seed) in which it differs from ``request``, sorted."""
+    recorded_file = request.run_dir / RUN_FILE
+    recorded = json.loads(recorded_file.read_text()) if recorded_file.is_file() else {}
+    return recorded, sorted(key for key, value in request.identity().items() if recorded.get(key) != value)
+
+
 def train(request: TrainingRequest, resume: bool = False) -> Path:
     """Run ``request`` and write its policy file; ``resume``: continue the run in its folder (else that folder
     must not exist). Returns the policy file's path."""
@@ -255,8 +263,7 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
         if not resume:
             raise ValueError(f"{run_dir} exists (an earlier run of {request.out.name}); pass --resume to continue it, "
                              f"or choose another --out")
-        recorded = json.loads((run_dir / RUN_FILE).read_text()) if (run_dir / RUN_FILE).is_file() else {}
-        differing = sorted(key for key, value in identity.items() if recorded.get(key) != value)
+        recorded, differing = recorded_identity(request)
         if differing:
             raise ValueError(f"{run_dir} was a run with other {', '.join(differing)} "
                              f"({', '.join(f'{key}={recorded.get(key)!r}' for key in differing)}); "
