@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import statistics
 from dataclasses import replace
 from pathlib import Path
@@ -102,7 +101,7 @@ def train_methods(methods: list[str], args: argparse.Namespace,
                                         hydrodynamics=args.hydrodynamics)
                         for fish_id in args.fish or [record.fish_id for record in list_fish(source=args.source, task=task)]]
     requests = [request for method_requests in plan.values() for request in method_requests]
-    in_process = isinstance(executor, LocalExecutor) and min(args.workers or os.cpu_count() or 1, len(requests)) == 1
+    in_process = isinstance(executor, LocalExecutor) and executor.processes(len(requests)) == 1
     requests = [replace(request, threads=None if in_process else 1, progress=not args.quiet and in_process)
                 for request in requests]  # spread runs: one simulator thread per job's CPU, no bars in the workers
     try:

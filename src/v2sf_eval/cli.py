@@ -248,9 +248,8 @@ def _format_number(value: float) -> str:
 
 
 def _train(args: argparse.Namespace) -> None:
-    import os
-
     from loaders import list_fish
+    from v2sf_data.executors.local import LocalExecutor
     from v2sf_eval.training.fan_out import fish_policy, train_runs
     from v2sf_eval.training.methods import TrainingRequest, merge_policies
 
@@ -266,13 +265,13 @@ def _train(args: argparse.Namespace) -> None:
         if earlier:
             raise ValueError(f"{outs[earlier[0]].parent} holds earlier runs ({', '.join(earlier)}); pass --resume "
                              "to continue them (finished fish are kept), or choose another --out")
-    in_process = args.executor == "local" and min(args.workers or os.cpu_count() or 1, len(fish)) == 1
-    threads = args.threads or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
-    requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
-                                hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps, seed=args.seed,
-                                threads=threads, progress=not args.quiet and in_process and not several)
-                for fish_id, out in outs.items()]
     with executor_from_arguments(args) as executor:
+        in_process = isinstance(executor, LocalExecutor) and executor.processes(len(fish)) == 1
+        threads = args.threads or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
+        requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
+                                    hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps,
+                                    seed=args.seed, threads=threads, progress=not args.quiet and in_process and not several)
+                    for fish_id, out in outs.items()]
         runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
     for fish_run in runs:
         print(f"{fish_run.method} {fish_run.fish_id}: {fish_run.out}"

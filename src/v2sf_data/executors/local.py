@@ -66,9 +66,13 @@ class LocalExecutor(Executor):
             raise ExecutorError(f"workers must be >= 1, got {workers}")
         self.workers = workers
 
+    def processes(self, n_jobs: int) -> int:
+        """Worker processes a :meth:`map` of ``n_jobs`` jobs uses (1: it runs them in the calling process)."""
+        return min(self.workers or os.cpu_count() or 1, max(n_jobs, 1))
+
     def map(self, job: Callable[..., T], arguments: Sequence[tuple], shared: Sequence[Path] = ()) -> Iterator[JobOutcome[T]]:
         arguments = list(arguments)
-        processes = min(self.workers or os.cpu_count() or 1, max(len(arguments), 1))
+        processes = self.processes(len(arguments))
         if processes == 1:
             yield from _in_process(job, arguments)
             return
