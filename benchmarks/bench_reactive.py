@@ -18,7 +18,7 @@ Per fish of the dataset, under each fluid model:
    bones, as a ratio to ``panel`` measured in the same run.
 
 ``--cpg-fit cruising 1`` plays the wave of that CPG fit (``v2sf_sim.controllers.CPG_PRESETS``) instead of the
-twin's own (``paper``: the build's); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
+twin's own (``paper``: the build's), in every table (``--sweep`` included); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
 blow-up count and ``--no-throughput`` the timing.
 """
 
@@ -187,14 +187,15 @@ SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
 """Multiples of the fish's own tail-beat frequency."""
 
 
-def sweep(fish_ids: list[str], source, seconds: float) -> None:
-    """Speed against frequency for each fish and model, and the straight line through it (real fish: roughly
-    linear, speed = stride x frequency)."""
+def sweep(fish_ids: list[str], source, seconds: float, models: tuple[str, ...] = MODELS,
+          preset: CPGPreset = PAPER_CPG) -> None:
+    """Speed against frequency for each fish and model, the wave fitted with ``preset``, and the straight line
+    through it (real fish: roughly linear, speed = stride x frequency)."""
     print("| fish | model | " + " | ".join(f"{k:.1f}x f" for k in SWEEP) + " | slope (BL/beat) | R^2 |")
     print("|---|---|" + "---|" * (len(SWEEP) + 2))
     for fish_id in fish_ids:
-        for model in ("reactive", "panel"):
-            runs = [open_loop(fish_id, source, model, seconds, k) for k in SWEEP]
+        for model in models:
+            runs = [open_loop(fish_id, source, model, seconds, k, preset) for k in SWEEP]
             frequencies, speeds = np.array([r[1] for r in runs]), np.array([r[0] for r in runs])
             slope, intercept = np.polyfit(frequencies, speeds, 1)
             fitted = slope * frequencies + intercept
@@ -251,7 +252,8 @@ def main() -> None:
         size_range(models, args.swim_seconds, preset)
         return
     if args.sweep is not None:
-        sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds)
+        sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds,
+              models, preset)
         return
 
     fish = list_fish(source=args.source)
