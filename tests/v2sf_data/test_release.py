@@ -5,8 +5,10 @@ import shutil
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from v2sf_data.behavior.segmentation import view_mask
+from v2sf_data.behavior.segmentation import Background, view_mask
 from v2sf_data.behavior.streaming import StreamingPreset, lagged_backgrounds
 from v2sf_data.build import BuildError, build_release
 from v2sf_data.cli import main
@@ -87,6 +89,49 @@ def test_streaming_background_holds_a_bounded_lag():
         out.append(t)
         assert background.image.shape == (48, 64)
     assert out == [t for t, _ in frames]
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(n_frames=st.integers(1, 90), lag_s=st.sampled_from([0.05, 0.2, 0.5, 1.0]),
+       interval_s=st.sampled_from([0.1, 0.3, 0.6, 1.0]), warmup_s=st.sampled_from([0.0, 0.5, 1.5]),
+       seed=st.integers(0, 2**16))
+def test_streaming_background_is_the_lagged_rule_and_hands_on_settled_frames_at_once(n_frames, lag_s, interval_s,
+                                                                                      warmup_s, seed):
+    """Each frame's background is the median of the samples up to ``lag`` frames after it (all of them near
+    the end), exactly as a strict lag gives; a frame with no sample in that stretch is handed on before the
+    next one is decoded (so it is tracked while in cache); the memory bound stays the lag."""
+    fps, shape = 20.0, (6, 8)
+    rng = np.random.default_rng(seed)
+    frames = [rng.integers(0, 256, shape, dtype=np.uint8) for _ in range(n_frames)]
+    initial = [rng.integers(0, 256, shape, dtype=np.uint8) for _ in range(3)]
+    mask = np.ones(shape, bool)
+    preset = StreamingPreset(warmup_s=warmup_s, lag_s=lag_s, sample_interval_s=interval_s)
+    lag, interval = max(1, round(lag_s * fps)), max(1, round(interval_s * fps))
+    sampled = [k for k in range(n_frames) if k > 0 and k % interval == 0 and k / fps > warmup_s]
+    decoded = []
+
+    def source():
+        for k, frame in enumerate(frames):
+            decoded.append(k)
+            yield k / fps, frame
+
+    out = list(enumerate(lagged_backgrounds(source(), mask, fps, initial, preset)))
+    assert [t for _, (t, _, _) in out] == [k / fps for k in range(n_frames)]
+    for i, (_, frame, background) in out:
+        assert frame is frames[i]
+        ring = [*initial, *(frames[k] for k in sampled if k <= min(i + lag, n_frames - 1))][-9:]
+        np.testing.assert_array_equal(background.image, Background.from_frames(ring, mask).image)
+    handed, decoded[:] = [], []  # when each frame is handed on: the count of frames decoded by then
+    for _ in lagged_backgrounds(source(), mask, fps, initial, preset):
+        handed.append(len(decoded))
+    expected = []
+    for i in range(n_frames):  # at once when no sample is due within the lag after it (the end is not known
+        # ahead), else the lag late; in order
+        ahead = any(k % interval == 0 and k / fps > warmup_s for k in range(i + 1, i + lag + 1))
+        due = min(i + lag + 1, n_frames) if ahead else i + 1
+        expected.append(max(due, expected[-1] if expected else 0))
+    assert handed == expected
+    assert max(h - i for i, h in enumerate(handed)) <= lag + 1
 
 
 def test_staging_names_unreadable_videos_and_keeps_the_hashes(tiny_release, tmp_path):

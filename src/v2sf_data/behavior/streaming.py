@@ -10,6 +10,13 @@ leaves), and hands each frame on, ``lag_s`` late, with the median of the ring at
 moment (frames from up to ``background_samples x sample_interval_s`` seconds before to
 ``lag_s`` after it). Memory: ``lag_s x fps + background_samples`` frames, whatever the
 video's length; decoding: ``1 + warmup_s / duration`` times the video.
+
+A frame is held only while a sample that its background will include is still to come (the
+``lag_s`` before each sample, and the frames queued behind those); every other frame is handed
+on as soon as it is decoded, with the same background the lag would have given it. Most frames
+are so tracked while they are still in the CPU cache, and the decoder writes the next one into a
+buffer just released instead of a cold one (a decoder holding 33 full-resolution frames costs
+about 0.8 ms more a frame; docs/extraction.md).
 """
 
 from __future__ import annotations
@@ -49,32 +56,48 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     """``(t_s, frame (H, W) uint8, background)`` for every ``(t_s, frame)`` of ``frames``, in order,
     each with the running median background of the samples around it (see the module), starting
     from the ``initial`` samples ``[(H, W) uint8, ...]`` (those of the first ``warmup_s``).
-    Frames are held, not copied: a decoded frame's buffer is reference-counted, so the decoder
-    never writes into one a frame still holds."""
+    Frame ``i``'s background is the median of the samples taken at frames ``<= i + lag`` (all of
+    them at the end of a shorter video); it is handed on as soon as no sample between ``i`` and
+    ``i + lag`` is still to come. Frames are held, not copied: a decoded frame's buffer is
+    reference-counted, so the decoder never writes into one a frame still holds."""
     lag = max(1, int(round(preset.lag_s * fps)))
     interval = max(1, int(round(preset.sample_interval_s * fps)))
     n_samples = max(MIN_SAMPLES, segmentation.background_samples)
-    pending: deque[tuple[float, np.ndarray]] = deque()
+
+    def sampled(index: int) -> bool:
+        return index > 0 and index % interval == 0 and index / fps > preset.warmup_s
+
+    first_sample = interval
+    while not sampled(first_sample):
+        first_sample += interval
+
+    def settled(index: int) -> bool:
+        """Frame ``index``'s background is known once it is decoded: no sample within ``lag`` after it."""
+        return max(first_sample, (index // interval + 1) * interval) > index + lag
+
+    pending: deque[tuple[int, float, np.ndarray]] = deque()
     samples: deque[np.ndarray] = deque(initial, maxlen=n_samples)
     background, stale = None, True
     for index, (t, frame) in enumerate(frames):
-        pending.append((t, frame))
-        if index > 0 and index % interval == 0 and index / fps > preset.warmup_s:
+        pending.append((index, t, frame))
+        if sampled(index):
             samples.append(frame)
             stale = True
-        if len(pending) > lag:
+        # early hand-on needs a background now; with fewer samples the end of the video supplies them
+        early = len(samples) >= MIN_SAMPLES
+        while pending and (index >= pending[0][0] + lag or (early and settled(pending[0][0]))):
             if stale or background is None:
                 background, stale = Background.from_frames(list(samples), mask, segmentation), False
-            t_out, out = pending.popleft()
+            _, t_out, out = pending.popleft()
             yield t_out, out, background
     if not pending:
         return
     if len(samples) < MIN_SAMPLES:  # a video shorter than the lag: sample what there is
         chosen = np.linspace(0, len(pending) - 1, min(n_samples, len(pending))).round().astype(int)
-        samples = deque((pending[i][1] for i in dict.fromkeys(chosen.tolist())), maxlen=n_samples)
+        samples = deque((pending[i][2] for i in dict.fromkeys(chosen.tolist())), maxlen=n_samples)
         stale = True
     if stale or background is None:
         background = Background.from_frames(list(samples), mask, segmentation)
     while pending:
-        t_out, out = pending.popleft()
+        _, t_out, out = pending.popleft()
         yield t_out, out, background
