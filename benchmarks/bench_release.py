@@ -93,12 +93,21 @@ def child(kind: str, recording: Path, out: Path) -> dict:
             "frames": frames, "peak_rss_mb": _peak_rss_mb()}
 
 
-def _run_child(kind: str, recording: Path, out: Path, source: Path | None = None) -> dict:
-    """One child measurement; ``source``: import the toolkit from ``source/src`` instead of this one."""
+def _run_child(kind: str, recording: Path, out: Path, source: Path | None = None, round_: str = "") -> dict:
+    """One child measurement; ``source``: import the toolkit from ``source/src`` instead of this one.
+    Prints a line of progress as it starts and one with its figures as it ends (to stderr, flushed:
+    a long pair's rounds take minutes, and the summary comes only after all of them)."""
     env = {**os.environ, "PYTHONPATH": str(source / "src")} if source else None
+    label = f"{kind}{f' ({source})' if source else ''}"
+    print(f"{round_}{label} on {recording} ...", file=sys.stderr, flush=True)
     result = subprocess.run([sys.executable, __file__, "--child", kind, str(recording), str(out)],
-                            capture_output=True, text=True, check=True, env=env)
-    return json.loads(result.stdout.strip().splitlines()[-1])
+                            capture_output=True, text=True, env=env)
+    if result.returncode != 0:
+        raise SystemExit(f"{label} on {recording} failed (exit {result.returncode}):\n{result.stderr.strip()}")
+    row = json.loads(result.stdout.strip().splitlines()[-1])
+    print(f"{round_}{label}: {row['seconds']:.1f} s, CPU {row['cpu_seconds']:.1f} s, {row['frames']} frames, "
+          f"peak RSS {row['peak_rss_mb']:.0f} MB", file=sys.stderr, flush=True)
+    return row
 
 
 def _stage(root: Path, fish_id: str, work: Path) -> Path:
@@ -204,9 +213,11 @@ def main(argv: list[str] | None = None) -> int:
         kinds = KINDS if label == "original" and not args.skip_copies else LONG_KINDS
         kinds = tuple(kind for kind in kinds if kind != "track" or not args.skip_tracking)
         compared = tuple(kind for kind in ("track", "extract") if kind in kinds) if args.compare_with else ()
-        rounds = [{**{kind: _run_child(kind, recording, out) for kind in kinds},
-                   **{f"{kind} (compared)": _run_child(kind, recording, out / "compared", args.compare_with)
-                      for kind in compared}} for _ in range(args.repeats)]
+        rounds = [{**{kind: _run_child(kind, recording, out, round_=f"[{label}, round {r + 1}/{args.repeats}] ")
+                      for kind in kinds},
+                   **{f"{kind} (compared)": _run_child(kind, recording, out / "compared", args.compare_with,
+                                                       f"[{label}, round {r + 1}/{args.repeats}] ")
+                      for kind in compared}} for r in range(args.repeats)]
         kinds = (*kinds, *(f"{kind} (compared)" for kind in compared))
         rows = {kind: min((r[kind] for r in rounds), key=lambda row: row["seconds"]) for kind in kinds}
         from v2sf_data.video import video_info

@@ -98,8 +98,8 @@ def test_streaming_background_holds_a_bounded_lag():
 def test_streaming_background_is_the_lagged_rule_and_hands_on_settled_frames_at_once(n_frames, lag_s, interval_s,
                                                                                       warmup_s, seed):
     """Each frame's background is the median of the samples up to ``lag`` frames after it (all of them near
-    the end), exactly as a strict lag gives; a frame with no sample in that stretch is handed on before the
-    next one is decoded (so it is tracked while in cache); the memory bound stays the lag."""
+    the end), exactly as a strict lag gives; a frame is handed on as soon as the last sample of that stretch
+    is decoded (at once where there is none: it is tracked while in cache); the memory bound stays the lag."""
     fps, shape = 20.0, (6, 8)
     rng = np.random.default_rng(seed)
     frames = [rng.integers(0, 256, shape, dtype=np.uint8) for _ in range(n_frames)]
@@ -125,11 +125,10 @@ def test_streaming_background_is_the_lagged_rule_and_hands_on_settled_frames_at_
     for _ in lagged_backgrounds(source(), mask, fps, initial, preset):
         handed.append(len(decoded))
     expected = []
-    for i in range(n_frames):  # at once when no sample is due within the lag after it (the end is not known
-        # ahead), else the lag late; in order
-        ahead = any(k % interval == 0 and k / fps > warmup_s for k in range(i + 1, i + lag + 1))
-        due = min(i + lag + 1, n_frames) if ahead else i + 1
-        expected.append(max(due, expected[-1] if expected else 0))
+    due = [k for k in range(1, n_frames + lag + 1) if k % interval == 0 and k / fps > warmup_s]  # the end is not
+    for i in range(n_frames):  # known ahead: once the last sample due up to i + lag is decoded (or the video ends)
+        last = max([i, *(k for k in due if k <= i + lag)])
+        expected.append(min(last + 1, n_frames))
     assert handed == expected
     assert max(h - i for i, h in enumerate(handed)) <= lag + 1
 

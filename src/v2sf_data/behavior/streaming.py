@@ -12,8 +12,8 @@ moment (frames from up to ``background_samples x sample_interval_s`` seconds bef
 video's length; decoding: ``1 + warmup_s / duration`` times the video.
 
 A frame is held only while a sample that its background will include is still to come (the
-``lag_s`` before each sample, and the frames queued behind those); every other frame is handed
-on as soon as it is decoded, with the same background the lag would have given it. Most frames
+``lag_s`` before each sample, until that sample is decoded); every other frame is handed on as
+soon as it is decoded, with the same background the lag would have given it. Most frames
 are so tracked while they are still in the CPU cache, and the decoder writes the next one into a
 buffer just released instead of a cold one (a decoder holding 33 full-resolution frames costs
 about 0.8 ms more a frame; docs/extraction.md).
@@ -57,9 +57,10 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     each with the running median background of the samples around it (see the module), starting
     from the ``initial`` samples ``[(H, W) uint8, ...]`` (those of the first ``warmup_s``).
     Frame ``i``'s background is the median of the samples taken at frames ``<= i + lag`` (all of
-    them at the end of a shorter video); it is handed on as soon as no sample between ``i`` and
-    ``i + lag`` is still to come. Frames are held, not copied: a decoded frame's buffer is
-    reference-counted, so the decoder never writes into one a frame still holds."""
+    them at the end of a shorter video); it is handed on as soon as no sample up to ``i + lag`` is
+    still to come (at once, or when the sample it waits for is decoded). Frames are held, not
+    copied: a decoded frame's buffer is reference-counted, so the decoder never writes into one a
+    frame still holds."""
     lag = max(1, int(round(preset.lag_s * fps)))
     interval = max(1, int(round(preset.sample_interval_s * fps)))
     n_samples = max(MIN_SAMPLES, segmentation.background_samples)
@@ -71,9 +72,9 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     while not sampled(first_sample):
         first_sample += interval
 
-    def settled(index: int) -> bool:
-        """Frame ``index``'s background is known once it is decoded: no sample within ``lag`` after it."""
-        return max(first_sample, (index // interval + 1) * interval) > index + lag
+    def next_sample(index: int) -> int:
+        """The first frame after frame ``index`` that will be sampled (if the video is that long)."""
+        return max(first_sample, (index // interval + 1) * interval)
 
     pending: deque[tuple[int, float, np.ndarray]] = deque()
     samples: deque[np.ndarray] = deque(initial, maxlen=n_samples)
@@ -83,9 +84,10 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
         if sampled(index):
             samples.append(frame)
             stale = True
-        # early hand-on needs a background now; with fewer samples the end of the video supplies them
-        early = len(samples) >= MIN_SAMPLES
-        while pending and (index >= pending[0][0] + lag or (early and settled(pending[0][0]))):
+        # frame i's background (the samples up to i + lag) is known once no sample up to i + lag is still
+        # to come; an early hand-on needs a background now (with fewer samples the video's end supplies them)
+        known_up_to = next_sample(index) - 1 if len(samples) >= MIN_SAMPLES else index
+        while pending and pending[0][0] + lag <= known_up_to:
             if stale or background is None:
                 background, stale = Background.from_frames(list(samples), mask, segmentation), False
             _, t_out, out = pending.popleft()
