@@ -27,6 +27,8 @@ rounds interleaved (frames/s: the fastest round; ratios: the median of each roun
   the build does per fish), scaled to 150 s, x 120, per core and on N cores (N fish at a time);
 - ``--compare-with SRC``: tracking and extraction also from another source tree (``SRC/src``, e.g.
   a checkout of the code before a change), in the same rounds: the speed-up of this code over it;
+- ``--lag-s S [S ...]``: the extraction also with these streaming lags (a change of the results), in
+  the same rounds, with its own ratio, memory and accuracy;
 - ``--skip-copies``: no extraction with copies (a long pair: x264 costs about 20 ms a full frame,
   linear in the length), so no random access on the copy and no projection.
 """
@@ -49,6 +51,8 @@ import numpy as np  # noqa: E402
 
 RELEASE_FISH = 120
 KINDS = ("decode", "track", "extract", "extract+copies")
+LAG_KIND = "extract lag="
+"""``extract lag=S``: the extraction with a streaming lag of ``S`` seconds instead of the default (``--lag-s``)."""
 LONG_KINDS = KINDS[:3]
 """On the looped (longer) pair: its speed and memory; the copies' cost is linear in the length."""
 
@@ -68,7 +72,7 @@ def child(kind: str, recording: Path, out: Path) -> dict:
     or ``extract+copies``."""
     import cv2
 
-    from v2sf_data.behavior.extract import extract_recording
+    from v2sf_data.behavior.extract import DEFAULT_EXTRACTION, extract_recording
     from v2sf_data.behavior.tracking import track_fish
     from v2sf_data.recording import FRONT_VIDEO, TOP_VIDEO, RecordingInfo
     from v2sf_data.video import FrameReader
@@ -83,14 +87,22 @@ def child(kind: str, recording: Path, out: Path) -> dict:
                      for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)))
     else:
         copies = {"top": out / "top.mp4", "front": out / "front.mp4"} if kind == "extract+copies" else None
-        extraction = extract_recording(recording, copies=copies)
+        preset = DEFAULT_EXTRACTION
+        if kind.startswith(LAG_KIND):  # "extract lag=S": another streaming lag (a change of the results)
+            preset = replace(preset, streaming=replace(preset.streaming, lag_s=float(kind[len(LAG_KIND):])))
+        extraction = extract_recording(recording, preset, copies=copies)
         frames = 2 * extraction.summary.video["frames_decoded"]
-        if kind == "extract":  # kept for the accuracy measures, which then need no extraction of their own
+        if kind == "extract" or kind.startswith(LAG_KIND):  # kept for the accuracy measures (no extraction of their own)
             from v2sf_data.behavior.extract import save_extraction
 
-            save_extraction(extraction, out / "extraction")
+            save_extraction(extraction, out / _extraction_folder(kind))
     return {"kind": kind, "seconds": time.perf_counter() - start, "cpu_seconds": _cpu_seconds() - cpu_start,
             "frames": frames, "peak_rss_mb": _peak_rss_mb()}
+
+
+def _extraction_folder(kind: str) -> str:
+    """Where the child of ``kind`` saves its extraction, inside its output folder."""
+    return "extraction" if kind == "extract" else f"extraction-{kind.replace(' ', '-')}"
 
 
 def _run_child(kind: str, recording: Path, out: Path, source: Path | None = None, round_: str = "") -> dict:
@@ -198,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-copies", action="store_true", help="no extraction with seekable copies (nor random "
                         "access on them, nor the projection)")
     parser.add_argument("--skip-tracking", action="store_true", help="no tracking-alone measurement")
+    parser.add_argument("--lag-s", type=float, nargs="+", default=[], metavar="S", help="also the extraction with these "
+                        "streaming lags (s; a change of the results: StreamingPreset.lag_s), in the same rounds")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
@@ -212,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         kinds = KINDS if label == "original" and not args.skip_copies else LONG_KINDS
         kinds = tuple(kind for kind in kinds if kind != "track" or not args.skip_tracking)
+        kinds += tuple(f"{LAG_KIND}{lag:g}" for lag in args.lag_s)
         compared = tuple(kind for kind in ("track", "extract") if kind in kinds) if args.compare_with else ()
         rounds = [{**{kind: _run_child(kind, recording, out, round_=f"[{label}, round {r + 1}/{args.repeats}] ")
                       for kind in kinds},
@@ -255,9 +270,12 @@ def main(argv: list[str] | None = None) -> int:
             from v2sf_data.synth.release import TRUTH_DIR
 
             species, _ = parse_fish_id(args.fish)
-            accuracy = _accuracy(_with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work), out / "extraction")
-            report["accuracy"] = accuracy
-            print("  accuracy: " + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
+            with_truth = _with_truth(recording, root / TRUTH_DIR / species / args.fish, args.work)
+            for kind in ("extract", *(kind for kind in kinds if kind.startswith(LAG_KIND))):
+                accuracy = _accuracy(with_truth, out / _extraction_folder(kind))
+                report["accuracy" if kind == "extract" else f"accuracy ({kind})"] = accuracy
+                print(f"  accuracy{'' if kind == 'extract' else f' ({kind})'}: "
+                      + json.dumps({k: v for k, v in accuracy.items() if not isinstance(v, dict)}))
     if args.only_looped or args.skip_copies:
         if args.json:
             args.json.write_text(json.dumps(report, indent=2))

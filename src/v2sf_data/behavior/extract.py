@@ -27,6 +27,7 @@ from v2sf_data.behavior.frame_scorers import FrameScorer
 from v2sf_data.behavior.profiles import PROFILES_FILE, BodyProfiles, ProfilePreset, measure_profiles
 from v2sf_data.behavior.quality import DEFAULT_QUALITY, Quality, QualityPreset, classify
 from v2sf_data.behavior.segmentation import DEFAULT_SEGMENTATION, SegmentationPreset
+from v2sf_data.behavior.streaming import DEFAULT_STREAMING, StreamingPreset
 from v2sf_data.behavior.table import BEHAVIOR_FILE, SUMMARY_FILE, Behavior, Summary, quality_counts
 from v2sf_data.behavior.tracking import ViewTrack, track_fish
 from v2sf_data.blm import BLM_FILE, BLM_SUMMARY_FILE
@@ -65,6 +66,8 @@ class BodyLengthPreset:
 @dataclass(frozen=True)
 class ExtractionPreset:
     segmentation: SegmentationPreset = DEFAULT_SEGMENTATION
+    streaming: StreamingPreset = DEFAULT_STREAMING
+    """The running background of videos without keyframes (:mod:`~v2sf_data.behavior.streaming`)."""
     quality: QualityPreset = DEFAULT_QUALITY
     body_length: BodyLengthPreset = field(default_factory=BodyLengthPreset)
     profiles: ProfilePreset = field(default_factory=ProfilePreset)
@@ -119,10 +122,12 @@ def extract_recording(directory: str | os.PathLike, preset: ExtractionPreset = D
         writers = {view: stack.enter_context(seekable_writer(directory / name, copies[view], copy_scale))
                    for view, name in (("top", TOP_VIDEO), ("front", FRONT_VIDEO)) if view in copies}
         top = track_fish(directory / TOP_VIDEO, info.cameras["top"], info.tank, preset=preset.segmentation,
-                         on_frame=on_frame, on_decoded=writers["top"].write_frame if "top" in writers else None)
+                         streaming=preset.streaming, on_frame=on_frame,
+                         on_decoded=writers["top"].write_frame if "top" in writers else None)
         keeper = CandidateKeeper(top, info.sync_offset_s, preset.canonical.kept_frames)
         front = track_fish(directory / FRONT_VIDEO, info.cameras["front"], info.tank, preset=preset.segmentation,
-                           on_frame=on_frame, on_decoded=writers["front"].write_frame if "front" in writers else None,
+                           streaming=preset.streaming, on_frame=on_frame,
+                           on_decoded=writers["front"].write_frame if "front" in writers else None,
                            on_measured=keeper.offer)
     front_frames = copies["front"] if "front" in copies and copy_scale == 1.0 else directory / FRONT_VIDEO
     extraction = _extract(top, info.cameras["top"], info.species, info.fish_id, preset,
@@ -152,7 +157,7 @@ def extract_top_video(path: str | os.PathLike, px_per_m: float, species: str, fi
     video = video_info(path)
     camera = Camera("top", video.width, video.height, float(px_per_m), TOP_ROTATION,
                     (tank.length_m / 2, tank.width_m / 2, 0.0))
-    top = track_fish(path, camera, tank, preset=preset.segmentation, on_frame=on_frame)
+    top = track_fish(path, camera, tank, preset=preset.segmentation, streaming=preset.streaming, on_frame=on_frame)
     return _extract(top, camera, species, fish_id or f"{species}_000", preset, front=None, source=str(path))
 
 
