@@ -133,6 +133,13 @@ def test_streaming_background_is_the_lagged_rule_and_hands_on_settled_frames_at_
     assert max(h - i for i, h in enumerate(handed)) <= lag + 1
 
 
+@pytest.mark.parametrize("field, value", [("warmup_s", float("nan")), ("warmup_s", -1.0), ("lag_s", float("inf")),
+                                          ("sample_interval_s", 0.0)])
+def test_streaming_preset_refuses_what_would_never_sample(field, value):
+    with pytest.raises(ValueError, match=f"StreamingPreset.{field} must be a finite number of seconds"):
+        StreamingPreset(**{field: value})
+
+
 def test_staging_names_unreadable_videos_and_keeps_the_hashes(tiny_release, tmp_path):
     root = tmp_path / "release"
     shutil.copytree(tiny_release, root)

@@ -21,6 +21,7 @@ about 0.8 ms more a frame; docs/extraction.md).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -45,6 +46,13 @@ class StreamingPreset:
     a median of 9 frames (5x less than the 0.2 s it took at full resolution before the median ran
     band by band; docs/extraction.md)."""
 
+    def __post_init__(self) -> None:
+        for name, low in (("warmup_s", 0.0), ("lag_s", 0.0), ("sample_interval_s", None)):
+            value = getattr(self, name)
+            if not math.isfinite(value) or (value < low if low is not None else value <= 0):
+                raise ValueError(f"StreamingPreset.{name} must be a finite number of seconds "
+                                 f"{'>= 0' if low is not None else '> 0'}, got {value!r}")
+
 
 DEFAULT_STREAMING = StreamingPreset()
 
@@ -68,7 +76,7 @@ def lagged_backgrounds(frames: Iterable[tuple[float, np.ndarray]], mask: np.ndar
     def sampled(index: int) -> bool:
         return index > 0 and index % interval == 0 and index / fps > preset.warmup_s
 
-    first_sample = interval
+    first_sample = interval * max(1, int(preset.warmup_s * fps) // interval)  # at most a step or two short
     while not sampled(first_sample):
         first_sample += interval
 
