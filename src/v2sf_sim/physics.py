@@ -90,6 +90,15 @@ class FishModel:
     ``None`` for an asset older than the fins."""
     mesh_path: Path
     preset: PhysicsPreset
+    nv: int = -1
+    """The fish's own degrees of freedom: dofs ``0 .. nv - 1`` of ``model`` (the fish comes first in a model that
+    holds more, :mod:`v2sf_sim.rov`); -1: all of them."""
+    nu: int = -1
+    """The fish's own actuators: ``0 .. nu - 1`` of ``model``; -1: all of them."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "nv", self.model.nv if self.nv < 0 else self.nv)
+        object.__setattr__(self, "nu", self.model.nu if self.nu < 0 else self.nu)
 
     @property
     def n_bones(self) -> int:

@@ -20,8 +20,8 @@ import numpy as np
 
 from v2sf_data.contracts import N_STATIONS
 from v2sf_data.midline import curvature_of_chains, midline_heading
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, make_hydrodynamics
-from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, PhysicsPreset, load_fish_model
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, Hydrodynamics, make_hydrodynamics
+from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, FishModel, PhysicsPreset, load_fish_model
 
 _BAD_STATE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQPOS)
@@ -35,8 +35,8 @@ class FishSimulator:
                  preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None) -> None:
         if n_envs < 1:
             raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-        self.fish = load_fish_model(asset_dir, preset)
-        self.hydrodynamics = make_hydrodynamics(hydrodynamics, self.fish)
+        self.fish = self._load(asset_dir, preset)
+        self.hydrodynamics = self._make_hydrodynamics(hydrodynamics)
         self.model = self.fish.model
         self.preset = preset
         self.data = [mujoco.MjData(self.model) for _ in range(n_envs)]
@@ -47,6 +47,17 @@ class FishSimulator:
         threads = min(n_envs, threads or os.cpu_count() or 1)
         self._slices = [range(start, n_envs, threads) for start in range(threads)]
         self._pool = ThreadPoolExecutor(threads, thread_name_prefix="v2sf-sim") if threads > 1 else None
+
+    def _load(self, asset_dir: str | os.PathLike, preset: PhysicsPreset) -> FishModel:
+        """The model this simulator steps (a subclass may put more than the fish in it, the fish first)."""
+        return load_fish_model(asset_dir, preset)
+
+    def _make_hydrodynamics(self, name: str) -> Hydrodynamics:
+        return make_hydrodynamics(name, self.fish)
+
+    def _blown_up(self, data: mujoco.MjData) -> bool:
+        """Whether ``data``'s state (finite already) ran away: a fish joint faster than the preset allows."""
+        return bool(np.abs(data.qvel[ROOT_DOF:self.fish.nv]).max(initial=0.0) > self.preset.blowup_joint_speed_rad_s)
 
     @property
     def n_envs(self) -> int:
@@ -68,7 +79,6 @@ class FishSimulator:
         mujoco.mj_forward(self.model, data)
 
     def _advance(self, indices: range, ctrl: np.ndarray, active: np.ndarray, blowup: np.ndarray) -> None:
-        limit = self.preset.blowup_joint_speed_rad_s
         chosen = [index for index in indices if active[index]]
         if not chosen:
             return
@@ -76,7 +86,7 @@ class FishSimulator:
         for index in chosen:
             data = self.data[index]
             before[index] = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
-            data.ctrl[:] = ctrl[index]
+            data.ctrl[:self.fish.nu] = ctrl[index]
         guarded = self.hydrodynamics.advance([self.data[index] for index in indices], self.preset.decimation,
                                              active[list(indices)])
         self.guard_steps[list(indices)] = guarded
@@ -84,12 +94,13 @@ class FishSimulator:
             data = self.data[index]
             after = sum(data.warning[w].number for w in _BAD_STATE_WARNINGS)
             blowup[index] = (after > before[index] or not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all())
-                             or np.abs(data.qvel[ROOT_DOF:]).max(initial=0.0) > limit)
+                             or self._blown_up(data))
 
     def step(self, ctrl: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
-        """One control step of every ``active`` environment with actuator targets ``ctrl (n_envs, nu)`` (rad).
+        """One control step of every ``active`` environment with the fish's actuator targets ``ctrl (n_envs, nu)``
+        (rad; ``nu``: the fish's own, :attr:`FishModel.nu`).
         Returns ``(n_envs,)`` bool: the environments that blew up in this step."""
-        ctrl = np.asarray(ctrl, dtype=float).reshape(self.n_envs, self.model.nu)
+        ctrl = np.asarray(ctrl, dtype=float).reshape(self.n_envs, self.fish.nu)
         active = np.ones(self.n_envs, bool) if active is None else np.asarray(active, bool)
         blowup = np.zeros(self.n_envs, bool)
         if self._pool is None:

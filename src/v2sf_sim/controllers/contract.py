@@ -55,7 +55,7 @@ class CurvatureDecoder:
                              f"got shape {self.decoder.shape}")
 
     def __call__(self, kappa: np.ndarray) -> np.ndarray:
-        ctrl = np.zeros((len(kappa), self.fish.model.nu))
+        ctrl = np.zeros((len(kappa), self.fish.nu))
         limit = self.fish.joint_range_rad
         ctrl[:, self.fish.lateral_actuators] = np.clip(kappa @ self.decoder.T, -limit, limit)
         return ctrl

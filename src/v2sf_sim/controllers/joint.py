@@ -24,9 +24,9 @@ class JointController:
         if dofs not in JOINT_DOFS:
             raise ValueError(f"dofs must be one of {JOINT_DOFS}, got {dofs!r}")
         self.fish, self.dofs = fish, dofs
-        self.actuators = fish.lateral_actuators if dofs == "lateral" else np.arange(fish.model.nu)
+        self.actuators = fish.lateral_actuators if dofs == "lateral" else np.arange(fish.nu)
         self.action_size = len(self.actuators)
-        self.targets = np.zeros((n_envs, fish.model.nu))
+        self.targets = np.zeros((n_envs, fish.nu))
 
     def reset(self, index: int, start: StartingShape) -> None:
         """Start environment ``index`` holding the starting shape's hinge targets."""
