@@ -11,6 +11,7 @@ task declares.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
 
@@ -52,12 +53,15 @@ def fish_calibration(asset_dir: str | os.PathLike) -> Calibration:
 class FishBatch:
     """``n_envs`` environments of task ``task`` on fish ``fish_id``; ``preset``: the task's own (None: its default);
     ``episodes``: the pool the episodes start from (``benchmark`` or ``training``,
-    :meth:`~v2sf_sim.twin.FishTwin.episode_pool`)."""
+    :meth:`~v2sf_sim.twin.FishTwin.episode_pool`); ``simulator``: what steps the fish, called as
+    ``FishSimulator(asset_dir, n_envs, hydrodynamics, preset, threads)`` (the ROV case study passes one whose
+    model holds the vehicle too)."""
 
     def __init__(self, task: str, fish_id: str | None = None, action_space: str = "blm",
                  source: str | os.PathLike | None = None, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
                  n_envs: int = 1, threads: int | None = None, joint_dofs: str = "lateral",
-                 preset: object | None = None, episodes: str = BENCHMARK_POOL) -> None:
+                 preset: object | None = None, episodes: str = BENCHMARK_POOL,
+                 simulator: Callable[..., FishSimulator] = FishSimulator) -> None:
         rules = task_type(task)
         check_action_space(action_space)
         check_episode_pool(episodes)
@@ -70,7 +74,7 @@ class FishBatch:
         self.episode_starts: np.ndarray = self.twin.episode_pool(rules.episodes_of, episodes)
         """(n_episodes,) the start frame of each episode of the chosen pool, by episode index."""
         asset_dir = self.twin.require_asset()
-        self.sim = FishSimulator(asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
+        self.sim = simulator(asset_dir, n_envs, hydrodynamics, PAPER_PHYSICS, threads)
         self.fish: FishModel = self.sim.fish
         self.calibration = fish_calibration(asset_dir)
         self.decode = CurvatureDecoder(self.fish, joint_decoder(self.calibration.phi))

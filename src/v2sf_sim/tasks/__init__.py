@@ -52,4 +52,8 @@ def task_type(name: str) -> type[Task]:
 register_task(TrajectoryFollowing)
 register_task(FreeSwimming)
 
+# The ROV case study (a task whose action is the vehicle's, not the fish's) registers its own environment,
+# V2SF/ROVCapture-v0, and stays out of this registry of the benchmark's fish tasks (what `v2sf-eval submit` scores).
+from v2sf_sim.tasks import rov_capture  # noqa: E402,F401
+
 __all__ = ["FreeSwimming", "Task", "TrajectoryFollowing", "register_task", "task_names", "task_type"]
