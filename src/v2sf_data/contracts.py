@@ -71,6 +71,9 @@ TRAJECTORY_FOLLOWING = "trajectory_following"
 FREE_SWIMMING = "free_swimming"
 """Task 2: swim freely for 5 s from a real initial state, as the video did."""
 TASKS: tuple[str, ...] = (TRAJECTORY_FOLLOWING, FREE_SWIMMING)
+ROV_CAPTURE = "rov_capture"
+"""The ROV case study's task (``V2SF/ROVCapture-v0``, :mod:`v2sf_sim.tasks.rov_capture`): not a dataset task, nor
+one that ``v2sf-eval submit`` scores."""
 
 EPISODE_S: float = 5.0
 """Length of every benchmark episode and of the fish behaviour it is compared with (s)."""

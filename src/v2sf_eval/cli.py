@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2sf_data.contracts import TASKS
+from v2sf_data.contracts import ROV_CAPTURE, TASKS
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
 from v2sf_data.executors import add_executor_arguments, executor_from_arguments
 from v2sf_eval.demo import run_demo, run_demo_on_recordings
@@ -253,6 +253,13 @@ def _train(args: argparse.Namespace) -> None:
     from v2sf_eval.training.fan_out import fish_policy, train_runs
     from v2sf_eval.training.methods import TrainingRequest, merge_policies
 
+    from v2sf_eval.training.methods import method
+
+    if args.task is None:
+        chosen = method(args.method)
+        if chosen.environments is None:
+            args.executor_parser.error(f"--task is required for {args.method}")
+        args.task = chosen.paper_task
     fish = list(dict.fromkeys(args.fish))
     if fish == ["all"]:
         fish = [record.fish_id for record in list_fish(source=args.source, task=args.task)]
@@ -270,7 +277,8 @@ def _train(args: argparse.Namespace) -> None:
         threads = args.threads or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
         requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
                                     hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps,
-                                    seed=args.seed, threads=threads, progress=not args.quiet and in_process and not several)
+                                    seed=args.seed, threads=threads, progress=not args.quiet and in_process and not several,
+                                    prey=args.prey)
                     for fish_id, out in outs.items()]
         runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
     for fish_run in runs:
@@ -340,8 +348,12 @@ def build_parser() -> argparse.ArgumentParser:
     train = add_command(commands, "train", _train, "Train a baseline for one fish or several (one run each) and "
                         "write its policy file (docs/baselines.md).")
     train.add_argument("method", help="joint_rl, joint_rl_amp, cpg_rl, blm_rl, blm_rl_20, bco_rl (PPO), bco, blm_il "
-                       "(behaviour cloning); the table in docs/baselines.md")
-    train.add_argument("--task", choices=TASKS, required=True, help="the task to train on")
+                       "(behaviour cloning); the table in docs/baselines.md; rov_capture: the ROV case study "
+                       "(docs/case_study.md)")
+    train.add_argument("--task", choices=TASKS + (ROV_CAPTURE,), help="the task to train on (required but for "
+                       "rov_capture, which trains on its own)")
+    train.add_argument("--prey", type=Path, metavar="POLICY.safetensors", help="rov_capture: the prey's own Task 2 "
+                       "policy (e.g. baselines/blm_il/fish/<fish>.safetensors; default: its open-loop CPG, flagged)")
     train.add_argument("--fish", nargs="+", required=True, metavar="ID",
                        help="the fish (one network per fish, as the paper trains); several, or 'all' (the task's "
                        "benchmark fish): one run each, as jobs on --executor")

@@ -53,9 +53,15 @@ from safetensors.torch import load as load_safetensors
 from safetensors.torch import save as dump_safetensors
 from torch import nn
 
-from v2sf_data.contracts import TASKS
+from v2sf_data.contracts import ROV_CAPTURE, TASKS
 from v2sf_data.files import partial_path
 from v2sf_sim.controllers import ACTION_SPACES
+from v2sf_sim.rov.vehicle import ACTION_SPACE as ROV_ACTION_SPACE
+
+POLICY_TASKS = tuple(TASKS) + (ROV_CAPTURE,)
+"""What a policy may be made for: the benchmark's tasks (what ``submit`` scores) and the ROV case study."""
+POLICY_ACTION_SPACES = tuple(ACTION_SPACES) + (ROV_ACTION_SPACE,)
+"""The fish's action spaces and the case study's vehicle (thrusters and arm)."""
 
 POLICY_FORMAT = "video2swimfish.policy"
 POLICY_VERSION = 2
@@ -332,11 +338,11 @@ def save(path: str | os.PathLike, networks: Mapping[str, nn.Module], *, tasks: S
 
 def check_header(tasks: list[str], action_space: str) -> None:
     """``PolicyError`` unless ``tasks`` is a non-empty list of known tasks and ``action_space`` a known one."""
-    unknown = [task for task in tasks if task not in TASKS]
+    unknown = [task for task in tasks if task not in POLICY_TASKS]
     if not tasks or unknown:
-        raise PolicyError(f"tasks must be a non-empty list of {', '.join(TASKS)}; got {tasks}")
-    if action_space not in ACTION_SPACES:
-        raise PolicyError(f"action_space must be one of {', '.join(ACTION_SPACES)}; got {action_space!r}")
+        raise PolicyError(f"tasks must be a non-empty list of {', '.join(POLICY_TASKS)}; got {tasks}")
+    if action_space not in POLICY_ACTION_SPACES:
+        raise PolicyError(f"action_space must be one of {', '.join(POLICY_ACTION_SPACES)}; got {action_space!r}")
 
 
 def _safetensors_table(data: bytes, limits: PolicyLimits) -> dict[str, Any] | None:
@@ -563,8 +569,8 @@ def check_observation_spec(spec: Any) -> None:
         raise PolicyError("observation_spec.fields must be a list of {\"name\": str, \"size\": int}")
     if "action_size" in spec and not _is_int(spec["action_size"]):
         raise PolicyError(f"observation_spec.action_size must be an integer, got {spec['action_size']!r:.40}")
-    if "task" in spec and spec["task"] not in TASKS:
-        raise PolicyError(f"observation_spec.task must be one of {', '.join(TASKS)}, got {spec['task']!r:.40}")
+    if "task" in spec and spec["task"] not in POLICY_TASKS:
+        raise PolicyError(f"observation_spec.task must be one of {', '.join(POLICY_TASKS)}, got {spec['task']!r:.40}")
 
 
 def _policy(header: Mapping[str, Any], actors: dict[str, Actor], sha: str, path: Path, kind: str) -> Policy:

@@ -10,6 +10,7 @@
 | `bco_rl` | joint | trajectory_following | `bco`'s clone, then PPO from it |
 | `bco` | joint | free_swimming | an inverse-dynamics model on the twin's random interaction, then behaviour cloning of the real fish's pseudo-labelled joint actions |
 | `blm_il` | blm | free_swimming | behaviour cloning of the real fish's 30 Hz BLM coefficient steps |
+| `rov_capture` | rov | rov_capture | PPO on the ROV's thrusters and arm to catch the fish (the case study; `--prey`: the fish's own Task 2 policy) |
 
 Every run trains on the fish's training episodes only (``episodes="training"``: the
 first part of its recording, disjoint from the benchmark's windows), with the task's
@@ -33,7 +34,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from v2sf_data.argparsing import did_you_mean
-from v2sf_data.contracts import FREE_SWIMMING, TASKS, TRAJECTORY_FOLLOWING
+from v2sf_data.contracts import FREE_SWIMMING, ROV_CAPTURE, TASKS, TRAJECTORY_FOLLOWING
 from v2sf_data.episodes import TRAINING_POOL, split_frame
 from v2sf_data.files import write_text_atomic
 from v2sf_eval.policy import MAX_TEXT_CHARS, MAX_TRAINING_ENTRIES, MLPPolicy, PolicyError, PolicyMetadata, load, save
@@ -45,6 +46,7 @@ from v2sf_sim.controllers import BLMController
 from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
+from v2sf_sim.rov.vehicle import ACTION_SPACE as CAPTURE_ACTION_SPACE
 from v2sf_sim.tasks.trajectory_following import PUBLISHED_REWARD_NAME
 
 if TYPE_CHECKING:
@@ -74,6 +76,8 @@ class TrainingRequest:
     threads: int | None = None
     """Simulator threads (None: every core)."""
     progress: bool = True
+    prey: Path | None = None
+    """``rov_capture`` only: the prey's own Task 2 policy file (None: its open-loop CPG)."""
 
     @property
     def run_dir(self) -> Path:
@@ -83,7 +87,8 @@ class TrainingRequest:
         """What a resumed run must share with the run it continues (``steps`` may grow)."""
         return {"method": self.method, "task": self.task, "fish_id": self.fish_id,
                 "source": None if self.source is None else str(self.source),
-                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed}
+                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed} | (
+                    {} if self.prey is None else {"prey": str(self.prey)})
 
 
 @dataclass
@@ -113,6 +118,11 @@ class Method:
     """PPO with the adversarial motion prior of the fish's own clean training frames (AMP)."""
     clone: Callable[..., imitation.ClonedPolicy] | None = field(default=None, repr=False)
     """The behaviour cloning it trains (``imitation.train_blm_il``, ``inverse_dynamics.train_bco``)."""
+    environments: Callable[[TrainingRequest, int], object] | None = field(default=None, repr=False)
+    """Its own batch of environments, ``(request, n_envs) -> batch``, on its own task (``paper_task``) only
+    (None: the request's task's :class:`FishBatch`)."""
+    reward_label: str | None = None
+    """How its metadata names the reward of its own environments."""
 
     def train(self, request: TrainingRequest) -> Trained:
         """Run ``request`` (already checked) to a deterministic network."""
@@ -149,7 +159,8 @@ def motion_prior(batch: FishBatch) -> MotionPrior:
 def _train_ppo(chosen: Method, request: TrainingRequest, clone: imitation.ClonedPolicy | None) -> Trained:
     from v2sf_eval.training.ppo import PAPER_AMP, PAPER_PPO, train_ppo, warm_start  # needs skrl (the train extra)
 
-    batch = request_batch(request, chosen.action_space, PAPER_PPO.n_envs)
+    batch = (request_batch(request, chosen.action_space, PAPER_PPO.n_envs) if chosen.environments is None
+             else chosen.environments(request, PAPER_PPO.n_envs))
     start = None if clone is None else (lambda agent: warm_start(agent, clone.network, clone.observation_mean,
                                                                     clone.observation_std, clone.replay_steps))
     prior = motion_prior(batch) if chosen.adversarial else None
@@ -167,7 +178,7 @@ def _train_ppo(chosen: Method, request: TrainingRequest, clone: imitation.Cloned
 
 
 def _blm_details(batch: FishBatch) -> dict[str, str]:
-    if not isinstance(batch.controller, BLMController):
+    if not isinstance(getattr(batch, "controller", None), BLMController):
         return {}
     blm = batch.controller.blm
     return {"blm": f"{blm.basis_source} basis, {blm.n_modes} modes"} | _notes(imitation.blm_notes(blm))
@@ -187,6 +198,20 @@ def _cloned(fit: Callable[..., imitation.ClonedPolicy], request: TrainingRequest
 
 PPO_STEPS = 1_000_000
 """Default control steps of a PPO run (about 5 minutes at 3,500 steps/s on 2 cores)."""
+CAPTURE_STEPS = 400_000
+"""Default control steps of the case study's PPO (about 100 updates of 16 x 256; ~15 minutes on 2 cores)."""
+
+
+def capture_batch(request: TrainingRequest, n_envs: int) -> object:
+    """The case study's environments for ``request``: its fish as prey (driven by ``request.prey``), its training
+    episodes, the vehicle's starts drawn from its seed."""
+    from v2sf_eval.rov_prey import prey_from_policy
+    from v2sf_sim.tasks.rov_capture import RovCapture
+
+    prey = prey_from_policy(request.prey, request.fish_id)
+    return RovCapture(request.fish_id, request.source, prey, n_envs, TRAINING_POOL, seed=request.seed,
+                      threads=request.threads)
+
 
 METHODS: dict[str, Method] = {method.name: method for method in (
     Method("joint_rl", "joint", TRAJECTORY_FOLLOWING, "PPO on the yaw-hinge targets", PPO_STEPS),
@@ -202,6 +227,9 @@ METHODS: dict[str, Method] = {method.name: method for method in (
            clone=train_bco),
     Method("blm_il", "blm", FREE_SWIMMING, "behaviour cloning of the fish's BLM coefficient steps",
            clone=imitation.train_blm_il),
+    Method("rov_capture", CAPTURE_ACTION_SPACE, ROV_CAPTURE, "PPO on the ROV's thrusters and arm to catch the fish",
+           CAPTURE_STEPS, environments=capture_batch,
+           reward_label="the declared CapturePreset (progress, inside, upright, control, success)"),
 )}
 
 
@@ -234,11 +262,21 @@ def reward_name(task: str, reward: str | None) -> str:
 def check_request(request: TrainingRequest) -> Method:
     """The request's method, after checking every part of the request (one-line errors listing the choices)."""
     chosen = method(request.method)
-    if request.task not in TASKS:
+    own = chosen.environments is not None
+    if own and request.task != chosen.paper_task:
+        raise ValueError(f"{chosen.name} trains on its own task {chosen.paper_task} only, got --task {request.task}")
+    if not own and request.task not in TASKS:
         raise ValueError(f"unknown task {request.task!r}; choose one of {', '.join(TASKS)}")
+    if request.prey is not None and not own:
+        raise ValueError(f"--prey is the rov_capture prey's policy; {chosen.name} takes none")
+    if own and request.hydrodynamics != DEFAULT_HYDRODYNAMICS:
+        raise ValueError(f"{chosen.name} runs under {DEFAULT_HYDRODYNAMICS} hydrodynamics only, got {request.hydrodynamics!r}")
+    if own and request.reward is not None:
+        raise ValueError(f"{chosen.paper_task} has one declared reward; --reward does not apply to it")
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {', '.join(HYDRODYNAMICS)}")
-    reward_preset(request.task, request.reward)
+    if not own:
+        reward_preset(request.task, request.reward)
     if request.steps is not None and request.steps < 1:
         raise ValueError(f"--steps must be a positive number of control steps, got {request.steps}")
     if request.out.suffix != ".safetensors":
@@ -278,7 +316,7 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
             shutil.rmtree(run_dir)  # failed before training wrote anything (e.g. a fish without an asset)
         raise
     hydro = HYDRODYNAMICS[request.hydrodynamics]
-    training = {"task": request.task, "reward": reward_name(request.task, request.reward),
+    training = {"task": request.task, "reward": chosen.reward_label or reward_name(request.task, request.reward),
                 "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",
                 "hydrodynamics": f"{hydro.name} {hydro.version}", "code": f"video2swimfish {version('video2swimfish')}",
                 **trained.details}

@@ -24,6 +24,8 @@ ROOT_JOINT = "rov_root"
 ARM_JOINTS = ("rov_shoulder", "rov_elbow", "rov_wrist")
 """The arm's hinges, hull to basket, all about the hull's y axis (pitch)."""
 THRUSTER_PREFIX = "rov_thruster_"
+ACTION_SPACE = "rov"
+"""The vehicle's action space (its thrusters, then its arm's targets), as policy files name it."""
 ARM_LINKS = ("rov_upper_arm", "rov_forearm")
 
 

@@ -73,15 +73,16 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, ROV_CAPTURE
 from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.rov.vehicle import ARM_JOINTS, BLUEROV2, RovPreset
+from v2sf_sim.rov.vehicle import ACTION_SPACE, ARM_JOINTS, BLUEROV2, RovPreset
 from v2sf_sim.rov.world import CaptureSimulator
 from v2sf_sim.simulator import BodyState
+from v2sf_sim.tasks.task import ObservationField, spec_of
 
 ENV_ID = "V2SF/ROVCapture-v0"
-TASK_NAME = "rov_capture"
+TASK_NAME = ROV_CAPTURE
 OPEN_LOOP_CPG = "open_loop_cpg"
 """``info["prey"]`` when the prey swims its open-loop CPG gait."""
 REWARD_TERMS = ("progress", "inside", "upright", "control", "success")
@@ -159,6 +160,9 @@ class RovCapture:
         self.rng = np.random.default_rng(seed)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (sum(size for _, size, _ in OBSERVATIONS),), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (N_ACTIONS,), np.float32)
+        self.observation_spec = spec_of(TASK_NAME, [ObservationField(name, size, unit, name.replace("_", " "))
+                                                    for name, size, unit in OBSERVATIONS], ACTION_SPACE, N_ACTIONS)
+        """The layout, as policy files record it (``info["observation_spec"]`` of the fish's tasks)."""
         self.steps = np.zeros(n_envs, int)
         self.inside_steps = np.zeros(n_envs, int)
         self.distance = np.zeros(n_envs)
