@@ -287,9 +287,37 @@ def _train(args: argparse.Namespace) -> None:
     path = merge_policies([fish_run.out for fish_run in runs], args.out, name=args.out.stem) if several else runs[0].out
     logs = ", ".join(str(log) for log in sorted(requests[0].run_dir.glob("*.csv")))
     print(f"wrote {path}" + (f" ({len(runs)} fish)" if several else f" (log: {logs})")
-          + f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"
+          + (f"\nnext:\n  v2sf-eval capture {shlex.quote(str(path))} --fish {fish[0]}"
+             + (f" --prey {shlex.quote(str(args.prey))}" if args.prey else "") if args.task == ROV_CAPTURE else
+             f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}")
           + (f" --source {shlex.quote(args.source)}" if args.source else "")
           + (f" --hydrodynamics {args.hydrodynamics}" if args.hydrodynamics != "panel" else ""))
+
+
+def _capture(args: argparse.Namespace) -> None:
+    from v2sf_eval.capture_eval import capture_figure, epochs_to_convergence, evaluate_capture, record_capture
+    from v2sf_eval.viz import open_command
+
+    result, runs = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
+                                    keep=bool(args.record or args.figure))
+    report = result.to_json()
+    log = args.policy.with_name(args.policy.stem + ".run") / "log.csv"
+    if log.is_file():
+        report["convergence"] = epochs_to_convergence(log)
+    print(json.dumps(report, indent=2))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    shown = next((run for run in runs if run.success), runs[0])
+    if args.record or args.figure:
+        from v2sf_sim.rov.world import combined_model
+        from v2sf_sim.twin import load_twin
+
+        fish = combined_model(load_twin(args.fish, args.source).require_asset())
+        if args.record:
+            print(f"recorded prey episode {shown.prey_episode}: {open_command(record_capture(shown, fish.model, fish.bone_body_ids, args.record))}")
+        if args.figure:
+            print(f"figure: {capture_figure(shown, fish.model, fish.bone_body_ids, args.figure)}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -376,6 +404,20 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue the run in POLICY.run/ from its last checkpoint "
                        "(several fish: keep the finished ones, continue the others)")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    capture = add_command(commands, "capture", _capture, "Evaluate a rov_capture policy deterministically on the prey's "
+                          "held-out (benchmark) starts; optionally record a capture for rerun and draw it "
+                          "(docs/case_study.md).")
+    capture.add_argument("policy", type=Path, help="rov_capture policy file (from v2sf-eval train rov_capture)")
+    capture.add_argument("--fish", required=True, metavar="ID", help="the prey fish")
+    capture.add_argument("--prey", type=Path, metavar="POLICY.safetensors", help="the prey's own Task 2 policy "
+                         "(default: its open-loop CPG, flagged)")
+    capture.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes (default: 50)")
+    capture.add_argument("--seed", type=int, default=1000, help="seed of the vehicle's starts (default: 1000)")
+    capture.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
+    capture.add_argument("--json", type=Path, metavar="FILE", help="also write the result here")
+    capture.add_argument("--record", type=Path, metavar="OUT.rrd", help="rerun recording of the first capture")
+    capture.add_argument("--figure", type=Path, metavar="OUT.png", help="PNG of the same episode")
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")
