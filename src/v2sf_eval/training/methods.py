@@ -87,8 +87,8 @@ class TrainingRequest:
         """What a resumed run must share with the run it continues (``steps`` may grow)."""
         return {"method": self.method, "task": self.task, "fish_id": self.fish_id,
                 "source": None if self.source is None else str(self.source),
-                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed} | (
-                    {} if self.prey is None else {"prey": str(self.prey)})
+                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed,
+                "prey": None if self.prey is None else str(self.prey)}
 
 
 @dataclass
