@@ -23,7 +23,7 @@ from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_eval.metrics.names import COMPLETION_RATE
 from v2sf_eval.policy import PolicyError, load
 from v2sf_eval.rov_prey import prey_from_policy
-from v2sf_sim.tasks.rov_capture import RovCapture
+from v2sf_sim.tasks.rov_capture import RovCapture, capture_preset
 
 PAPER_EPOCH_STEPS = 256 * 256
 """Control steps of one of the paper's PPO epochs (256 environments x 256 steps)."""
@@ -54,6 +54,8 @@ class CaptureResult:
     successes: int
     success_rate: float
     ci95: tuple[float, float]
+    variant: str
+    """The task's named preset it was scored under (``basket``, ``through_opening``)."""
     mean_steps_to_capture: float | None
     """Control steps of the successful episodes, on average (None: none succeeded)."""
     seed: int
@@ -102,13 +104,16 @@ def run_episodes(capture: RovCapture, actor, episodes: int, seed: int, keep: boo
 
 def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: str | os.PathLike | None = None,
                      source: str | os.PathLike | None = None, episodes: int = 50, seed: int = 1000,
-                     n_envs: int = 10, keep: bool = False) -> tuple[CaptureResult, list[Episode]]:
-    """Success rate (Wilson 95% interval) of ``policy_path`` catching ``fish_id`` on its benchmark starts."""
+                     n_envs: int = 10, keep: bool = False, variant: str | None = None
+                     ) -> tuple[CaptureResult, list[Episode]]:
+    """Success rate (Wilson 95% interval) of ``policy_path`` catching ``fish_id`` on its benchmark starts under the
+    task's preset ``variant`` (None: ``basket``)."""
+    preset = capture_preset(variant)
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     actor = _policy_actor(policy_path, fish_id)
     prey = prey_from_policy(prey_path, fish_id)
-    capture = RovCapture(fish_id, source, prey, min(n_envs, episodes), BENCHMARK_POOL, threads=1)
+    capture = RovCapture(fish_id, source, prey, min(n_envs, episodes), BENCHMARK_POOL, preset, threads=1)
     try:
         runs = run_episodes(capture, actor, episodes, seed, keep)
     finally:
@@ -117,7 +122,8 @@ def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: st
     interval = binomtest(successes, episodes).proportion_ci(0.95, method="wilson")
     steps = [run.steps for run in runs if run.success]
     return CaptureResult(fish_id, prey.label, episodes, successes, successes / episodes,
-                         (float(interval.low), float(interval.high)), float(np.mean(steps)) if steps else None,
+                         (float(interval.low), float(interval.high)), variant or "basket",
+                         float(np.mean(steps)) if steps else None,
                          seed), runs
 
 

@@ -299,7 +299,7 @@ def _capture(args: argparse.Namespace) -> None:
     from v2sf_eval.viz import open_command
 
     result, runs = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
-                                    keep=bool(args.record or args.figure))
+                                    keep=bool(args.record or args.figure), variant=args.reward)
     report = result.to_json()
     log = args.policy.with_name(args.policy.stem + ".run") / "log.csv"
     if log.is_file():
@@ -392,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--steps", type=positive_int, help="control steps of PPO (default: the method's, 1,000,000)")
     train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
-                       "or v2sf, the environment's own)")
+                       "or v2sf, the environment's own; rov_capture: basket (default) or through_opening)")
     train.add_argument("--workers", type=positive_int, help="runs at a time, as in submit (default: local: one per "
                        "core; ray: every CPU of the cluster)")
     train.add_argument("--threads", type=positive_int, help="simulator threads of each run (default: every core for "
@@ -415,6 +415,8 @@ def build_parser() -> argparse.ArgumentParser:
     capture.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes (default: 50)")
     capture.add_argument("--seed", type=int, default=1000, help="seed of the vehicle's starts (default: 1000)")
     capture.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
+    capture.add_argument("--reward", help="the task's named preset to score under: basket (default) or "
+                         "through_opening (the fish must enter through the opening)")
     capture.add_argument("--json", type=Path, metavar="FILE", help="also write the result here")
     capture.add_argument("--record", type=Path, metavar="OUT.rrd", help="rerun recording of the first capture")
     capture.add_argument("--figure", type=Path, metavar="OUT.png", help="PNG of the same episode")

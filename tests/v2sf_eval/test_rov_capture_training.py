@@ -77,7 +77,7 @@ def test_bad_training_requests_are_refused(tiny_dataset, fish_id, tmp_path):
     out = tmp_path / "rov.safetensors"
     for request, message in (
             (TrainingRequest("rov_capture", FREE_SWIMMING, fish_id, out), "own task rov_capture only"),
-            (TrainingRequest("rov_capture", ROV_CAPTURE, fish_id, out, reward="published"), "one declared reward"),
+            (TrainingRequest("rov_capture", ROV_CAPTURE, fish_id, out, reward="published"), "unknown rov_capture variant"),
             (TrainingRequest("rov_capture", ROV_CAPTURE, fish_id, out, hydrodynamics="reactive"), "panel"),
             (TrainingRequest("blm_il", FREE_SWIMMING, fish_id, out, prey=out), "takes none")):
         with pytest.raises(ValueError, match=message):

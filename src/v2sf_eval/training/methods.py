@@ -47,6 +47,7 @@ from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
 from v2sf_sim.rov.vehicle import ACTION_SPACE as CAPTURE_ACTION_SPACE
+from v2sf_sim.tasks.rov_capture import capture_preset
 from v2sf_sim.tasks.trajectory_following import PUBLISHED_REWARD_NAME
 
 if TYPE_CHECKING:
@@ -123,6 +124,8 @@ class Method:
     (None: the request's task's :class:`FishBatch`)."""
     reward_label: str | None = None
     """How its metadata names the reward of its own environments."""
+    preset_of: Callable[[str | None], object] | None = field(default=None, repr=False)
+    """Its own environments' preset named by ``--reward`` (one-line error for an unknown name)."""
 
     def train(self, request: TrainingRequest) -> Trained:
         """Run ``request`` (already checked) to a deterministic network."""
@@ -209,8 +212,8 @@ def capture_batch(request: TrainingRequest, n_envs: int) -> object:
     from v2sf_sim.tasks.rov_capture import RovCapture
 
     prey = prey_from_policy(request.prey, request.fish_id)
-    return RovCapture(request.fish_id, request.source, prey, n_envs, TRAINING_POOL, seed=request.seed,
-                      threads=request.threads)
+    return RovCapture(request.fish_id, request.source, prey, n_envs, TRAINING_POOL, capture_preset(request.reward),
+                      seed=request.seed, threads=request.threads)
 
 
 METHODS: dict[str, Method] = {method.name: method for method in (
@@ -228,7 +231,7 @@ METHODS: dict[str, Method] = {method.name: method for method in (
     Method("blm_il", "blm", FREE_SWIMMING, "behaviour cloning of the fish's BLM coefficient steps",
            clone=imitation.train_blm_il),
     Method("rov_capture", CAPTURE_ACTION_SPACE, ROV_CAPTURE, "PPO on the ROV's thrusters and arm to catch the fish",
-           CAPTURE_STEPS, environments=capture_batch,
+           CAPTURE_STEPS, environments=capture_batch, preset_of=capture_preset,
            reward_label="the declared CapturePreset (progress, inside, upright, control, success)"),
 )}
 
@@ -271,8 +274,8 @@ def check_request(request: TrainingRequest) -> Method:
         raise ValueError(f"--prey is the rov_capture prey's policy; {chosen.name} takes none")
     if own and request.hydrodynamics != DEFAULT_HYDRODYNAMICS:
         raise ValueError(f"{chosen.name} runs under {DEFAULT_HYDRODYNAMICS} hydrodynamics only, got {request.hydrodynamics!r}")
-    if own and request.reward is not None:
-        raise ValueError(f"{chosen.paper_task} has one declared reward; --reward does not apply to it")
+    if own:
+        chosen.preset_of(request.reward)
     if request.hydrodynamics not in HYDRODYNAMICS:
         raise ValueError(f"unknown hydrodynamics {request.hydrodynamics!r}; choose one of {', '.join(HYDRODYNAMICS)}")
     if not own:
@@ -316,7 +319,9 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
             shutil.rmtree(run_dir)  # failed before training wrote anything (e.g. a fish without an asset)
         raise
     hydro = HYDRODYNAMICS[request.hydrodynamics]
-    training = {"task": request.task, "reward": chosen.reward_label or reward_name(request.task, request.reward),
+    reward = (f"{request.reward or 'basket'}: {chosen.reward_label}" if chosen.reward_label
+              else reward_name(request.task, request.reward))
+    training = {"task": request.task, "reward": reward,
                 "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",
                 "hydrodynamics": f"{hydro.name} {hydro.version}", "code": f"video2swimfish {version('video2swimfish')}",
                 **trained.details}

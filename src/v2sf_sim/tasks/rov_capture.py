@@ -112,6 +112,9 @@ class CapturePreset:
     upright_weight: float = 0.2
     control_weight: float = 0.01
     success_bonus: float = 10.0
+    through_opening: bool = False
+    """Count the fish as inside only once it has entered through the opening (its centre in the column above the
+    opening the step before): nothing collides, so otherwise the basket may sweep onto the fish through a wall."""
 
     @property
     def time_limit_steps(self) -> int:
@@ -119,6 +122,18 @@ class CapturePreset:
 
 
 CAPTURE = CapturePreset()
+THROUGH_OPENING = CapturePreset(through_opening=True)
+CAPTURE_VARIANTS = {"basket": CAPTURE, "through_opening": THROUGH_OPENING}
+"""The task's named presets: ``basket`` (v0's rule: the fish's centre inside, however it got there) and
+``through_opening`` (it must enter through the opening)."""
+
+
+def capture_preset(name: str | None) -> CapturePreset:
+    """The preset called ``name`` (None: ``basket``); an unknown name gets the list."""
+    name = "basket" if name is None else name
+    if name not in CAPTURE_VARIANTS:
+        raise ValueError(f"unknown {TASK_NAME} variant {name!r}; choose one of {', '.join(CAPTURE_VARIANTS)}")
+    return CAPTURE_VARIANTS[name]
 
 
 @dataclass(frozen=True)
@@ -165,6 +180,10 @@ class RovCapture:
         """The layout, as policy files record it (``info["observation_spec"]`` of the fish's tasks)."""
         self.steps = np.zeros(n_envs, int)
         self.inside_steps = np.zeros(n_envs, int)
+        self.entered = np.zeros(n_envs, bool)
+        """(n_envs,) the fish's centre is in the basket and got there as the preset allows."""
+        self.previous = np.zeros((n_envs, 3))
+        """(n_envs, 3) the fish in the basket frame at the last step (m)."""
         self.distance = np.zeros(n_envs)
         self.reward_terms: dict[str, np.ndarray] = {}
         self._basket_offset = self._rest_basket_offset()
@@ -202,6 +221,11 @@ class RovCapture:
         centre, frame = self._basket(data)
         return _rotate_into(frame, data.subtree_com[self.fish.bone_body_ids[0]] - centre)
 
+    def above_opening(self, fish_in_basket: np.ndarray) -> bool:
+        """Whether a fish at ``fish_in_basket (3,)`` (m, basket frame) is in the column above the opening."""
+        half = np.asarray(self.rov.basket_inner_m) / 2
+        return bool((np.abs(fish_in_basket[:2]) < half[:2]).all() and fish_in_basket[2] >= half[2])
+
     def captured(self, fish_in_basket: np.ndarray, basket_up_z: float) -> bool:
         """Whether a fish at ``fish_in_basket (3,)`` (m, basket frame) is inside the basket and the opening (whose
         axis has world-z component ``basket_up_z``) faces up."""
@@ -220,6 +244,8 @@ class RovCapture:
         rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
         self.sim.place_vehicle(index, basket - rotation @ self._basket_offset, yaw, np.zeros(3))
         self.steps[index] = self.inside_steps[index] = 0
+        self.previous[index] = self.fish_in_basket(index)
+        self.entered[index] = False
         self.distance[index] = np.linalg.norm(self.fish_in_basket(index))
 
     # -- step ------------------------------------------------------------------------------
@@ -253,7 +279,16 @@ class RovCapture:
             relative = self.fish_in_basket(index)
             distance[index] = np.linalg.norm(relative)
             up_z[index] = self._basket(data)[1][8]
-            inside[index] = self.captured(relative, up_z[index])
+            within = self.captured(relative, 1.0)
+            if within and not self.entered[index] and active[index]:
+                self.entered[index] = not preset.through_opening or self.above_opening(self.previous[index])
+                if not self.entered[index]:  # in through a wall: it must leave and come in from above
+                    within = False
+            elif not within:
+                self.entered[index] = False
+            if active[index]:
+                self.previous[index] = relative
+            inside[index] = within and self.entered[index] and up_z[index] >= self._up_cos
             fish_xy = data.subtree_com[self.fish.bone_body_ids[0], :2]
             hull_xy = data.xpos[self.sim.hull_body, :2]
             away[index] = max(np.linalg.norm(fish_xy), np.linalg.norm(hull_xy)) > preset.arena_radius_m
