@@ -122,10 +122,12 @@ class CapturePreset:
 
 
 CAPTURE = CapturePreset()
-THROUGH_OPENING = CapturePreset(through_opening=True)
+THROUGH_OPENING = CapturePreset(through_opening=True, inside_reward=0.0)
 CAPTURE_VARIANTS = {"basket": CAPTURE, "through_opening": THROUGH_OPENING}
 """The task's named presets: ``basket`` (v0's rule: the fish's centre inside, however it got there) and
-``through_opening`` (it must enter through the opening)."""
+``through_opening`` (it must enter through the opening; no per-step ``inside`` reward: with it PPO learnt to
+hold the fish in for fewer than ``success_steps`` steps at a time, collecting that reward for the whole episode
+rather than the one-off success bonus, docs/case_study.md)."""
 
 
 def capture_preset(name: str | None) -> CapturePreset:
