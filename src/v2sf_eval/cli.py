@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from v2sf_data.contracts import TASKS
+from v2sf_data.contracts import ROV_CAPTURE, TASKS
 from v2sf_data.argparsing import add_command, make_parser, positive_float, positive_int, run
 from v2sf_data.executors import add_executor_arguments, executor_from_arguments
 from v2sf_eval.demo import run_demo, run_demo_on_recordings
@@ -253,6 +253,13 @@ def _train(args: argparse.Namespace) -> None:
     from v2sf_eval.training.fan_out import fish_policy, train_runs
     from v2sf_eval.training.methods import TrainingRequest, merge_policies
 
+    from v2sf_eval.training.methods import method
+
+    if args.task is None:
+        chosen = method(args.method)
+        if chosen.environments is None:
+            args.executor_parser.error(f"--task is required for {args.method}")
+        args.task = chosen.paper_task
     fish = list(dict.fromkeys(args.fish))
     if fish == ["all"]:
         fish = [record.fish_id for record in list_fish(source=args.source, task=args.task)]
@@ -270,7 +277,8 @@ def _train(args: argparse.Namespace) -> None:
         threads = args.threads or (None if in_process else 1)  # a spread run: one simulator thread per job's CPU
         requests = [TrainingRequest(args.method, args.task, fish_id, out, source=args.source,
                                     hydrodynamics=args.hydrodynamics, reward=args.reward, steps=args.steps,
-                                    seed=args.seed, threads=threads, progress=not args.quiet and in_process and not several)
+                                    seed=args.seed, threads=threads, progress=not args.quiet and in_process and not several,
+                                    prey=args.prey)
                     for fish_id, out in outs.items()]
         runs = train_runs(requests, executor, resume=args.resume or several, progress=not args.quiet)
     for fish_run in runs:
@@ -279,9 +287,37 @@ def _train(args: argparse.Namespace) -> None:
     path = merge_policies([fish_run.out for fish_run in runs], args.out, name=args.out.stem) if several else runs[0].out
     logs = ", ".join(str(log) for log in sorted(requests[0].run_dir.glob("*.csv")))
     print(f"wrote {path}" + (f" ({len(runs)} fish)" if several else f" (log: {logs})")
-          + f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}"
+          + (f"\nnext:\n  v2sf-eval capture {shlex.quote(str(path))} --fish {fish[0]}"
+             + (f" --prey {shlex.quote(str(args.prey))}" if args.prey else "") if args.task == ROV_CAPTURE else
+             f"\nnext:\n  v2sf-eval submit {shlex.quote(str(path))} --task {args.task}")
           + (f" --source {shlex.quote(args.source)}" if args.source else "")
           + (f" --hydrodynamics {args.hydrodynamics}" if args.hydrodynamics != "panel" else ""))
+
+
+def _capture(args: argparse.Namespace) -> None:
+    from v2sf_eval.capture_eval import capture_figure, epochs_to_convergence, evaluate_capture, record_capture
+    from v2sf_eval.viz import open_command
+
+    result, runs = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
+                                    keep=bool(args.record or args.figure), variant=args.reward)
+    report = result.to_json()
+    log = args.policy.with_name(args.policy.stem + ".run") / "log.csv"
+    if log.is_file():
+        report["convergence"] = epochs_to_convergence(log)
+    print(json.dumps(report, indent=2))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+    shown = next((run for run in runs if run.success), runs[0])
+    if args.record or args.figure:
+        from v2sf_sim.rov.world import combined_model
+        from v2sf_sim.twin import load_twin
+
+        fish = combined_model(load_twin(args.fish, args.source).require_asset())
+        if args.record:
+            print(f"recorded prey episode {shown.prey_episode}: {open_command(record_capture(shown, fish.model, fish.bone_body_ids, args.record))}")
+        if args.figure:
+            print(f"figure: {capture_figure(shown, fish.model, fish.bone_body_ids, args.figure)}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -340,8 +376,12 @@ def build_parser() -> argparse.ArgumentParser:
     train = add_command(commands, "train", _train, "Train a baseline for one fish or several (one run each) and "
                         "write its policy file (docs/baselines.md).")
     train.add_argument("method", help="joint_rl, joint_rl_amp, cpg_rl, blm_rl, blm_rl_20, bco_rl (PPO), bco, blm_il "
-                       "(behaviour cloning); the table in docs/baselines.md")
-    train.add_argument("--task", choices=TASKS, required=True, help="the task to train on")
+                       "(behaviour cloning); the table in docs/baselines.md; rov_capture: the ROV case study "
+                       "(docs/case_study.md)")
+    train.add_argument("--task", choices=TASKS + (ROV_CAPTURE,), help="the task to train on (required but for "
+                       "rov_capture, which trains on its own)")
+    train.add_argument("--prey", type=Path, metavar="POLICY.safetensors", help="rov_capture: the prey's own Task 2 "
+                       "policy (e.g. baselines/blm_il/fish/<fish>.safetensors; default: its open-loop CPG, flagged)")
     train.add_argument("--fish", nargs="+", required=True, metavar="ID",
                        help="the fish (one network per fish, as the paper trains); several, or 'all' (the task's "
                        "benchmark fish): one run each, as jobs on --executor")
@@ -352,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--steps", type=positive_int, help="control steps of PPO (default: the method's, 1,000,000)")
     train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
-                       "or v2sf, the environment's own)")
+                       "or v2sf, the environment's own; rov_capture: basket (default) or through_opening)")
     train.add_argument("--workers", type=positive_int, help="runs at a time, as in submit (default: local: one per "
                        "core; ray: every CPU of the cluster)")
     train.add_argument("--threads", type=positive_int, help="simulator threads of each run (default: every core for "
@@ -364,6 +404,22 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--resume", action="store_true", help="continue the run in POLICY.run/ from its last checkpoint "
                        "(several fish: keep the finished ones, continue the others)")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    capture = add_command(commands, "capture", _capture, "Evaluate a rov_capture policy deterministically on the prey's "
+                          "held-out (benchmark) starts; optionally record a capture for rerun and draw it "
+                          "(docs/case_study.md).")
+    capture.add_argument("policy", type=Path, help="rov_capture policy file (from v2sf-eval train rov_capture)")
+    capture.add_argument("--fish", required=True, metavar="ID", help="the prey fish")
+    capture.add_argument("--prey", type=Path, metavar="POLICY.safetensors", help="the prey's own Task 2 policy "
+                         "(default: its open-loop CPG, flagged)")
+    capture.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes (default: 50)")
+    capture.add_argument("--seed", type=int, default=1000, help="seed of the vehicle's starts (default: 1000)")
+    capture.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
+    capture.add_argument("--reward", help="the task's named preset to score under: basket (default) or "
+                         "through_opening (the fish must enter through the opening)")
+    capture.add_argument("--json", type=Path, metavar="FILE", help="also write the result here")
+    capture.add_argument("--record", type=Path, metavar="OUT.rrd", help="rerun recording of the first capture")
+    capture.add_argument("--figure", type=Path, metavar="OUT.png", help="PNG of the same episode")
 
     baseline = add_command(commands, "baseline", _baseline, "Write a scripted baseline policy file.")
     baseline.add_argument("name", choices=("cpg",), help="cpg: the open-loop generator at each fish's own gait")
