@@ -41,7 +41,10 @@ def _untimed(folder):
 
 def test_ray_trains_the_local_files_with_a_worker_killed_mid_run(ray_cluster, tiny_dataset, tmp_path, capsys):
     assert _train(tiny_dataset, tmp_path / "local" / "p.safetensors", "--steps", "1", "--workers", "1") == 0
-    killer = Killer("train_fish", after_s=2.0)  # mid-run: the job loads its fish, then trains one PPO update
+    def started() -> bool:  # mid-run: a job has written its run.json and is loading its fish or training
+        return any((tmp_path / "ray").glob("p.fish/*.run/run.json"))
+
+    killer = Killer("train_fish", when=started)
     killer.start()
     assert _train(tiny_dataset, tmp_path / "ray" / "p.safetensors", "--steps", "1", "--executor", "ray") == 0
     killer.join()

@@ -7,6 +7,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -32,11 +33,16 @@ def count_then_fail(log: str) -> None:
 
 
 class Killer(threading.Thread):
-    """SIGKILLs, once, the first Ray worker running a task named ``task`` for ``after_s``."""
+    """SIGKILLs, once, the first Ray worker running a task named ``task`` for ``after_s``, or, given ``when``,
+    the first one running it once ``when()`` holds (a sign of the job's progress: a fixed time misses a job
+    that a warm worker finishes sooner)."""
 
-    def __init__(self, task: str, after_s: float = 0.3) -> None:
+    def __init__(self, task: str, after_s: float = 0.3, when: Callable[[], bool] | None = None) -> None:
         super().__init__(daemon=True)
-        self.title, self.after_s, self.killed = f"ray::{task}", after_s, None
+        self.title, self.after_s, self.when, self.killed = f"ray::{task}", after_s, when, None
+
+    def _due(self, first_seen: float) -> bool:
+        return self.when() if self.when is not None else time.monotonic() - first_seen >= self.after_s
 
     def run(self) -> None:
         seen: dict[int, float] = {}
@@ -44,7 +50,7 @@ class Killer(threading.Thread):
         while self.killed is None and time.monotonic() < deadline:
             for pid, (_, state, command) in _processes().items():
                 if command.startswith(self.title) and state != "Z":
-                    if time.monotonic() - seen.setdefault(pid, time.monotonic()) >= self.after_s:
+                    if self._due(seen.setdefault(pid, time.monotonic())):
                         os.kill(pid, signal.SIGKILL)
                         self.killed = pid
                         return
