@@ -55,7 +55,7 @@ class CaptureResult:
     success_rate: float
     ci95: tuple[float, float]
     variant: str
-    """The task's named preset it was scored under (``basket``, ``through_opening``)."""
+    """The task's named preset it was scored under (``basket``)."""
     mean_steps_to_capture: float | None
     """Control steps of the successful episodes, on average (None: none succeeded)."""
     seed: int

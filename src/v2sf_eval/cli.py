@@ -392,7 +392,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--steps", type=positive_int, help="control steps of PPO (default: the method's, 1,000,000)")
     train.add_argument("--seed", type=int, default=0, help="training seed (default: 0)")
     train.add_argument("--reward", help="the task's named reward (Task 1: published (default for the reproductions) "
-                       "or v2sf, the environment's own; rov_capture: basket (default) or through_opening)")
+                       "or v2sf, the environment's own; rov_capture: basket, its only one)")
     train.add_argument("--workers", type=positive_int, help="runs at a time, as in submit (default: local: one per "
                        "core; ray: every CPU of the cluster)")
     train.add_argument("--threads", type=positive_int, help="simulator threads of each run (default: every core for "
@@ -415,8 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     capture.add_argument("--episodes", type=positive_int, default=50, help="evaluation episodes (default: 50)")
     capture.add_argument("--seed", type=int, default=1000, help="seed of the vehicle's starts (default: 1000)")
     capture.add_argument("--source", help="dataset folder or hub id (default: the embedded synthetic set)")
-    capture.add_argument("--reward", help="the task's named preset to score under: basket (default) or "
-                         "through_opening (the fish must enter through the opening)")
+    capture.add_argument("--reward", help="the task's named preset to score under (basket, the only one)")
     capture.add_argument("--json", type=Path, metavar="FILE", help="also write the result here")
     capture.add_argument("--record", type=Path, metavar="OUT.rrd", help="rerun recording of the first capture")
     capture.add_argument("--figure", type=Path, metavar="OUT.png", help="PNG of the same episode")

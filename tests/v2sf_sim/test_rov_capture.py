@@ -130,33 +130,9 @@ def test_random_actions_run_the_gymnasium_checker_and_do_not_blow_up(tiny_datase
     env.close()
 
 
-def _place_basket_below_fish(capture, index, depth_m):
-    """Put the vehicle level so that the fish sits ``depth_m`` above the basket's centre (basket frame z)."""
-    sim, data = capture.sim, capture.sim.data[index]
-    sim.place_vehicle(index, data.xpos[sim.hull_body].copy(), 0.0, np.zeros(3))
-    offset = data.subtree_com[capture.fish.bone_body_ids[0]] - data.site_xpos[sim.basket_site] - [0.0, 0.0, depth_m]
-    sim.place_vehicle(index, data.xpos[sim.hull_body] + offset, 0.0, np.zeros(3))
+def test_there_is_one_capture_rule_and_an_unknown_name_is_refused():
+    from v2sf_sim.tasks.rov_capture import capture_preset
 
-
-def test_through_the_opening_a_fish_swept_in_through_a_wall_is_not_caught_but_one_scooped_from_above_is(
-        tiny_dataset, fish_id):
-    from v2sf_sim.tasks.rov_capture import THROUGH_OPENING, capture_preset
-
-    assert capture_preset("through_opening") is THROUGH_OPENING and capture_preset(None) is CAPTURE
-    with pytest.raises(ValueError, match="choose one of basket, through_opening"):
-        capture_preset("scoop")
-    capture = RovCapture(fish_id, tiny_dataset, n_envs=2, threads=1, preset=THROUGH_OPENING)
-    half_depth = capture.rov.basket_inner_m[2] / 2
-    capture.reset_env(0, 0), capture.reset_env(1, 0)
-    _place_basket_below_fish(capture, 0, half_depth + 0.05)  # env 0: the fish above the opening ...
-    _place_basket_below_fish(capture, 1, 0.0)  # env 1: the basket appears around the fish (in through a wall)
-    capture.step(np.zeros((2, 9)))
-    assert not capture.entered.any()
-    successes = []
-    for _ in range(CAPTURE.success_steps):
-        _place_basket_below_fish(capture, 0, 0.0)  # ... then raised around it: in through the opening
-        _place_basket_below_fish(capture, 1, 0.0)
-        successes.append(capture.step(np.zeros((2, 9)))[4].copy())
-    assert capture.entered[0] and not capture.entered[1]
-    assert successes[-1][0] and not any(s[1] for s in successes) and not any(s[0] for s in successes[:-1])
-    capture.close()
+    assert capture_preset(None) is CAPTURE and capture_preset("basket") is CAPTURE and CAPTURE.inside_reward == 0.0
+    with pytest.raises(ValueError, match="choose one of basket"):
+        capture_preset("through_opening")

@@ -57,6 +57,32 @@ def test_random_vehicle_actions_do_not_blow_up(asset_dir):
     assert blowups == 0 and all(np.isfinite(d.qpos).all() for d in world.data)
 
 
+@pytest.mark.parametrize("speed_m_s", [0.6, 1.2, 3.0])
+def test_a_basket_swept_sideways_into_the_fish_pushes_it_and_does_not_pass_through(asset_dir, speed_m_s):
+    world = CaptureSimulator(asset_dir, threads=1)
+    data, head = world.data[0], world.fish.bone_body_ids[0]
+    start = data.subtree_com[head].copy()
+    world.place_vehicle(0, np.zeros(3), 0.0, np.zeros(3))
+    offset = data.site_xpos[world.basket_site] - data.xpos[world.hull_body]
+    world.place_vehicle(0, start - offset + [0.0, 0.3, 0.0], 0.0, np.zeros(3))  # the basket 0.3 m to its left
+    inner = BLUEROV2.basket_inner_m[1] / 2
+    for _ in range(round(0.6 / speed_m_s * 30)):  # the basket's centre sweeps across the fish's start
+        data.qvel[world.root_dof:world.root_dof + 6] = [0.0, -speed_m_s, 0.0, 0.0, 0.0, 0.0]
+        assert not world.step(np.zeros((1, world.fish.nu))).any()
+        relative = data.subtree_com[head] - data.site_xpos[world.basket_site]
+        assert relative[1] < -inner * 0.5  # the fish's centre stays on the wall's far side
+    assert data.subtree_com[head][1] - start[1] < -0.05  # pushed along (the wall reaches it after 0.17 m)
+
+
+def test_only_the_basket_walls_and_the_fish_bones_collide(asset_dir):
+    model = combined_model(asset_dir).model
+    colliding = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(model.ngeom)
+                 if model.geom_contype[g] or model.geom_conaffinity[g]}
+    alone = FishSimulator(asset_dir, threads=1).model
+    assert colliding == {f"bone_{i:02d}" for i in range(alone.nbody - 1)} | {f"rov_basket_wall_{i}" for i in range(5)}
+    assert not alone.geom_contype.any() and not alone.geom_conaffinity.any()  # the fish alone collides with nothing
+
+
 def test_full_thrust_reaches_a_top_speed_near_the_bluerov2s(asset_dir):
     world = CaptureSimulator(asset_dir, threads=1)
     world.place_vehicle(0, np.array([0.0, 2.0, 0.0]), 0.0, np.zeros(3))

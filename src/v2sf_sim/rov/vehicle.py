@@ -7,8 +7,11 @@ arm as sold): three pitch hinges under the hull's bow carry a rigid open box who
 faces the basket frame's +z. Everything here is in metres, kilograms and newtons: the
 vehicle does not scale with the fish.
 
-Nothing of the vehicle collides (the fish's bones do not either): the capture is the
-geometric test of :meth:`Basket.contains`, so the prey swims as it would alone.
+The basket's walls and floor collide with the fish's bones, and nothing else does (the
+fish's bones not with one another, the hull and the arm not with the fish): in the
+combined model (:func:`v2sf_sim.rov.world.combined_model`) the bones get
+:data:`FISH_CONTYPE` and the basket's walls :data:`BASKET_CONAFFINITY`, so a fish can only
+get into the basket through its opening. The fish alone keeps its non-colliding bones.
 """
 
 from __future__ import annotations
@@ -27,6 +30,15 @@ THRUSTER_PREFIX = "rov_thruster_"
 ACTION_SPACE = "rov"
 """The vehicle's action space (its thrusters, then its arm's targets), as policy files name it."""
 ARM_LINKS = ("rov_upper_arm", "rov_forearm")
+BASKET_WALL_PREFIX = f"{BASKET}_wall_"
+FISH_CONTYPE = 2
+"""Collision bit of the fish's bones in the combined model (their conaffinity stays 0: no self-contacts)."""
+BASKET_CONAFFINITY = FISH_CONTYPE
+"""The basket's walls accept that bit (their own contype stays 0), so they touch the fish's bones only."""
+CONTACT_CONDIM = 1
+"""Fish-on-basket contacts are frictionless (normal force only; a wet wall on scales): with MuJoCo's default
+friction the small fish's bones were spun up against the wall until their drag diverged
+(``tests/v2sf_sim/test_rov_world.py``'s push)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +93,9 @@ class RovPreset:
     """Inside of the basket: length and width of the opening, depth."""
     basket_wall_m: float = 0.006
     basket_mass_kg: float = 0.4
+    basket_contact_margin_m: float = 0.01
+    """The basket's walls push on a fish's bone from this far off (MuJoCo's geom margin): with none, a bone
+    struck at about 1 m/s went 4-14 mm into the 6 mm wall and some passed through."""
 
     @property
     def n_thrusters(self) -> int:
@@ -160,7 +175,10 @@ def add_rov(spec: mujoco.MjSpec, preset: RovPreset = BLUEROV2) -> None:
     basket = _body(parent, BASKET, centre, preset.basket_mass_kg, outer)
     basket.add_joint(name=ARM_JOINTS[2], type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0], pos=[-outer[0], 0, 0])
     for index, (wall_centre, wall_half) in enumerate(basket_walls(preset)):
-        _box(basket, f"{BASKET}_wall_{index}", wall_half, wall_centre, rgba=(0.9, 0.8, 0.2, 0.8))
+        _box(basket, f"{BASKET_WALL_PREFIX}{index}", wall_half, wall_centre, rgba=(0.9, 0.8, 0.2, 0.8))
+        spec.geom(f"{BASKET_WALL_PREFIX}{index}").conaffinity = BASKET_CONAFFINITY
+        spec.geom(f"{BASKET_WALL_PREFIX}{index}").margin = preset.basket_contact_margin_m
+        spec.geom(f"{BASKET_WALL_PREFIX}{index}").condim = CONTACT_CONDIM
     basket.add_site(name=BASKET, pos=[0.0, 0.0, 0.0], size=[0.01, 0, 0])
     for joint, limit, kp, kv in zip(ARM_JOINTS, preset.arm_range_rad, preset.arm_kp_n_m_rad, preset.arm_kv_n_m_s_rad):
         spec.joint(joint).range = [-limit, limit]

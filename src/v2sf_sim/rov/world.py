@@ -4,9 +4,14 @@ The combined model is the fish's own MJCF with the vehicle (:mod:`v2sf_sim.rov.v
 appended, so the fish keeps dofs ``0 .. fish.nv - 1``, its bodies and its actuators
 ``0 .. fish.nu - 1``; the physics preset is applied to the fish alone and its tuned
 values (armature, limits, drives) copied into the combined model, so the fish's part is
-the same model bit for bit. The water:
+the same model bit for bit. The fish's bone boxes collide with the basket's walls and
+floor (:data:`~v2sf_sim.rov.vehicle.FISH_CONTYPE`), frictionless, with MuJoCo's default
+soft contacts and a 1 cm margin; nothing else collides. The water:
 
-- the fish: the ``panel`` model, unchanged;
+- the fish: the ``panel`` model, unchanged but for its speed guard (:data:`PREY_PANELS`): the guard
+  clipped the fish's velocity every physics step while the basket pushed it faster than
+  1.5 BL/s, and that fight with the contact diverged; pushed, the fish moves as fast as
+  the wall;
 - the vehicle: the same panel kernel on the faces of its boxes (hull, arm links, basket;
   the panel model's own coefficients, each face cut into ``panels_per_edge``^2 panels so
   that turning drags too), the hull's added mass as armature of its free joint (the
@@ -31,8 +36,8 @@ from v2sf_sim.assets.export import MJCF_FILE
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, Hydrodynamics, PanelHydrodynamics, library
 from v2sf_sim.hydrodynamics.panel import PANEL_ARRAYS, PAPER_PANELS, Panels, _panel_drag
 from v2sf_sim.physics import PAPER_PHYSICS, FishModel, PhysicsPreset, load_fish_model
-from v2sf_sim.rov.vehicle import (ARM_JOINTS, ARM_LINKS, BASKET, BLUEROV2, HULL, ROOT_JOINT, THRUSTER_PREFIX,
-                                  RovPreset, add_rov, basket_outer_half)
+from v2sf_sim.rov.vehicle import (ARM_JOINTS, ARM_LINKS, BASKET, BLUEROV2, CONTACT_CONDIM, FISH_CONTYPE, HULL,
+                                  ROOT_JOINT, THRUSTER_PREFIX, RovPreset, add_rov, basket_outer_half)
 from v2sf_sim.simulator import FishSimulator
 
 GRAVITY_M_S2 = 9.81
@@ -41,6 +46,9 @@ PANELS_PER_EDGE = 4
 ROV_MAX_SPEED_M_S = np.inf
 """The panel kernel's speed cap is the fish's guard; the vehicle has none."""
 SUPPORTED_HYDRODYNAMICS = ("panel",)
+PREY_PANELS = replace(PAPER_PANELS, max_speed_bl_s=np.inf)
+"""The fish's panel model in the combined world: the paper's, without the centre-of-mass speed guard (module
+docstring)."""
 
 
 def box_panels(half: np.ndarray, centre: np.ndarray, per_edge: int = PANELS_PER_EDGE) -> tuple[np.ndarray, ...]:
@@ -100,7 +108,7 @@ class CaptureHydrodynamics:
     version = "1.0"
 
     def __init__(self, fish: FishModel, rov: RovPreset = BLUEROV2) -> None:
-        self.fish_water = PanelHydrodynamics(fish)
+        self.fish_water = PanelHydrodynamics(fish, PREY_PANELS)
         model = fish.model
         self._model = model
         names = (HULL,) + ARM_LINKS + (BASKET,)
@@ -156,6 +164,9 @@ def combined_model(asset_dir: str | os.PathLike, rov: RovPreset = BLUEROV2,
     :class:`FishModel` whose ``nv`` and ``nu`` mark the fish's part."""
     fish = load_fish_model(asset_dir, preset)
     spec = mujoco.MjSpec.from_file(str(Path(asset_dir) / MJCF_FILE))
+    for index in range(len(fish.bone_body_ids)):
+        spec.geom(f"bone_{index:02d}").contype = FISH_CONTYPE
+        spec.geom(f"bone_{index:02d}").condim = CONTACT_CONDIM
     add_rov(spec, rov)
     model = spec.compile()
     alone = fish.model

@@ -5,9 +5,10 @@ A BlueROV2-class vehicle (:mod:`v2sf_sim.rov`) and the prey fish share one MuJoC
 and one fluid model. The prey swims on from a real initial state of the fish, driven by
 its own Task 2 (``free_swimming``) policy on the free-swimming observation exactly as the
 benchmark computes it, or by its open-loop CPG gait when no policy is given (flagged as
-``info["prey"] == "open_loop_cpg"``); it reacts to nothing but its own state (nothing of
-the vehicle touches it). The vehicle must bring the fish's centre of mass inside its
-basket with the opening facing up.
+``info["prey"] == "open_loop_cpg"``); it senses nothing of the vehicle, but the basket's
+walls and floor collide with its bones (:mod:`v2sf_sim.rov.vehicle`), so it can be pushed
+and can only get into the basket through the opening. The vehicle must bring the fish's
+centre of mass inside its basket with the opening facing up.
 
 ## Action Space
 ``Box(-1, 1, (9,), float32)``: the six thrusters (four vectored horizontal, two vertical;
@@ -36,7 +37,9 @@ the fish), the episode frame rooted at the fish's start (origin at its centre of
 ## Rewards
 The sum of the terms of :class:`CapturePreset` (declared before any evaluation; each in
 ``info["reward_terms"]``): ``progress`` (weight x the step's decrease of the fish-to-basket
-distance, m), ``inside`` (per step with the fish inside and the opening up), ``upright``
+distance, m), ``inside`` (per step with the fish inside and the opening up; weight 0 by
+default: with it PPO learnt to let the fish in and out before the capture completed,
+farming it, docs/case_study.md), ``upright``
 (weight x (cos of the basket's tilt - 1)), ``control`` (-weight x mean squared action) and
 ``success`` (a bonus on the step that completes the capture).
 
@@ -59,7 +62,8 @@ or when the fish or the hull leaves ``arena_radius_m`` of the origin; truncated 
 ``seed`` of the vehicle's starts.
 
 ## Version History
-- v0: first version (panel hydrodynamics for fish and vehicle).
+- v0: first version (panel hydrodynamics for fish and vehicle); the basket's walls collide with the fish's
+  bones (the fish enters through the opening only), no per-step ``inside`` reward.
 """
 
 from __future__ import annotations
@@ -108,13 +112,10 @@ class CapturePreset:
     arena_radius_m: float = 3.0
     progress_weight: float = 10.0
     """Reward per metre the fish-to-basket distance shrinks."""
-    inside_reward: float = 1.0
+    inside_reward: float = 0.0
     upright_weight: float = 0.2
     control_weight: float = 0.01
     success_bonus: float = 10.0
-    through_opening: bool = False
-    """Count the fish as inside only once it has entered through the opening (its centre in the column above the
-    opening the step before): nothing collides, so otherwise the basket may sweep onto the fish through a wall."""
 
     @property
     def time_limit_steps(self) -> int:
@@ -122,12 +123,9 @@ class CapturePreset:
 
 
 CAPTURE = CapturePreset()
-THROUGH_OPENING = CapturePreset(through_opening=True, inside_reward=0.0)
-CAPTURE_VARIANTS = {"basket": CAPTURE, "through_opening": THROUGH_OPENING}
-"""The task's named presets: ``basket`` (v0's rule: the fish's centre inside, however it got there) and
-``through_opening`` (it must enter through the opening; no per-step ``inside`` reward: with it PPO learnt to
-hold the fish in for fewer than ``success_steps`` steps at a time, collecting that reward for the whole episode
-rather than the one-off success bonus, docs/case_study.md)."""
+CAPTURE_VARIANTS = {"basket": CAPTURE}
+"""The task's named presets (``--reward``): ``basket``, the fish's centre inside the basket (whose walls it
+cannot pass, so it came in through the opening)."""
 
 
 def capture_preset(name: str | None) -> CapturePreset:
@@ -182,10 +180,6 @@ class RovCapture:
         """The layout, as policy files record it (``info["observation_spec"]`` of the fish's tasks)."""
         self.steps = np.zeros(n_envs, int)
         self.inside_steps = np.zeros(n_envs, int)
-        self.entered = np.zeros(n_envs, bool)
-        """(n_envs,) the fish's centre is in the basket and got there as the preset allows."""
-        self.previous = np.zeros((n_envs, 3))
-        """(n_envs, 3) the fish in the basket frame at the last step (m)."""
         self.distance = np.zeros(n_envs)
         self.reward_terms: dict[str, np.ndarray] = {}
         self._basket_offset = self._rest_basket_offset()
@@ -223,11 +217,6 @@ class RovCapture:
         centre, frame = self._basket(data)
         return _rotate_into(frame, data.subtree_com[self.fish.bone_body_ids[0]] - centre)
 
-    def above_opening(self, fish_in_basket: np.ndarray) -> bool:
-        """Whether a fish at ``fish_in_basket (3,)`` (m, basket frame) is in the column above the opening."""
-        half = np.asarray(self.rov.basket_inner_m) / 2
-        return bool((np.abs(fish_in_basket[:2]) < half[:2]).all() and fish_in_basket[2] >= half[2])
-
     def captured(self, fish_in_basket: np.ndarray, basket_up_z: float) -> bool:
         """Whether a fish at ``fish_in_basket (3,)`` (m, basket frame) is inside the basket and the opening (whose
         axis has world-z component ``basket_up_z``) faces up."""
@@ -246,8 +235,6 @@ class RovCapture:
         rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
         self.sim.place_vehicle(index, basket - rotation @ self._basket_offset, yaw, np.zeros(3))
         self.steps[index] = self.inside_steps[index] = 0
-        self.previous[index] = self.fish_in_basket(index)
-        self.entered[index] = False
         self.distance[index] = np.linalg.norm(self.fish_in_basket(index))
 
     # -- step ------------------------------------------------------------------------------
@@ -281,16 +268,7 @@ class RovCapture:
             relative = self.fish_in_basket(index)
             distance[index] = np.linalg.norm(relative)
             up_z[index] = self._basket(data)[1][8]
-            within = self.captured(relative, 1.0)
-            if within and not self.entered[index] and active[index]:
-                self.entered[index] = not preset.through_opening or self.above_opening(self.previous[index])
-                if not self.entered[index]:  # in through a wall: it must leave and come in from above
-                    within = False
-            elif not within:
-                self.entered[index] = False
-            if active[index]:
-                self.previous[index] = relative
-            inside[index] = within and self.entered[index] and up_z[index] >= self._up_cos
+            inside[index] = self.captured(relative, up_z[index])
             fish_xy = data.subtree_com[self.fish.bone_body_ids[0], :2]
             hull_xy = data.xpos[self.sim.hull_body, :2]
             away[index] = max(np.linalg.norm(fish_xy), np.linalg.norm(hull_xy)) > preset.arena_radius_m
