@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from v2sf_sim.rov.tank import TankPreset
 from v2sf_sim.rov.vehicle import BLUEROV2
 from v2sf_sim.rov.world import CaptureSimulator
 from v2sf_sim.simulator import FishSimulator
@@ -44,8 +45,10 @@ def rate(sim: FishSimulator, steps: int, seed: int, vehicle: bool) -> tuple[floa
     return steps * sim.n_envs / (time.process_time() - start), blowups
 
 
-def top_speed(sim: CaptureSimulator, seconds: float = 10.0) -> float:
-    sim.place_vehicle(0, np.zeros(3), 0.0, np.zeros(3))
+def top_speed(asset, seconds: float = 10.0) -> float:
+    """Surge speed after ``seconds`` of full forward thrust, in a tank long enough for it (m/s)."""
+    sim = CaptureSimulator(asset, threads=1, tank=TankPreset(length_m=40.0))
+    sim.place_vehicle(0, np.array([-18.0, 1.0, 0.0]), 0.0, np.zeros(3))
     for _ in range(int(seconds * 30)):
         sim.set_vehicle_controls(np.array([[BLUEROV2.thrust_forward_n] * 4 + [0.0, 0.0]]), np.zeros((1, 3)))
         sim.step(np.zeros((1, sim.fish.nu)))
@@ -66,7 +69,7 @@ def main() -> None:
         combined, blowups = rate(world, arguments.steps, 0, vehicle=True)
         fish_rate, _ = rate(alone, arguments.steps, 0, vehicle=False)
         print(f"{fish_id} | {arguments.steps} | {blowups} | {combined:.0f} | {fish_rate:.0f} | "
-              f"{combined / fish_rate:.2f} | {top_speed(world):.2f}")
+              f"{combined / fish_rate:.2f} | {top_speed(asset):.2f}")
 
 
 if __name__ == "__main__":

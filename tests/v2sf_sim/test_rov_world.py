@@ -74,18 +74,23 @@ def test_a_basket_swept_sideways_into_the_fish_pushes_it_and_does_not_pass_throu
     assert data.subtree_com[head][1] - start[1] < -0.05  # pushed along (the wall reaches it after 0.17 m)
 
 
-def test_only_the_basket_walls_and_the_fish_bones_collide(asset_dir):
+def test_only_the_basket_walls_touch_the_fish_bones(asset_dir):
     model = combined_model(asset_dir).model
     colliding = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(model.ngeom)
                  if model.geom_contype[g] or model.geom_conaffinity[g]}
     alone = FishSimulator(asset_dir, threads=1).model
-    assert colliding == {f"bone_{i:02d}" for i in range(alone.nbody - 1)} | {f"rov_basket_wall_{i}" for i in range(5)}
+    basket = {f"rov_basket_wall_{i}" for i in range(5)}
+    assert {name for name in colliding if model.geom_conaffinity[model.geom(name).id] == 2} == basket
+    assert {name for name in colliding if model.geom_contype[model.geom(name).id] == 2} == {
+        f"bone_{i:02d}" for i in range(alone.nbody - 1)}
     assert not alone.geom_contype.any() and not alone.geom_conaffinity.any()  # the fish alone collides with nothing
 
 
 def test_full_thrust_reaches_a_top_speed_near_the_bluerov2s(asset_dir):
-    world = CaptureSimulator(asset_dir, threads=1)
-    world.place_vehicle(0, np.array([0.0, 2.0, 0.0]), 0.0, np.zeros(3))
+    from v2sf_sim.rov.tank import TankPreset
+
+    world = CaptureSimulator(asset_dir, threads=1, tank=TankPreset(length_m=30.0))  # room for 8 s at full speed
+    world.place_vehicle(0, np.array([-12.0, 2.0, 0.0]), 0.0, np.zeros(3))
     for _ in range(240):  # 8 s
         world.set_vehicle_controls(np.array([[BLUEROV2.thrust_forward_n] * 4 + [0.0, 0.0]]), np.zeros((1, 3)))
         world.step(np.zeros((1, world.fish.nu)))
@@ -112,3 +117,20 @@ def test_box_panels_cover_the_surface_and_cancel_out():
 def test_other_hydrodynamics_are_refused(asset_dir):
     with pytest.raises(ValueError, match="panel hydrodynamics only"):
         CaptureSimulator(asset_dir, hydrodynamics="reactive")
+
+
+def test_the_vehicle_stops_at_the_tank_wall_and_the_fish_does_not_touch_it(asset_dir):
+    from v2sf_sim.rov.tank import CAPTURE_TANK
+
+    world = CaptureSimulator(asset_dir, threads=1)
+    data = world.data[0]
+    wall = CAPTURE_TANK.inner_half_m[1]
+    world.place_vehicle(0, np.array([0.0, wall - 1.3, 0.0]), np.pi / 2, np.zeros(3))  # basket 0.45 m off +y wall
+    for _ in range(90):  # 3 s of full surge
+        world.set_vehicle_controls(np.array([[BLUEROV2.thrust_forward_n] * 4 + [0.0, 0.0]]), np.zeros((1, 3)))
+        assert not world.step(np.zeros((1, world.fish.nu))).any()
+    basket = data.site_xpos[world.basket_site]
+    assert wall - 0.25 < basket[1] < wall  # pressed on the wall, not through it
+    touching = {mujoco.mj_id2name(world.model, mujoco.mjtObj.mjOBJ_GEOM, g) for c in data.contact[:data.ncon]
+                for g in (c.geom1, c.geom2)}
+    assert any(name.startswith("tank_") for name in touching) and not any(n.startswith("bone_") for n in touching)

@@ -7,8 +7,9 @@ arm as sold): three pitch hinges under the hull's bow carry a rigid open box who
 faces the basket frame's +z. Everything here is in metres, kilograms and newtons: the
 vehicle does not scale with the fish.
 
-The basket's walls and floor collide with the fish's bones, and nothing else does (the
-fish's bones not with one another, the hull and the arm not with the fish): in the
+The basket's walls and floor collide with the fish's bones, and the vehicle with the tank's
+walls (:mod:`v2sf_sim.rov.tank`); nothing else collides (the fish's bones not with one
+another, the hull and the arm not with the fish): in the
 combined model (:func:`v2sf_sim.rov.world.combined_model`) the bones get
 :data:`FISH_CONTYPE` and the basket's walls :data:`BASKET_CONAFFINITY`, so a fish can only
 get into the basket through its opening. The fish alone keeps its non-colliding bones.
@@ -20,6 +21,8 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+from v2sf_sim.rov.tank import VEHICLE_CONTYPE
 
 HULL, BASKET = "rov_hull", "rov_basket"
 """Body names of the hull and the basket."""
@@ -111,7 +114,8 @@ BLUEROV2 = RovPreset()
 
 
 def _box(body, name: str, half: np.ndarray, pos=(0.0, 0.0, 0.0), rgba=(0.2, 0.3, 0.8, 1.0)) -> None:
-    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(pos), contype=0,
+    """A massless box of the vehicle, colliding with the tank's walls (:mod:`v2sf_sim.rov.tank`)."""
+    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=list(half), pos=list(pos), contype=VEHICLE_CONTYPE,
                   conaffinity=0, group=1, rgba=list(rgba), density=0.0)
 
 

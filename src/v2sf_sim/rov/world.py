@@ -6,7 +6,8 @@ appended, so the fish keeps dofs ``0 .. fish.nv - 1``, its bodies and its actuat
 values (armature, limits, drives) copied into the combined model, so the fish's part is
 the same model bit for bit. The fish's bone boxes collide with the basket's walls and
 floor (:data:`~v2sf_sim.rov.vehicle.FISH_CONTYPE`), frictionless, with MuJoCo's default
-soft contacts and a 1 cm margin; nothing else collides. The water:
+soft contacts and a 1 cm margin; the vehicle's boxes collide with the tank's walls, floor
+and surface (:mod:`v2sf_sim.rov.tank`); nothing else collides. The water:
 
 - the fish: the ``panel`` model, unchanged but for its speed guard (:data:`PREY_PANELS`): the guard
   clipped the fish's velocity every physics step while the basket pushed it faster than
@@ -38,6 +39,7 @@ from v2sf_sim.hydrodynamics.panel import PANEL_ARRAYS, PAPER_PANELS, Panels, _pa
 from v2sf_sim.physics import PAPER_PHYSICS, FishModel, PhysicsPreset, load_fish_model
 from v2sf_sim.rov.vehicle import (ARM_JOINTS, ARM_LINKS, BASKET, BLUEROV2, CONTACT_CONDIM, FISH_CONTYPE, HULL,
                                   ROOT_JOINT, THRUSTER_PREFIX, RovPreset, add_rov, basket_outer_half)
+from v2sf_sim.rov.tank import CAPTURE_TANK, TankPreset, add_tank
 from v2sf_sim.simulator import FishSimulator
 
 GRAVITY_M_S2 = 9.81
@@ -159,8 +161,8 @@ class CaptureHydrodynamics:
 
 
 def combined_model(asset_dir: str | os.PathLike, rov: RovPreset = BLUEROV2,
-                   preset: PhysicsPreset = PAPER_PHYSICS) -> FishModel:
-    """The fish of ``asset_dir`` and the vehicle in one model (module docstring), as the fish's
+                   preset: PhysicsPreset = PAPER_PHYSICS, tank: TankPreset = CAPTURE_TANK) -> FishModel:
+    """The fish of ``asset_dir``, the vehicle and the tank in one model (module docstring), as the fish's
     :class:`FishModel` whose ``nv`` and ``nu`` mark the fish's part."""
     fish = load_fish_model(asset_dir, preset)
     spec = mujoco.MjSpec.from_file(str(Path(asset_dir) / MJCF_FILE))
@@ -168,6 +170,7 @@ def combined_model(asset_dir: str | os.PathLike, rov: RovPreset = BLUEROV2,
         spec.geom(f"bone_{index:02d}").contype = FISH_CONTYPE
         spec.geom(f"bone_{index:02d}").condim = CONTACT_CONDIM
     add_rov(spec, rov)
+    add_tank(spec, tank)
     model = spec.compile()
     alone = fish.model
     model.opt.timestep, model.opt.integrator = alone.opt.timestep, alone.opt.integrator
@@ -191,11 +194,12 @@ class CaptureSimulator(FishSimulator):
     preset's joint-speed limit)."""
 
     def __init__(self, asset_dir: str | os.PathLike, n_envs: int = 1, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
-                 preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None, rov: RovPreset = BLUEROV2) -> None:
+                 preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None, rov: RovPreset = BLUEROV2,
+                 tank: TankPreset = CAPTURE_TANK) -> None:
         if hydrodynamics not in SUPPORTED_HYDRODYNAMICS:
             raise ValueError(f"the ROV capture runs under {', '.join(SUPPORTED_HYDRODYNAMICS)} hydrodynamics only, "
                              f"got {hydrodynamics!r}")
-        self.rov = rov
+        self.rov, self.tank = rov, tank
         super().__init__(asset_dir, n_envs, hydrodynamics, preset, threads)
         model = self.model
         self.root_qpos = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROOT_JOINT)])
@@ -210,7 +214,7 @@ class CaptureSimulator(FishSimulator):
         self.basket_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, BASKET)
 
     def _load(self, asset_dir: str | os.PathLike, preset: PhysicsPreset) -> FishModel:
-        return combined_model(asset_dir, self.rov, preset)
+        return combined_model(asset_dir, self.rov, preset, self.tank)
 
     def _make_hydrodynamics(self, name: str) -> Hydrodynamics:
         return CaptureHydrodynamics(self.fish, self.rov)

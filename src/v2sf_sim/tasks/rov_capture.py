@@ -47,13 +47,15 @@ farming it, docs/case_study.md), ``upright``
 The prey as in Task 2 (:mod:`v2sf_sim.tasks.free_swimming`), from the fish's ``training``
 or ``benchmark`` episode pool. The vehicle still, level, arm straight ahead (basket
 opening up), turned to a uniform yaw, placed so that its basket's centre lies
-``start_distance_m`` from the fish in a uniform direction at the fish's depth, all drawn
-from the batch's own generator.
+``start_distance_m`` from the fish in a uniform direction at the fish's depth (redrawn
+until the hull is ``start_clearance_m`` inside the tank's walls), all drawn from the
+batch's own generator.
 
 ## Episode End
 Terminated on a capture (the fish's centre inside the basket with the opening within
 ``upright_tilt_deg`` of up for ``success_steps`` consecutive control steps), on a blow-up,
-or when the fish or the hull leaves ``arena_radius_m`` of the origin; truncated after
+or when the fish leaves the tank (:mod:`v2sf_sim.rov.tank`: 5 x 5 m, 2 m of water, centred on the
+prey's start, the prey at mid-depth; the vehicle collides with its walls); truncated after
 ``time_limit_s``.
 
 ## Arguments
@@ -63,7 +65,8 @@ or when the fish or the hull leaves ``arena_radius_m`` of the origin; truncated 
 
 ## Version History
 - v0: first version (panel hydrodynamics for fish and vehicle); the basket's walls collide with the fish's
-  bones (the fish enters through the opening only), no per-step ``inside`` reward.
+  bones (the fish enters through the opening only), no per-step ``inside`` reward; the vehicle in a 5 x 5 x 2 m
+  tank, its basket starting 1-1.5 m from the fish.
 """
 
 from __future__ import annotations
@@ -107,9 +110,11 @@ class CapturePreset:
     """Consecutive control steps (at 30 Hz) the fish must stay inside with the opening up."""
     upright_tilt_deg: float = 30.0
     """The opening counts as up within this tilt."""
-    start_distance_m: tuple[float, float] = (0.3, 0.6)
-    """The basket's centre starts this far from the fish (uniform)."""
-    arena_radius_m: float = 3.0
+    start_distance_m: tuple[float, float] = (1.0, 1.5)
+    """The basket's centre starts this far from the fish (uniform; declared before training: about one to one
+    and a half vehicle lengths with the arm out, beyond the arm's reach)."""
+    start_clearance_m: float = 0.5
+    """The hull's centre starts at least this far inside every wall of the tank (the start is redrawn until so)."""
     progress_weight: float = 10.0
     """Reward per metre the fish-to-basket distance shrinks."""
     inside_reward: float = 0.0
@@ -230,10 +235,16 @@ class RovCapture:
         data = self.sim.data[index]
         fish_com = data.subtree_com[self.fish.bone_body_ids[0]].copy()
         low, high = self.preset.start_distance_m
-        distance, direction, yaw = self.rng.uniform(low, high), self.rng.uniform(-np.pi, np.pi), self.rng.uniform(-np.pi, np.pi)
-        basket = fish_com + distance * np.array([np.cos(direction), np.sin(direction), 0.0])
-        rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
-        self.sim.place_vehicle(index, basket - rotation @ self._basket_offset, yaw, np.zeros(3))
+        room = self.sim.tank.inner_half_m - self.preset.start_clearance_m
+        while True:
+            distance, direction = self.rng.uniform(low, high), self.rng.uniform(-np.pi, np.pi)
+            yaw = self.rng.uniform(-np.pi, np.pi)
+            basket = fish_com + distance * np.array([np.cos(direction), np.sin(direction), 0.0])
+            rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+            hull = basket - rotation @ self._basket_offset
+            if (np.abs(hull) < room).all():
+                break
+        self.sim.place_vehicle(index, hull, yaw, np.zeros(3))
         self.steps[index] = self.inside_steps[index] = 0
         self.distance[index] = np.linalg.norm(self.fish_in_basket(index))
 
@@ -269,9 +280,7 @@ class RovCapture:
             distance[index] = np.linalg.norm(relative)
             up_z[index] = self._basket(data)[1][8]
             inside[index] = self.captured(relative, up_z[index])
-            fish_xy = data.subtree_com[self.fish.bone_body_ids[0], :2]
-            hull_xy = data.xpos[self.sim.hull_body, :2]
-            away[index] = max(np.linalg.norm(fish_xy), np.linalg.norm(hull_xy)) > preset.arena_radius_m
+            away[index] = not self.sim.tank.contains(data.subtree_com[self.fish.bone_body_ids[0]])
         self.inside_steps = np.where(inside & active, self.inside_steps + 1, 0)
         success = (self.inside_steps >= preset.success_steps) & active & ~blowup
         self.reward_terms = {
