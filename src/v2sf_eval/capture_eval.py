@@ -6,14 +6,18 @@ from its benchmark start ``k mod n`` and the vehicle from generator ``seed + k``
 success rate carries a Wilson 95% interval. :func:`epochs_to_convergence` reads a
 training run's ``log.csv``. :func:`record_capture` writes one episode to a rerun ``.rrd``
 (every body as a box, the fish's path, the basket's), :func:`capture_figure` a PNG.
+A result's JSON (:meth:`CaptureResult.to_json`) names its policy, prey policy, source and
+seed, so :func:`replay` runs any of its episodes again, bit for bit (``v2sf-eval view``).
 """
 
 from __future__ import annotations
 
 import csv
+import json
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.stats import binomtest
@@ -25,12 +29,17 @@ from v2sf_eval.policy import PolicyError, load
 from v2sf_eval.rov_prey import prey_from_policy
 from v2sf_sim.tasks.rov_capture import RovCapture, capture_preset
 
+if TYPE_CHECKING:
+    from v2sf_sim.physics import FishModel
+
 PAPER_EPOCH_STEPS = 256 * 256
 """Control steps of one of the paper's PPO epochs (256 environments x 256 steps)."""
 CONVERGED_RATE = 0.95
 """Training has converged at the first update from which the success rate of the next ``CONVERGED_UPDATES``
 updates' finished episodes stays at or above this."""
 CONVERGED_UPDATES = 5
+RESULT_KIND = "rov_capture"
+"""``kind`` of a capture result's JSON (what ``v2sf-eval view`` tells it from a submit result by)."""
 
 
 @dataclass
@@ -59,6 +68,17 @@ class CaptureResult:
     mean_steps_to_capture: float | None
     """Control steps of the successful episodes, on average (None: none succeeded)."""
     seed: int
+    policy: str
+    """The evaluated policy file, as given."""
+    prey_policy: str | None
+    """The prey's policy file, as given (None: its open-loop CPG)."""
+    source: str | None
+    """The dataset (None: the embedded set)."""
+    shown_episode: int
+    """The first captured episode (0 if none was): the one recorded and drawn."""
+    n_envs: int
+    """Episodes run at once (a wave's batch: the networks' batched arithmetic rounds by it)."""
+    kind: str = RESULT_KIND
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -74,13 +94,15 @@ def _policy_actor(path: str | os.PathLike, fish_id: str):
     return actor
 
 
-def run_episodes(capture: RovCapture, actor, episodes: int, seed: int, keep: bool = False) -> list[Episode]:
-    """``episodes`` deterministic episodes on ``capture`` (its environments in waves), episode ``k`` from prey
-    start ``k mod n`` and vehicle generator ``seed + k``; ``keep``: store every step's body poses."""
+def run_episodes(capture: RovCapture, actor, episodes: int, seed: int, keep: bool = False,
+                 start: int = 0) -> list[Episode]:
+    """``episodes`` deterministic episodes ``start, start + 1, ...`` on ``capture`` (its environments in waves),
+    episode ``k`` from prey start ``k mod n`` and vehicle generator ``seed + k``; ``keep``: store every step's
+    body poses."""
     done: list[Episode] = []
     size = capture.action_space.shape[0]
-    for first in range(0, episodes, capture.n_envs):
-        wave = list(range(first, min(first + capture.n_envs, episodes)))
+    for first in range(start, start + episodes, capture.n_envs):
+        wave = list(range(first, min(first + capture.n_envs, start + episodes)))
         current = [Episode(k % capture.n_episodes, False, 0) for k in wave]
         active = np.zeros(capture.n_envs, bool)
         for index, k in enumerate(wave):
@@ -121,10 +143,55 @@ def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: st
     successes = sum(run.success for run in runs)
     interval = binomtest(successes, episodes).proportion_ci(0.95, method="wilson")
     steps = [run.steps for run in runs if run.success]
+    shown = next((k for k, run in enumerate(runs) if run.success), 0)
     return CaptureResult(fish_id, prey.label, episodes, successes, successes / episodes,
                          (float(interval.low), float(interval.high)), variant or "basket",
-                         float(np.mean(steps)) if steps else None,
-                         seed), runs
+                         float(np.mean(steps)) if steps else None, seed, str(policy_path),
+                         None if prey_path is None else str(prey_path), None if source is None else str(source),
+                         shown, capture.n_envs), runs
+
+
+def read_capture_result(path: str | os.PathLike) -> dict | None:
+    """The capture result in the JSON file ``path``, or None when the file is not one (a submit result)."""
+    try:
+        report = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return report if isinstance(report, dict) and report.get("kind") == RESULT_KIND else None
+
+
+def replay(report: dict, episode: int | None = None) -> tuple[Episode, FishModel]:
+    """Episode ``episode`` (default: the result's ``shown_episode``) of the capture result ``report`` run again,
+    bit for bit (its whole wave, as the evaluation batched it), with every step's body poses, and the combined
+    model it ran on."""
+    from v2sf_sim.rov.world import combined_model
+    from v2sf_sim.twin import load_twin
+
+    missing = [key for key in ("policy", "prey_policy", "source", "fish_id", "seed", "episodes", "shown_episode",
+                               "n_envs") if key not in report]
+    if missing:
+        raise ValueError(f"capture result lacks {', '.join(missing)}; write it again with 'v2sf-eval capture ... --json'")
+    k = report["shown_episode"] if episode is None else episode
+    if not 0 <= k < report["episodes"]:
+        raise ValueError(f"episode {k} is not one of the result's 0..{report['episodes'] - 1}")
+    for key in ("policy", "prey_policy"):
+        if report[key] is not None and not Path(report[key]).is_file():
+            raise ValueError(f"{report[key]}: the result's {key.replace('_', ' ')} file is not there; run "
+                             "'v2sf-eval view' from the folder 'v2sf-eval capture' ran in")
+    actor = _policy_actor(report["policy"], report["fish_id"])
+    prey = prey_from_policy(report["prey_policy"], report["fish_id"])
+    n_envs = report["n_envs"]
+    first = k - k % n_envs
+    capture = RovCapture(report["fish_id"], report["source"], prey, n_envs, BENCHMARK_POOL,
+                         capture_preset(report.get("variant")), threads=1)
+    try:
+        wave = run_episodes(capture, actor, min(n_envs, report["episodes"] - first), report["seed"], keep=True,
+                            start=first)
+        run = wave[k - first]
+        fish = combined_model(load_twin(report["fish_id"], report["source"]).require_asset())
+    finally:
+        capture.close()
+    return run, fish
 
 
 def epochs_to_convergence(log_csv: str | os.PathLike) -> dict[str, float | None]:

@@ -114,11 +114,29 @@ def _validate(args: argparse.Namespace) -> None:
 
 
 def _view(args: argparse.Namespace) -> None:
+    from v2sf_eval.capture_eval import read_capture_result
+
+    capture = read_capture_result(args.result)
+    if capture is not None:
+        print(_view_capture(capture, args.out, args.episode))
+        return
     if args.video == "h264" and shutil.which("ffmpeg") is None:
         print("warning: no ffmpeg on PATH: rerun's native viewer plays H.264 only through an installed FFmpeg "
               "(e.g. 'apt-get install ffmpeg', 'brew install ffmpeg'); without it the video panel shows "
               "'Failed to decode'. The default --video av1 needs nothing.", file=sys.stderr)
     print(_view_rollouts(args.result, args.out, episode=args.episode, fish=args.fish, task=args.task, codec=args.video))
+
+
+def _view_capture(report: dict, out: Path, episode: int | None) -> str:
+    """Run the capture result ``report``'s episode ``episode`` (default: its recorded one) again and write it to
+    ``out``; the line that says what was written and how to open it."""
+    from v2sf_eval.capture_eval import record_capture, replay
+    from v2sf_eval.viz import open_command
+
+    run, fish = replay(report, episode)
+    written = record_capture(run, fish.model, fish.bone_body_ids, out)
+    return (f"{report['fish_id']} capture episode {report['shown_episode'] if episode is None else episode} "
+            f"({'captured' if run.success else 'missed'} after {run.steps} steps): {open_command(written)}")
 
 
 def _view_rollouts(result_path: Path, out: Path, *, episode: int | None = None, fish: Sequence[str] | None = None,
@@ -308,7 +326,7 @@ def _capture(args: argparse.Namespace) -> None:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report, indent=2) + "\n")
-    shown = next((run for run in runs if run.success), runs[0])
+    shown = runs[result.shown_episode]
     if args.record or args.figure:
         from v2sf_sim.rov.world import combined_model
         from v2sf_sim.twin import load_twin
@@ -362,7 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("policy", type=Path, help="policy file; a program (TorchScript) is described from its "
                           "sidecar <file>.json, never run")
 
-    view = add_command(commands, "view", _view, "Write a rerun recording of a result's roll-outs against the real fish.")
+    view = add_command(commands, "view", _view, "Write a rerun recording of a result's roll-outs against the real fish "
+                       "(of a capture result, 'v2sf-eval capture --json': its capture, run again).")
     view.add_argument("result", type=Path)
     view.add_argument("--task", choices=TASKS, help="only this task (default: every task evaluated)")
     view.add_argument("--fish", nargs="+", metavar="ID", help="only these fish (default: every fish evaluated)")

@@ -1,6 +1,7 @@
 """The ROV case study in v2sf_eval: the prey's policy file, training (writes a loadable policy, resumes), evaluation."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -105,7 +106,7 @@ def test_the_evaluation_is_deterministic_and_its_interval_holds_the_rate(trained
     request, path = trained
     first, runs = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=2, keep=True)
     again, _ = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=3)
-    assert first == again and first.episodes == 3 and len(runs) == 3
+    assert replace(first, n_envs=0) == replace(again, n_envs=0) and first.episodes == 3 and len(runs) == 3
     assert first.ci95[0] <= first.success_rate <= first.ci95[1]
     assert all(len(run.body_pos) == run.steps for run in runs)
     json.dumps(first.to_json(), allow_nan=False)
@@ -129,3 +130,28 @@ def test_epochs_to_convergence_is_the_first_of_five_converged_updates(tmp_path, 
     assert found["update"] == expected and CONVERGED_UPDATES == 5
     if expected is not None:
         assert found["paper_epochs"] == expected * 4096 / PAPER_EPOCH_STEPS
+
+
+def test_view_writes_the_recording_of_a_capture_result_by_running_its_episode_again(trained, fish_id, tiny_dataset,
+                                                                                    tmp_path, capsys):
+    from v2sf_eval.capture_eval import read_capture_result, replay
+    from v2sf_eval.cli import main
+
+    request, path = trained
+    report = tmp_path / "capture.json"
+    assert main(["capture", str(path), "--fish", fish_id, "--prey", str(request.prey), "--source", str(tiny_dataset),
+                 "--episodes", "2", "--json", str(report)]) == 0
+    result = read_capture_result(report)
+    assert result["kind"] == "rov_capture" and result["policy"] == str(path)
+    _, runs = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=2, keep=True)
+    again, _ = replay(result, 1)
+    assert again.steps == runs[1].steps and np.array_equal(again.body_pos[-1], runs[1].body_pos[-1])  # bit for bit
+    out = tmp_path / "capture.rrd"
+    assert main(["view", str(report), "--out", str(out), "--episode", "1"]) == 0
+    assert out.stat().st_size > 1000 and "capture episode 1" in capsys.readouterr().out
+    assert read_capture_result(path) is None  # a policy file is no capture result
+    with pytest.raises(ValueError, match="not one of the result's 0..1"):
+        replay(result, 2)
+    broken = {**result, "policy": str(tmp_path / "gone.safetensors")}
+    with pytest.raises(ValueError, match="gone.safetensors: the result's policy file is not there"):
+        replay(broken)
