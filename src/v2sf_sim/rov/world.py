@@ -4,9 +4,15 @@ The combined model is the fish's own MJCF with the vehicle (:mod:`v2sf_sim.rov.v
 appended, so the fish keeps dofs ``0 .. fish.nv - 1``, its bodies and its actuators
 ``0 .. fish.nu - 1``; the physics preset is applied to the fish alone and its tuned
 values (armature, limits, drives) copied into the combined model, so the fish's part is
-the same model bit for bit. The water:
+the same model bit for bit. The fish's bone boxes collide with the basket's walls and
+floor (:data:`~v2sf_sim.rov.vehicle.FISH_CONTYPE`), frictionless, with MuJoCo's default
+soft contacts and a 1 cm margin; the vehicle's boxes collide with the tank's walls, floor
+and surface (:mod:`v2sf_sim.rov.tank`); nothing else collides. The water:
 
-- the fish: the ``panel`` model, unchanged;
+- the fish: the ``panel`` model, unchanged but for its speed guard (:data:`PREY_PANELS`): the guard
+  clipped the fish's velocity every physics step while the basket pushed it faster than
+  1.5 BL/s, and that fight with the contact diverged; pushed, the fish moves as fast as
+  the wall;
 - the vehicle: the same panel kernel on the faces of its boxes (hull, arm links, basket;
   the panel model's own coefficients, each face cut into ``panels_per_edge``^2 panels so
   that turning drags too), the hull's added mass as armature of its free joint (the
@@ -31,8 +37,9 @@ from v2sf_sim.assets.export import MJCF_FILE
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, Hydrodynamics, PanelHydrodynamics, library
 from v2sf_sim.hydrodynamics.panel import PANEL_ARRAYS, PAPER_PANELS, Panels, _panel_drag
 from v2sf_sim.physics import PAPER_PHYSICS, FishModel, PhysicsPreset, load_fish_model
-from v2sf_sim.rov.vehicle import (ARM_JOINTS, ARM_LINKS, BASKET, BLUEROV2, HULL, ROOT_JOINT, THRUSTER_PREFIX,
-                                  RovPreset, add_rov, basket_outer_half)
+from v2sf_sim.rov.vehicle import (ARM_JOINTS, ARM_LINKS, BASKET, BLUEROV2, CONTACT_CONDIM, FISH_CONTYPE, HULL,
+                                  ROOT_JOINT, THRUSTER_PREFIX, RovPreset, add_rov, basket_outer_half)
+from v2sf_sim.rov.tank import CAPTURE_TANK, TankPreset, add_tank
 from v2sf_sim.simulator import FishSimulator
 
 GRAVITY_M_S2 = 9.81
@@ -41,6 +48,9 @@ PANELS_PER_EDGE = 4
 ROV_MAX_SPEED_M_S = np.inf
 """The panel kernel's speed cap is the fish's guard; the vehicle has none."""
 SUPPORTED_HYDRODYNAMICS = ("panel",)
+PREY_PANELS = replace(PAPER_PANELS, max_speed_bl_s=np.inf)
+"""The fish's panel model in the combined world: the paper's, without the centre-of-mass speed guard (module
+docstring)."""
 
 
 def box_panels(half: np.ndarray, centre: np.ndarray, per_edge: int = PANELS_PER_EDGE) -> tuple[np.ndarray, ...]:
@@ -100,7 +110,7 @@ class CaptureHydrodynamics:
     version = "1.0"
 
     def __init__(self, fish: FishModel, rov: RovPreset = BLUEROV2) -> None:
-        self.fish_water = PanelHydrodynamics(fish)
+        self.fish_water = PanelHydrodynamics(fish, PREY_PANELS)
         model = fish.model
         self._model = model
         names = (HULL,) + ARM_LINKS + (BASKET,)
@@ -151,12 +161,16 @@ class CaptureHydrodynamics:
 
 
 def combined_model(asset_dir: str | os.PathLike, rov: RovPreset = BLUEROV2,
-                   preset: PhysicsPreset = PAPER_PHYSICS) -> FishModel:
-    """The fish of ``asset_dir`` and the vehicle in one model (module docstring), as the fish's
+                   preset: PhysicsPreset = PAPER_PHYSICS, tank: TankPreset = CAPTURE_TANK) -> FishModel:
+    """The fish of ``asset_dir``, the vehicle and the tank in one model (module docstring), as the fish's
     :class:`FishModel` whose ``nv`` and ``nu`` mark the fish's part."""
     fish = load_fish_model(asset_dir, preset)
     spec = mujoco.MjSpec.from_file(str(Path(asset_dir) / MJCF_FILE))
+    for index in range(len(fish.bone_body_ids)):
+        spec.geom(f"bone_{index:02d}").contype = FISH_CONTYPE
+        spec.geom(f"bone_{index:02d}").condim = CONTACT_CONDIM
     add_rov(spec, rov)
+    add_tank(spec, tank)
     model = spec.compile()
     alone = fish.model
     model.opt.timestep, model.opt.integrator = alone.opt.timestep, alone.opt.integrator
@@ -180,11 +194,12 @@ class CaptureSimulator(FishSimulator):
     preset's joint-speed limit)."""
 
     def __init__(self, asset_dir: str | os.PathLike, n_envs: int = 1, hydrodynamics: str = DEFAULT_HYDRODYNAMICS,
-                 preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None, rov: RovPreset = BLUEROV2) -> None:
+                 preset: PhysicsPreset = PAPER_PHYSICS, threads: int | None = None, rov: RovPreset = BLUEROV2,
+                 tank: TankPreset = CAPTURE_TANK) -> None:
         if hydrodynamics not in SUPPORTED_HYDRODYNAMICS:
             raise ValueError(f"the ROV capture runs under {', '.join(SUPPORTED_HYDRODYNAMICS)} hydrodynamics only, "
                              f"got {hydrodynamics!r}")
-        self.rov = rov
+        self.rov, self.tank = rov, tank
         super().__init__(asset_dir, n_envs, hydrodynamics, preset, threads)
         model = self.model
         self.root_qpos = int(model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, ROOT_JOINT)])
@@ -199,7 +214,7 @@ class CaptureSimulator(FishSimulator):
         self.basket_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, BASKET)
 
     def _load(self, asset_dir: str | os.PathLike, preset: PhysicsPreset) -> FishModel:
-        return combined_model(asset_dir, self.rov, preset)
+        return combined_model(asset_dir, self.rov, preset, self.tank)
 
     def _make_hydrodynamics(self, name: str) -> Hydrodynamics:
         return CaptureHydrodynamics(self.fish, self.rov)
