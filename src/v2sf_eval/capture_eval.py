@@ -27,7 +27,8 @@ from v2sf_data.episodes import BENCHMARK_POOL
 from v2sf_eval.metrics.names import COMPLETION_RATE
 from v2sf_eval.policy import PolicyError, load
 from v2sf_eval.rov_prey import prey_from_policy
-from v2sf_sim.tasks.rov_capture import RovCapture, capture_preset
+from v2sf_sim.rov.vehicle import BASKET, HULL
+from v2sf_sim.tasks.rov_capture import DEFAULT_VARIANT, RovCapture, capture_preset
 
 if TYPE_CHECKING:
     from v2sf_sim.physics import FishModel
@@ -145,7 +146,7 @@ def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: st
     steps = [run.steps for run in runs if run.success]
     shown = next((k for k, run in enumerate(runs) if run.success), 0)
     return CaptureResult(fish_id, prey.label, episodes, successes, successes / episodes,
-                         (float(interval.low), float(interval.high)), variant or "basket",
+                         (float(interval.low), float(interval.high)), variant or DEFAULT_VARIANT,
                          float(np.mean(steps)) if steps else None, seed, str(policy_path),
                          None if prey_path is None else str(prey_path), None if source is None else str(source),
                          shown, capture.n_envs), runs
@@ -164,9 +165,6 @@ def replay(report: dict, episode: int | None = None) -> tuple[Episode, FishModel
     """Episode ``episode`` (default: the result's ``shown_episode``) of the capture result ``report`` run again,
     bit for bit (its whole wave, as the evaluation batched it), with every step's body poses, and the combined
     model it ran on."""
-    from v2sf_sim.rov.world import combined_model
-    from v2sf_sim.twin import load_twin
-
     missing = [key for key in ("policy", "prey_policy", "source", "fish_id", "seed", "episodes", "shown_episode",
                                "n_envs") if key not in report]
     if missing:
@@ -187,11 +185,9 @@ def replay(report: dict, episode: int | None = None) -> tuple[Episode, FishModel
     try:
         wave = run_episodes(capture, actor, min(n_envs, report["episodes"] - first), report["seed"], keep=True,
                             start=first)
-        run = wave[k - first]
-        fish = combined_model(load_twin(report["fish_id"], report["source"]).require_asset())
     finally:
         capture.close()
-    return run, fish
+    return wave[k - first], capture.fish
 
 
 def epochs_to_convergence(log_csv: str | os.PathLike) -> dict[str, float | None]:
@@ -232,7 +228,7 @@ def record_capture(episode: Episode, model, fish_bodies: np.ndarray, out: str | 
     recording.save(str(out))
     boxes = _body_boxes(model)
     fish = set(int(b) for b in fish_bodies)
-    basket = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "rov_basket")
+    basket = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BASKET)
     colours = [(230, 130, 60) if body in fish else (230, 200, 50) if body == basket else (50, 80, 200)
                for body, _, _ in boxes]
     recording.log("info", rr.TextDocument(f"prey episode {episode.prey_episode}; "
@@ -268,8 +264,8 @@ def capture_figure(episode: Episode, model, fish_bodies: np.ndarray, out: str | 
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    hull = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "rov_hull")
-    basket = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "rov_basket")
+    hull = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, HULL)
+    basket = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, BASKET)
     positions = np.array(episode.body_pos)
     figure, axes = plt.subplots(1, 2, figsize=(10, 4.5))
     for axis, (a, b), label in zip(axes, ((0, 1), (0, 2)), ("top view: x, y (m)", "side view: x, z (m)")):

@@ -269,9 +269,7 @@ def _train(args: argparse.Namespace) -> None:
     from loaders import list_fish
     from v2sf_data.executors.local import LocalExecutor
     from v2sf_eval.training.fan_out import fish_policy, train_runs
-    from v2sf_eval.training.methods import TrainingRequest, merge_policies
-
-    from v2sf_eval.training.methods import method
+    from v2sf_eval.training.methods import TrainingRequest, merge_policies, method
 
     if args.task is None:
         chosen = method(args.method)
@@ -313,19 +311,21 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _capture(args: argparse.Namespace) -> None:
+    from v2sf_data.files import write_text_atomic
     from v2sf_eval.capture_eval import capture_figure, epochs_to_convergence, evaluate_capture, record_capture
+    from v2sf_eval.training.methods import RUN_SUFFIX
     from v2sf_eval.viz import open_command
 
     result, runs = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
                                     keep=bool(args.record or args.figure), variant=args.reward)
     report = result.to_json()
-    log = args.policy.with_name(args.policy.stem + ".run") / "log.csv"
+    log = args.policy.with_name(args.policy.stem + RUN_SUFFIX) / "log.csv"
     if log.is_file():
         report["convergence"] = epochs_to_convergence(log)
     print(json.dumps(report, indent=2))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
     shown = runs[result.shown_episode]
     if args.record or args.figure:
         from v2sf_sim.rov.world import combined_model

@@ -47,7 +47,7 @@ from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
 from v2sf_sim.tasks import task_type
 from v2sf_sim.rov.vehicle import ACTION_SPACE as CAPTURE_ACTION_SPACE
-from v2sf_sim.tasks.rov_capture import capture_preset
+from v2sf_sim.tasks.rov_capture import DEFAULT_VARIANT, capture_preset
 from v2sf_sim.tasks.trajectory_following import PUBLISHED_REWARD_NAME
 
 if TYPE_CHECKING:
@@ -319,7 +319,7 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
             shutil.rmtree(run_dir)  # failed before training wrote anything (e.g. a fish without an asset)
         raise
     hydro = HYDRODYNAMICS[request.hydrodynamics]
-    reward = (f"{request.reward or 'basket'}: {chosen.reward_label}" if chosen.reward_label
+    reward = (f"{request.reward or DEFAULT_VARIANT}: {chosen.reward_label}" if chosen.reward_label
               else reward_name(request.task, request.reward))
     training = {"task": request.task, "reward": reward,
                 "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",

@@ -56,6 +56,12 @@ class PanelPreset:
     lean_bins: int = 12
     """... times this many bins of the normal's angle to the body axis (15 degrees each)."""
 
+    def kernel_constants(self, max_speed_m_s: float, timestep_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled drag kernel's ``coefficients`` (density, C_n, C_t, crossflow) and ``caps`` (momentum cap,
+        centre-of-mass speed cap in m/s, physics step in s), in its argument order."""
+        return (np.array([self.density, self.normal_coefficient, self.tangential_coefficient, float(self.crossflow)]),
+                np.array([self.momentum_cap, max_speed_m_s, timestep_s]))
+
 
 PAPER_PANELS = PanelPreset()
 
@@ -239,9 +245,8 @@ class PanelHydrodynamics:
         self._body_ids = fish.bone_body_ids.astype(np.int64)
         self._mass = model.body_mass[self._body_ids].copy()
         self._inertia = model.body_inertia[self._body_ids].copy()
-        self._coefficients = np.array([preset.density, preset.normal_coefficient, preset.tangential_coefficient,
-                                       float(preset.crossflow)])
-        self._caps = np.array([preset.momentum_cap, preset.max_speed_bl_s * fish.body_length_m, model.opt.timestep])
+        self._coefficients, self._caps = preset.kernel_constants(preset.max_speed_bl_s * fish.body_length_m,
+                                                                 model.opt.timestep)
         self._model = model
         self._root = int(fish.bone_body_ids[0])
         self._views = library.BatchViews(PANEL_ARRAYS)

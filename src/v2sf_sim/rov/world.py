@@ -122,10 +122,7 @@ class CaptureHydrodynamics:
         self.panels = Panels(bone=np.concatenate([np.full(len(p[2]), i, np.int64) for i, p in enumerate(parts)]),
                              centre_m=np.vstack([p[0] for p in parts]), normal=np.vstack([p[1] for p in parts]),
                              area_m2=np.concatenate([p[2] for p in parts]))
-        preset = PAPER_PANELS
-        coefficients = np.array([preset.density, preset.normal_coefficient, preset.tangential_coefficient,
-                                 float(preset.crossflow)])
-        caps = np.array([preset.momentum_cap, ROV_MAX_SPEED_M_S, model.opt.timestep])
+        coefficients, caps = PAPER_PANELS.kernel_constants(ROV_MAX_SPEED_M_S, model.opt.timestep)
         self.vehicle_arguments = (int(body_ids[0]), body_ids, model.body_mass[body_ids].copy(),
                                   model.body_inertia[body_ids].copy(), self.panels.bone, self.panels.centre_m,
                                   self.panels.normal, self.panels.area_m2, coefficients, caps)

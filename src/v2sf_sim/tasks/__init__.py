@@ -52,8 +52,11 @@ def task_type(name: str) -> type[Task]:
 register_task(TrajectoryFollowing)
 register_task(FreeSwimming)
 
-# The ROV case study (a task whose action is the vehicle's, not the fish's) registers its own environment,
-# V2SF/ROVCapture-v0, and stays out of this registry of the benchmark's fish tasks (what `v2sf-eval submit` scores).
-from v2sf_sim.tasks import rov_capture  # noqa: E402,F401
+ROV_CAPTURE_ENV_ID = "V2SF/ROVCapture-v0"
+"""The ROV case study's environment (:mod:`v2sf_sim.tasks.rov_capture`): its action is the vehicle's, not the
+fish's, so it stays out of this registry of the benchmark's fish tasks (what ``v2sf-eval submit`` scores). It is
+registered by name: its module (the vehicle, the dataset loaders) is imported only when the environment is made."""
+if ROV_CAPTURE_ENV_ID not in gym.registry:
+    gym.register(ROV_CAPTURE_ENV_ID, entry_point="v2sf_sim.tasks.rov_capture:RovCaptureEnv")
 
-__all__ = ["FreeSwimming", "Task", "TrajectoryFollowing", "register_task", "task_names", "task_type"]
+__all__ = ["ROV_CAPTURE_ENV_ID", "FreeSwimming", "Task", "TrajectoryFollowing", "register_task", "task_names", "task_type"]

@@ -86,9 +86,9 @@ from v2sf_sim.envs.batch import FishBatch
 from v2sf_sim.rov.vehicle import ACTION_SPACE, ARM_JOINTS, BLUEROV2, RovPreset
 from v2sf_sim.rov.world import CaptureSimulator
 from v2sf_sim.simulator import BodyState
+from v2sf_sim.tasks import ROV_CAPTURE_ENV_ID as ENV_ID
 from v2sf_sim.tasks.task import ObservationField, spec_of
 
-ENV_ID = "V2SF/ROVCapture-v0"
 TASK_NAME = ROV_CAPTURE
 OPEN_LOOP_CPG = "open_loop_cpg"
 """``info["prey"]`` when the prey swims its open-loop CPG gait."""
@@ -128,14 +128,15 @@ class CapturePreset:
 
 
 CAPTURE = CapturePreset()
-CAPTURE_VARIANTS = {"basket": CAPTURE}
+DEFAULT_VARIANT = "basket"
+CAPTURE_VARIANTS = {DEFAULT_VARIANT: CAPTURE}
 """The task's named presets (``--reward``): ``basket``, the fish's centre inside the basket (whose walls it
 cannot pass, so it came in through the opening)."""
 
 
 def capture_preset(name: str | None) -> CapturePreset:
     """The preset called ``name`` (None: ``basket``); an unknown name gets the list."""
-    name = "basket" if name is None else name
+    name = DEFAULT_VARIANT if name is None else name
     if name not in CAPTURE_VARIANTS:
         raise ValueError(f"unknown {TASK_NAME} variant {name!r}; choose one of {', '.join(CAPTURE_VARIANTS)}")
     return CAPTURE_VARIANTS[name]
@@ -362,6 +363,3 @@ class RovCaptureEnv(gym.Env[np.ndarray, np.ndarray]):
     def close(self) -> None:
         self.capture.close()
 
-
-if ENV_ID not in gym.registry:
-    gym.register(ENV_ID, entry_point="v2sf_sim.tasks.rov_capture:RovCaptureEnv")
