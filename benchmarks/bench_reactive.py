@@ -14,8 +14,10 @@ Per fish of the dataset, under each fluid model:
    speed);
 5. with ``--size-range``, the same own-gait stride and Strouhal number for the 30 body-plan fish of 1.6-31 cm
    (each with a gait drawn from its species' ranges; see ``plan_own_gait``);
-6. the batched throughput (``--batch`` environments, Task 1, random actions) of ``reactive`` on the fish with the most
-   bones, as a ratio to ``panel`` measured in the same run.
+6. the batched throughput (``--batch`` environments, Task 1, uniform random actions of the default ``blm`` space,
+   then of the ``joint`` space, which turns the bones fast enough for ``reactive`` to step most physics steps
+   twice) of ``reactive`` on the fish with the most bones, as a ratio to ``panel`` in ``--rounds`` alternating
+   rounds of the same run.
 
 ``--cpg-fit cruising 1`` plays the wave of that CPG fit (``v2sf_sim.controllers.CPG_PRESETS``) instead of the
 twin's own (``paper``: the build's), in every table (``--sweep`` included); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
@@ -34,7 +36,7 @@ import numpy as np
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake
 from loaders import list_fish
-from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, STATIONS, parse_fish_id
+from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, STATIONS, TRAJECTORY_FOLLOWING, parse_fish_id
 from v2sf_data.synth.kinematics import Behaviour, Swim, curvature, draw_individual, midline
 from v2sf_data.synth.species import BODY_PLANS
 from v2sf_data.synth.truth import Truth
@@ -48,6 +50,21 @@ from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
 MODELS = ("reactive", "panel", "inertia_box")
+SWIM_STEPS = {"physics steps": 0, "taken as two": 0}
+"""``reactive``'s physics steps over the open-loop swims of this run, and those it took as two MuJoCo steps."""
+
+
+def tally(simulator: FishSimulator, control_steps: int) -> None:
+    """Add a ``reactive`` swim of ``control_steps`` to ``SWIM_STEPS``."""
+    if hasattr(simulator.hydrodynamics, "refined"):
+        SWIM_STEPS["physics steps"] += control_steps * simulator.preset.decimation
+        SWIM_STEPS["taken as two"] += simulator.hydrodynamics.refined
+
+
+def print_tally() -> None:
+    if SWIM_STEPS["physics steps"]:
+        print(f"reactive took {SWIM_STEPS['taken as two']:,} of the {SWIM_STEPS['physics steps']:,} physics steps "
+              "of these swims as two MuJoCo steps")
 
 
 def trailing_edge_amplitude_bl(midlines: np.ndarray, centroids: np.ndarray, fin_length_bl: float,
@@ -113,6 +130,7 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     frequency, length = batch.controller.values[0, 1], batch.fish.body_length_m
     fin_length_bl = batch.fish.fins["caudal"]["length_bl"]
     batch.close()
+    tally(batch.sim, steps)
     speed, amplitude = swim_figures(positions, midlines, fin_length_bl, length, frequency)
     return speed, frequency, amplitude
 
@@ -157,6 +175,7 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
             positions.append(state.position[0].copy())
             midlines.append(state.midline[0].copy())
         sim.close()
+        tally(sim, n)
         twin_speed, amplitude = swim_figures(positions, midlines, fin, length_m, params.frequency_hz)
         own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
     return own
@@ -181,6 +200,7 @@ def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPE
         r = np.array(ratios[m])
         print(f"\n{m}: stride / own stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
               f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
+    print_tally()
 
 
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
@@ -202,6 +222,7 @@ def sweep(fish_ids: list[str], source, seconds: float, models: tuple[str, ...] =
             r2 = 1 - ((speeds - fitted) ** 2).sum() / max(((speeds - speeds.mean()) ** 2).sum(), 1e-12)
             cells = " | ".join(f"{f:.2f} Hz: {v:.3f}" for f, v in zip(frequencies, speeds))
             print(f"| {fish_id} | {model} | {cells} | {slope:.3f} | {r2:.3f} |", flush=True)
+    print_tally()
 
 
 def main() -> None:
@@ -211,6 +232,7 @@ def main() -> None:
     parser.add_argument("--random-steps", type=int, default=10_000)
     parser.add_argument("--batch", type=int, default=16)
     parser.add_argument("--env-steps", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=3, help="alternating timing rounds of each model")
     parser.add_argument("--recordings", default=None, help="the synthetic recordings (with truth.npz) of the dataset")
     parser.add_argument("--skip-simulation", action="store_true", help="only the truth's Strouhal numbers")
     parser.add_argument("--size-range", action="store_true",
@@ -280,16 +302,38 @@ def main() -> None:
         missed = ", ".join(f"{record.fish_id} {ratio:.3f}" for record, ratio in zip(fish, r) if abs(ratio - 1) > 0.25)
         print(f"\n{model}: stride / fish's stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
               f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish (outside: {missed or 'none'})")
+    print_tally()
 
     if args.no_throughput or not {"reactive", "panel"} <= set(models):
         return
     twins = {record.fish_id: load_twin(record.fish_id, args.source) for record in fish}
     bones = {fish_id: load_fish_model(twin.asset_dir).n_bones for fish_id, twin in twins.items()}
     timed = max(bones, key=bones.get)
-    rates = {model: env_rate(timed, args.source, model, args.batch, args.env_steps) for model in ("reactive", "panel")}
-    print(f"\nbatched throughput on {timed} ({bones[timed]} bones, {args.batch} envs): "
-          + ", ".join(f"{model} {rate:,.0f} control steps/s" for model, rate in rates.items())
-          + f"; reactive / panel {rates['reactive'] / rates['panel']:.2f}x (target >= 0.7)")
+    print(f"\nbatched throughput on {timed} ({bones[timed]} bones, {args.batch} envs, Task 1, uniform random actions; "
+          f"{args.rounds} alternating rounds of {args.env_steps} control steps):")
+    for action_space in ("blm", "joint"):
+        rates = {"reactive": [], "panel": []}
+        for _ in range(args.rounds):
+            for model, rate in rates.items():
+                rate.append(env_rate(timed, args.source, model, args.batch, args.env_steps, action_space))
+        ratios = np.array(rates["reactive"]) / np.array(rates["panel"])
+        print(f"- {action_space} actions: " + ", ".join(f"{model} {np.median(rate):,.0f}" for model, rate in rates.items())
+              + f" control steps/s (medians); reactive / panel {np.median(ratios):.2f}x (rounds: "
+              + ", ".join(f"{r:.2f}" for r in ratios) + f"; target >= 0.7); reactive took "
+              f"{refined_share(timed, args.source, action_space, args.env_steps):.0%} of its physics steps as two "
+              "MuJoCo steps")
+
+
+def refined_share(fish_id: str, source, action_space: str, steps: int) -> float:
+    """The share of ``reactive``'s physics steps taken as two MuJoCo steps (a bone turning fast) over ``steps``
+    control steps of uniform random actions of ``action_space`` on one Task 1 environment."""
+    batch = FishBatch(TRAJECTORY_FOLLOWING, fish_id, action_space, source, "reactive")
+    batch.reset_env(0, 0)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        batch.step(rng.uniform(-1.0, 1.0, (1, batch.action_space.shape[0])))
+    batch.close()
+    return batch.sim.hydrodynamics.refined / (steps * batch.sim.preset.decimation)
 
 
 if __name__ == "__main__":

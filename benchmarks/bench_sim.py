@@ -48,8 +48,10 @@ def physics_rate(asset_dir, name: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def env_rate(fish_id: str, source, hydrodynamics: str, n_envs: int, steps: int) -> float:
-    env = FishVectorEnv(TRAJECTORY_FOLLOWING, n_envs, fish_id=fish_id, source=source, hydrodynamics=hydrodynamics)
+def env_rate(fish_id: str, source, hydrodynamics: str, n_envs: int, steps: int, action_space: str = "blm") -> float:
+    """Control steps/s of ``n_envs`` Task 1 environments on uniform random actions of ``action_space``."""
+    env = FishVectorEnv(TRAJECTORY_FOLLOWING, n_envs, fish_id=fish_id, source=source, hydrodynamics=hydrodynamics,
+                        action_space=action_space)
     env.reset(seed=0)
     env.action_space.seed(0)
     actions = [env.action_space.sample() for _ in range(steps)]

@@ -1,15 +1,13 @@
-"""One MuJoCo step per physics step under ``reactive``: what it does to stability (docs/simulation.md).
+"""One MuJoCo step per physics step under ``reactive``, where bones turn slowly: stability (docs/simulation.md).
 
     python benchmarks/reactive_single_step.py --steps 1000 --fish lake_sturgeon_004 lake_sturgeon_005 bluegill_004
 
 Uniform random hinge targets, a new one every control step (as ``sim_stability.py``), on
 body-plan fish of the size-range set (with their plan's caudal fin), under variants of
-``reactive``: the preset's two MuJoCo steps per physics step, one explicit step (with and
-without the sections' roll added inertia of version 1.2), and one step with the linearised
-implicit term (``ReactivePreset.implicit``: -dt times the symmetric
-part of the reactive forces' velocity derivative added to the matrix the integrator solves
-with). Counts blow-ups (the simulator's guard) and how often the implicit term was halved to
-keep the matrix's pivots (three halvings in one MuJoCo step drop it).
+``reactive``: the preset (1.3: one MuJoCo step per physics step unless a bone turns more than
+``max_turn_rad`` in it, then ``substeps``), two MuJoCo steps always (1.2's stepping; the same
+bits as 1.2), and one always. Counts blow-ups (the simulator's guard) and the share of
+physics steps taken as two, with the percentiles of the bones' fastest turn per physics step.
 """
 
 from __future__ import annotations
@@ -23,28 +21,31 @@ from pathlib import Path
 import numpy as np
 
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
-from v2sf_sim.hydrodynamics.reactive import REACTIVE, ReactiveHydrodynamics
+from v2sf_sim.hydrodynamics.reactive import REACTIVE, ReactiveHydrodynamics, fastest_turn
 from v2sf_sim.simulator import FishSimulator
 
-VARIANTS = {"two steps (preset)": REACTIVE, "one step": replace(REACTIVE, substeps=1),
-            "one step, no roll inertia (1.1)": replace(REACTIVE, substeps=1, roll_coefficient=0.0),
-            "one step, implicit": replace(REACTIVE, substeps=1, implicit=True)}
+VARIANTS = {"preset (1.3)": REACTIVE, "two steps always (1.2)": replace(REACTIVE, max_turn_rad=-1.0),
+            "one step always": replace(REACTIVE, max_turn_rad=np.inf)}
 
 
-def shake(asset_dir: str, variant: str, steps: int, seed: int = 0) -> tuple[int, int]:
-    """(blow-ups, halvings of the implicit term) of ``steps`` random control steps under ``variant``."""
+def shake(asset_dir: str, variant: str, steps: int, scale: float = 1.0, seed: int = 0
+          ) -> tuple[int, float, np.ndarray]:
+    """(blow-ups, share of physics steps taken as two MuJoCo steps, 50th/90th/99th percentile of the bones'
+    fastest turn per physics step in rad) of ``steps`` random control steps under ``variant``, the targets
+    uniform over ``scale`` times each hinge's range."""
     sim = FishSimulator(asset_dir, 1, "reactive")
-    sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, VARIANTS[variant])  # re-applies the drives and the step
+    sim.hydrodynamics = hydro = ReactiveHydrodynamics(sim.fish, VARIANTS[variant])  # re-applies the drives
     sim.reset(0)
     low, high = sim.model.actuator_ctrlrange.T
     rng = np.random.default_rng(seed)
-    blowups = 0
+    blowups, turns = 0, []
     for _ in range(steps):
-        if sim.step(rng.uniform(low, high)[None])[0]:
+        if sim.step(scale * rng.uniform(low, high)[None])[0]:
             blowups += 1
             sim.reset(0)
+        turns.append(fastest_turn(sim.data[0].cvel, sim.fish.bone_body_ids) * sim.model.opt.timestep)
     sim.close()
-    return blowups, sim.hydrodynamics.fallbacks
+    return blowups, hydro.refined / (steps * sim.preset.decimation), np.percentile(turns, [50, 90, 99])
 
 
 def main() -> None:
@@ -53,6 +54,10 @@ def main() -> None:
     parser.add_argument("--fish", nargs="+", default=["lake_sturgeon_004", "lake_sturgeon_005", "bluegill_004"],
                         help="fish ids of the size-range set")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--scales", type=float, nargs="+", default=[1.0],
+                        help="fractions of each hinge's range the random targets span (smaller: slower turns, nearer "
+                             "the threshold of the preset's single step)")
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     args = parser.parse_args()
     plans = {fish_id: (species, length) for fish_id, species, length in size_range_set()}
     unknown = sorted(set(args.fish) - set(plans))
@@ -61,15 +66,16 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         assets = {fish_id: str(plan_asset(*plans[fish_id], Path(folder) / fish_id, fish_id, caudal_fin=True))
                   for fish_id in args.fish}
-        jobs = [(fish_id, variant) for fish_id in args.fish for variant in VARIANTS]
+        jobs = [(fish_id, scale, variant) for fish_id in args.fish for scale in args.scales for variant in args.variants]
         with ProcessPoolExecutor(args.workers) as pool:
-            results = list(pool.map(shake, [assets[f] for f, _ in jobs], [v for _, v in jobs],
-                                    [args.steps] * len(jobs)))
-    print(f"| fish | BL (cm) | variant | blow-ups in {args.steps:,} steps | halvings of the implicit term |")
-    print("|---|---|---|---|---|")
-    for (fish_id, variant), (blowups, fallbacks) in zip(jobs, results):
-        print(f"| {fish_id} | {plans[fish_id][1] * 100:.1f} | {variant} | {blowups} | "
-              f"{fallbacks if 'implicit' in variant else '-'} |")
+            results = list(pool.map(shake, [assets[f] for f, _, _ in jobs], [v for *_, v in jobs],
+                                    [args.steps] * len(jobs), [s for _, s, _ in jobs]))
+    print(f"| fish | BL (cm) | targets over (of the range) | variant | blow-ups in {args.steps:,} steps | "
+          "physics steps taken as two | fastest turn per physics step, p50 / p90 / p99 (rad) |")
+    print("|---|---|---|---|---|---|---|")
+    for (fish_id, scale, variant), (blowups, refined, turns) in zip(jobs, results):
+        print(f"| {fish_id} | {plans[fish_id][1] * 100:.1f} | {scale:g} | {variant} | {blowups} | {refined:.0%} | "
+              + " / ".join(f"{turn:.3f}" for turn in turns) + " |")
 
 
 if __name__ == "__main__":

@@ -2,8 +2,8 @@
 Lagrange's equations and the theory's trailing-edge force, the cross-sections against the asset, the drives,
 the compiled path, the guard, and assets it cannot use."""
 
+import copy
 import json
-from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -11,6 +11,7 @@ import pytest
 
 from v2sf_sim.assets.synthetic import plan_asset, plan_profiles
 from v2sf_sim.hydrodynamics import ReactiveHydrodynamics, library, make_hydrodynamics
+from v2sf_sim.hydrodynamics.panel import _panel_drag
 from v2sf_sim.hydrodynamics.reactive import REACTIVE
 from v2sf_sim.physics import PAPER_PHYSICS, ROOT_DOF, effective_joint_inertia, load_fish_model
 from v2sf_sim.simulator import FishSimulator
@@ -151,7 +152,7 @@ def test_drives_are_tuned_on_what_each_joint_swings_in_water(bluegill):
 
 def test_a_thousand_random_steps_without_a_blowup_on_a_deep_and_a_long_body(tmp_path):
     """Uniform random targets on every hinge: the deep bluegill and the eel-like sturgeon (whose body plans
-    diverged before the second MuJoCo step and the armature rule)."""
+    diverged with one MuJoCo step per physics step, and before the armature rule)."""
     for species, length in (("bluegill", 0.08), ("lake_sturgeon", 0.145)):
         sim = FishSimulator(plan_asset(species, length, tmp_path / species, caudal_fin=True), hydrodynamics="reactive")
         low, high = sim.model.actuator_ctrlrange.T
@@ -170,33 +171,15 @@ def _generalised_reactive_force(fish, hydro, qpos, qvel):
     return force
 
 
-@pytest.mark.parametrize("seed", [0, 5])
-def test_the_implicit_term_is_minus_dt_times_the_symmetric_velocity_derivative_of_the_forces(bluegill, seed):
-    """The experimental linearised implicit step against central differences of the explicit generalised forces
-    (quadratic in the velocities, so the differences are exact up to rounding), wake included."""
+def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
+    """On random targets that make some physics steps one MuJoCo step and some two."""
     fish = load_fish_model(bluegill)
-    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, implicit=True))
-    data = _moving(fish, seed)
-    derivative = np.zeros((fish.model.nv, fish.model.nv))
-    for j in range(fish.model.nv):
-        step = np.zeros(fish.model.nv)
-        step[j] = 1e-5
-        derivative[:, j] = (_generalised_reactive_force(fish, hydro, data.qpos, data.qvel + step)
-                            - _generalised_reactive_force(fish, hydro, data.qpos, data.qvel - step)) / 2e-5
-    expected = -fish.model.opt.timestep * 0.5 * (derivative + derivative.T)
-    assert np.abs(expected).max() > 0.0
-    np.testing.assert_allclose(hydro.implicit_matrix(data), expected, atol=1e-7 * np.abs(expected).max())
-    assert not ReactiveHydrodynamics(load_fish_model(bluegill)).implicit_matrix(data).any()  # off by default
-
-
-@pytest.mark.parametrize("variant", [{}, {"implicit": True}, {"drag_once": True}])
-def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch, variant):
-    fish = load_fish_model(bluegill)
-    hydro = ReactiveHydrodynamics(fish, replace(REACTIVE, **variant))
+    hydro = ReactiveHydrodynamics(fish)
     rng = np.random.default_rng(4)
     fast, slow, fallback = ([mujoco.MjData(fish.model) for _ in range(2)] for _ in range(3))
+    low, high = fish.model.actuator_ctrlrange.T
     for _ in range(5):
-        ctrl = rng.uniform(-0.5, 0.5, (2, fish.model.nu))
+        ctrl = rng.uniform(low, high, (2, fish.model.nu)) * rng.uniform(0.0, 1.0, (2, 1))
         for data, c in zip(fast + slow + fallback, np.vstack([ctrl, ctrl, ctrl])):
             data.ctrl[:] = c
         hydro.advance(fast, 4)
@@ -210,33 +193,73 @@ def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library
         np.testing.assert_array_equal(a.qpos, b.qpos)
         np.testing.assert_array_equal(a.qvel, b.qvel)
         np.testing.assert_array_equal(a.qvel, c.qvel)
+    assert 0 < hydro.refined < 3 * 5 * 4 * 2  # both kinds of physics step were taken, on each path alike
+    assert hydro.refined % 3 == 0
 
 
-def test_the_drag_once_variant_holds_the_drag_over_the_physics_step_and_caps_it_for_that_step(bluegill):
-    """``drag_once``: the second MuJoCo step of a physics step feels the first one's drag, its caps sized for the
-    physics step; the default recomputes it (so the variant differs, by little)."""
+def _by_hand(hydro, data, model, caps):
+    """One MuJoCo step of ``model``'s length, as the physics step takes it: drag, reactive force, added inertia."""
+    root, *constants, _ = hydro.resistive.drag_arguments
+    mujoco.mj_step1(model, data)
+    _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[root], data.qvel, *constants, caps,
+                data.xfrc_applied)
+    hydro._add_reactive(data, data.M, data.xfrc_applied)
+    mujoco.mj_factorM(model, data)
+    mujoco.mj_step2(model, data)
+
+
+@pytest.mark.parametrize("speed", [0.3, 30.0])
+def test_a_physics_step_is_one_mujoco_step_unless_a_bone_turns_fast(bluegill, speed):
+    """Below ``max_turn_rad`` per physics step one MuJoCo step of the whole length, the drag capped for it;
+    above, ``substeps`` steps of the fine model, their drag capped for theirs."""
     fish = load_fish_model(bluegill)
-    once = ReactiveHydrodynamics(fish, replace(REACTIVE, drag_once=True))
-    assert once.resistive.drag_arguments[-1][2] == pytest.approx(PAPER_PHYSICS.timestep_s)
-    every_fish = load_fish_model(bluegill)
-    every = ReactiveHydrodynamics(every_fish)
-    assert every.resistive.drag_arguments[-1][2] == pytest.approx(PAPER_PHYSICS.timestep_s / REACTIVE.substeps)
-    held, fresh = _moving(fish), _moving(fish)
-    once.physics_step(held)  # the Python path; the compiled one is tested equal above
-    mujoco.mj_step1(once._model, fresh)  # the first MuJoCo step, by hand
-    once.resistive.drag(fresh)
-    drag = fresh.xfrc_applied[fish.bone_body_ids].copy()
-    once._add_reactive(fresh, fresh.M, fresh.xfrc_applied)
-    mujoco.mj_factorM(once._model, fresh)
-    mujoco.mj_step2(once._model, fresh)
-    mujoco.mj_step1(once._model, fresh)  # the second MuJoCo step: the held drag, plus this step's reactive force
-    reactive = np.zeros_like(fresh.xfrc_applied)
-    once._add_reactive(fresh, np.zeros_like(fresh.M), reactive)
-    np.testing.assert_allclose(held.xfrc_applied[fish.bone_body_ids], drag + reactive[fish.bone_body_ids],
-                               rtol=1e-9, atol=1e-12)
-    default = _moving(every_fish)
-    every.physics_step(default)
-    assert not np.array_equal(default.qvel, held.qvel)
+    hydro = ReactiveHydrodynamics(fish)
+    stepped, by_hand = _moving(fish), _moving(fish)
+    for data in (stepped, by_hand):
+        data.qvel[ROOT_DOF:] *= speed
+        mujoco.mj_forward(fish.model, data)
+    turn = hydro.substeps_of(stepped)
+    assert turn == (1 if speed < 1 else REACTIVE.substeps)
+    hydro.physics_step(stepped)
+    *_, caps = hydro.resistive.drag_arguments
+    assert caps[2] == pytest.approx(PAPER_PHYSICS.timestep_s) and fish.model.opt.timestep == caps[2]
+    if turn == 1:
+        _by_hand(hydro, by_hand, fish.model, caps)
+    else:
+        fine = replace_timestep(fish.model, PAPER_PHYSICS.timestep_s / REACTIVE.substeps)
+        fine_caps = caps.copy()
+        fine_caps[2] = fine.opt.timestep
+        for _ in range(REACTIVE.substeps):
+            _by_hand(hydro, by_hand, fine, fine_caps)
+    np.testing.assert_array_equal(stepped.qpos, by_hand.qpos)
+    np.testing.assert_array_equal(stepped.qvel, by_hand.qvel)
+    assert hydro.refined == (turn > 1)
+
+
+def replace_timestep(model, timestep):
+    fine = copy.copy(model)
+    fine.opt.timestep = timestep
+    return fine
+
+
+def test_swimming_is_stepped_once_per_physics_step_and_random_targets_finer(bluegill):
+    """A travelling wave on the yaw hinges at the fastest synthetic fish's tail beat (3.3 Hz), each hinge
+    swinging up to 0.35 rad, never turns a bone past ``max_turn_rad``; uniform random targets do, most
+    physics steps."""
+    sim = FishSimulator(bluegill, hydrodynamics="reactive")
+    yaw = sim.fish.lateral_actuators
+    lag = np.linspace(0.0, 1.5 * np.pi, len(yaw))
+    amplitude = np.linspace(0.1, 0.35, len(yaw))
+    ctrl = np.zeros((1, sim.fish.nu))
+    for step in range(2 * 30):
+        ctrl[0, yaw] = amplitude * np.sin(2 * np.pi * 3.3 * step / 30 - lag)
+        assert not sim.step(ctrl)[0]
+    assert sim.hydrodynamics.refined == 0
+    low, high = sim.model.actuator_ctrlrange.T
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        sim.step(rng.uniform(low, high)[None])
+    assert sim.hydrodynamics.refined > 0.5 * 100 * PAPER_PHYSICS.decimation
 
 
 def test_the_runaway_guard_does_not_bind_fast_swimming_and_is_counted_when_it_does(bluegill):

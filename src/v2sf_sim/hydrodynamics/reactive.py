@@ -42,13 +42,12 @@ How it is computed, and why:
   it, and every hinge of a joint carries a tenth of the largest as armature
   (``physics.apply_preset`` with the added mass): tuned on the free body's inertia, the
   drives lagged the wave by up to 170 degrees against the water.
-- Two MuJoCo steps per physics step (``substeps``): with one, uniform random actions still
-  diverged on some body plans. A linearised implicit step of the explicit forces (``implicit``:
-  ``-dt`` times the symmetric part of their exact velocity derivative added to the matrix MuJoCo's
-  implicit integrator solves with) does not remove the need, it makes it worse: that symmetric
-  part is indefinite (the velocity products feed energy into the light head and roll directions
-  faster than the step), and the divergence of one step grows from the configuration dependence
-  of the added inertia, not from the velocity derivative (``docs/simulation.md``). Off by default.
+- One MuJoCo step per physics step while no bone turns faster than ``max_turn_rad`` per step, else
+  ``substeps`` (version 1.3): the added inertia's dependence on the pose and the velocity products are
+  explicit in the positions, and where a bone turns a tenth of a radian or more per 1/120 s (uniform random
+  hinge targets; swimming turns its bones by 0.05 at most) one step diverged on the long body plans. Swimming
+  is therefore stepped at ``panel``'s cost per MuJoCo step, and the wild states as finely as 1.2 stepped all
+  of them (``docs/simulation.md``: what else was tried, and why an implicit velocity term made it worse).
 
 The resistive part is the panel model with its normal term from the crossflow only (skin
 friction along the body, pressure drag from the flow across it, as in Taylor's resistive
@@ -60,6 +59,8 @@ drag alone; the reactive force is never capped. Its speed cap becomes a runaway 
 
 from __future__ import annotations
 
+import copy
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -88,22 +89,12 @@ class ReactivePreset:
     stations: int = 48
     """Cross-sections from the snout to the trailing edge (the reactive sections lie between them)."""
     substeps: int = 2
-    """MuJoCo steps per physics step of the preset: the added inertia's dependence on the pose and the
-    velocity products, both explicit in the positions, need a finer step than the drag (at 1/120 s uniform
-    random actions diverge on the long body plans; ``docs/simulation.md``)."""
-    implicit: bool = False
-    """Experimental, off (``docs/simulation.md``: it made uniform random actions diverge more, not less): the
-    symmetric part of the reactive forces' derivative in the joint velocities goes into the matrix the
-    implicit integrator solves with (a linearised implicit step of the velocity products and the wake)."""
-    drag_once: bool = False
-    """Experimental, off (``docs/simulation.md``, "Throughput"): the drag computed once per physics step, at
-    its first MuJoCo step, and held over the others (as ``panel`` holds it over its one step of the same
-    length), its momentum caps sized for the physics step; the reactive forces and added inertia stay per
-    MuJoCo step."""
-    pivot_floor: float = 0.5
-    """The implicit term is halved (then dropped) while a pivot of the factorised matrix falls below this
-    fraction of the dry body's: where the forces feed energy in faster than the step, the matrix would lose
-    its definiteness."""
+    """MuJoCo steps of a physics step in which some bone turns faster than ``max_turn_rad`` allows."""
+    max_turn_rad: float = 0.1
+    """The largest angle (rad) a bone may turn in one physics step, at its angular speed when the step begins,
+    for the step to be taken as one MuJoCo step: the explicit pose dependence of the added inertia and the
+    velocity products follow a turn that small in one step (swimming turns a bone by at most 0.05 rad per
+    1/120 s; uniform random hinge targets by 0.16 in the median, where one step diverged on long body plans)."""
     resistive: PanelPreset = field(default_factory=lambda: PanelPreset(max_speed_bl_s=10.0, crossflow=True))
     """The drag: the paper's panels with their normal term from the crossflow only (slender-body theory's
     resistive force; friction along the body), and the speed cap raised to a runaway guard (BL/s) far above
@@ -186,34 +177,12 @@ def _add_force(out, b, xipos, p, force, couple):  # pragma: no cover - compiled
 
 
 @numba.njit(nogil=True, cache=True)
-def _add_congruent(out, arm, s, scale, work):  # pragma: no cover - compiled
-    """``out += scale T^T s T`` for a (6, 6) ``s`` in a point's [angular; linear] velocity and [couple; force],
-    with ``T`` the map from com-based spatial velocity to the point at ``arm``: ``V = v - arm x w``."""
-    for row in range(6):  # work = s T: T's columns are [e_k; -arm x e_k] (k < 3) and [0; e_k]
-        for k in range(3):
-            e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
-            lever = _cross(arm, e)
-            work[row, k] = s[row, k] - s[row, 3] * lever[0] - s[row, 4] * lever[1] - s[row, 5] * lever[2]
-            work[row, 3 + k] = s[row, 3 + k]
-    for col in range(6):  # out += scale T^T work
-        for k in range(3):
-            e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
-            lever = _cross(arm, e)
-            out[k, col] += scale * (work[k, col] - lever[0] * work[3, col] - lever[1] * work[4, col]
-                                    - lever[2] * work[5, col])
-            out[3 + k, col] += scale * work[3 + k, col]
-
-
-@numba.njit(nogil=True, cache=True)
 def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_ids, dof_bone, row_adr, row_nnz,
               col_ind, edge_bone, edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length, sec_roll,
-              implicit_dt, implicit_part, out):  # pragma: no cover - compiled
+              out):  # pragma: no cover - compiled
     """Add the reactive forces to ``out`` (nbody, 6) and the added inertia to ``mass_matrix`` (MuJoCo's sparse
-    lower triangle, refactorised by the caller); with ``implicit_dt`` > 0 add to ``implicit_part`` (the same
-    layout) ``-implicit_dt`` times the symmetric part of the forces' derivative in the joint velocities (the
-    linearised implicit step's term)."""
+    lower triangle, refactorised by the caller)."""
     n_bones, nv = body_ids.shape[0], qvel.shape[0]
-    implicit = implicit_dt > 0.0
     # bias (zero joint acceleration) spatial acceleration of each bone, com-based [rot; lin]: the chain's sum
     bias = np.zeros((n_bones, 6))
     for j in range(nv):
@@ -223,10 +192,6 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         for k in range(6):
             bias[i, k] += bias[i - 1, k]
     composite = np.zeros((n_bones, 6, 6))
-    # -dt sym(dQ/dqdot) of the forces at fixed bias, per bone (spatial); allocated only when used
-    damping = np.zeros((n_bones if implicit else 1, 6, 6))
-    local = np.zeros((6, 6))
-    work = np.zeros((6, 6))
     for s in range(sec_bone.shape[0]):
         i = sec_bone[s]
         b = body_ids[i]
@@ -262,19 +227,6 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
             for row in range(6):
                 for col in range(6):
                     composite[i, row, col] += m * g[row] * g[col]
-        if implicit:
-            # symmetric part of d[couple; force]/d[w; V] at fixed bias: m/2 [[0, -[V]x P], [P [V]x, tau t^T + t tau^T]]
-            # with t = w x tau, P = I - tau tau^T
-            for k in range(3):
-                e = (1.0 if k == 0 else 0.0, 1.0 if k == 1 else 0.0, 1.0 if k == 2 else 0.0)
-                ve = _cross(v, e)  # [V]x e_k
-                pve = (ve[0] - _dot(tau, ve) * tau[0], ve[1] - _dot(tau, ve) * tau[1], ve[2] - _dot(tau, ve) * tau[2])
-                for row in range(3):
-                    local[3 + row, k] = 0.5 * m * pve[row]  # P [V]x
-                    local[k, 3 + row] = 0.5 * m * pve[row]  # its transpose
-                    local[3 + row, 3 + k] = 0.5 * m * (tau[row] * tau_dot[k] + tau_dot[row] * tau[k])
-                    local[row, k] = -0.5 * roll * (tau_dot[row] * tau[k] + tau[row] * tau_dot[k])  # the roll's
-            _add_congruent(damping[i], arm, local, -implicit_dt, work)
     # the momentum shed at the trailing edge, while the water leaves there
     i = edge_bone[0]
     b = body_ids[i]
@@ -287,160 +239,70 @@ def _reactive(xipos, xmat, cvel, com, qvel, cdof, cdof_dot, mass_matrix, body_id
         shed = (-u * m * across[0] + half_energy * tau[0], -u * m * across[1] + half_energy * tau[1],
                 -u * m * across[2] + half_energy * tau[2])
         _add_force(out, b, xipos, p, shed, (0.0, 0.0, 0.0))
-        if implicit:  # its derivative's symmetric part is the damping -u m (I - tau tau^T)
-            for e in (lateral, vertical):
-                g0 = _cross(arm, e)
-                g = (g0[0], g0[1], g0[2], e[0], e[1], e[2])
-                for row in range(6):
-                    for col in range(6):
-                        damping[i, row, col] += implicit_dt * u * m * g[row] * g[col]
-    if implicit:
-        # the bias term -A_i b_i: d b_i / d qdot_l = cdof_l x c_i + 2 cdof_dot_l (c_i the bone's velocity), whose
-        # first part gives -dt sym(A_i X(c_i)) here (X the motion cross product), the second the loop below
-        for i in range(n_bones):
-            b = body_ids[i]
-            wx, wy, wz, vx, vy, vz = cvel[b, 0], cvel[b, 1], cvel[b, 2], cvel[b, 3], cvel[b, 4], cvel[b, 5]
-            for row in range(6):
-                a = composite[i, row]
-                # (A X(c))[row, :] with X(c) = [[w]x, 0], [[v]x, [w]x]]
-                x0 = a[1] * wz - a[2] * wy + a[4] * vz - a[5] * vy
-                x1 = a[2] * wx - a[0] * wz + a[5] * vx - a[3] * vz
-                x2 = a[0] * wy - a[1] * wx + a[3] * vy - a[4] * vx
-                x3 = a[4] * wz - a[5] * wy
-                x4 = a[5] * wx - a[3] * wz
-                x5 = a[3] * wy - a[4] * wx
-                xs = (x0, x1, x2, x3, x4, x5)
-                for col in range(6):
-                    work[row, col] = xs[col]
-            for row in range(6):
-                for col in range(6):
-                    damping[i, row, col] -= 0.5 * implicit_dt * (work[row, col] + work[col, row])
     for i in range(n_bones - 2, -1, -1):  # the chain's subtrees: each bone and every bone behind it
         for row in range(6):
             for col in range(6):
                 composite[i, row, col] += composite[i + 1, row, col]
-                if implicit:
-                    damping[i, row, col] += damping[i + 1, row, col]
-    # the free joint's rotations (dofs 3-5) take cdof_dot from the translation only: their d b / d qdot lacks
-    # cdof_l x (rotation part of the head's velocity), a correction y_l = X(v_rot) cdof_l
-    correction = np.zeros((6, 6))  # rows 3-5: y_l; and S_A(head) y_l in `head_y`
-    head_y = np.zeros((6, 6))
-    if implicit:
-        rotation = np.zeros(6)
-        for l in range(3, 6):
-            for k in range(6):
-                rotation[k] += cdof[l, k] * qvel[l]
-        for l in range(3, 6):
-            y = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 0], cdof[l, 1], cdof[l, 2]))
-            y2a = _cross((rotation[0], rotation[1], rotation[2]), (cdof[l, 3], cdof[l, 4], cdof[l, 5]))
-            y2b = _cross((rotation[3], rotation[4], rotation[5]), (cdof[l, 0], cdof[l, 1], cdof[l, 2]))
-            yl = (y[0], y[1], y[2], y2a[0] + y2b[0], y2a[1] + y2b[1], y2a[2] + y2b[2])
-            for k in range(6):
-                correction[l, k] = yl[k]
-            for row in range(6):
-                for k in range(6):
-                    head_y[l, row] += composite[0, row, k] * yl[k]
-    buf, buf_damp, buf_dot = np.zeros(6), np.zeros(6), np.zeros(6)
+    buf = np.zeros(6)
     for i in range(nv):  # M(i, j) += cdof_j . (S_subtree(i) cdof_i) over the ancestors j of dof i
         c = composite[dof_bone[i]]
-        d = damping[dof_bone[i] if implicit else 0]
         for row in range(6):
             buf[row] = 0.0
-            buf_damp[row] = 0.0
-            buf_dot[row] = 0.0
             for col in range(6):
                 buf[row] += c[row, col] * cdof[i, col]
-                if implicit:
-                    buf_damp[row] += d[row, col] * cdof[i, col]
-                    buf_dot[row] += c[row, col] * cdof_dot[i, col]
         for adr in range(row_adr[i], row_adr[i] + row_nnz[i]):
             j = col_ind[adr]
             mass_matrix[adr] += (cdof[j, 0] * buf[0] + cdof[j, 1] * buf[1] + cdof[j, 2] * buf[2]
                                  + cdof[j, 3] * buf[3] + cdof[j, 4] * buf[4] + cdof[j, 5] * buf[5])
-            if implicit:
-                extra = 0.0
-                for k in range(6):
-                    extra += (cdof[j, k] * buf_damp[k]
-                              + implicit_dt * (cdof_dot[j, k] * buf[k] + cdof[j, k] * buf_dot[k]))
-                    if 3 <= j < 6:  # D(i, j) += -buf . y_j
-                        extra += 0.5 * implicit_dt * buf[k] * correction[j, k]
-                    if 3 <= i < 6:  # D(j, i) += -cdof_j . S_A y_i
-                        extra += 0.5 * implicit_dt * cdof[j, k] * head_y[i, k]
-                implicit_part[adr] += extra
 
 
 @numba.njit(nogil=True, cache=True)
-def _implicit_try(mass_matrix, base, implicit_part, attempt):  # pragma: no cover - compiled
-    """Set ``mass_matrix`` to ``base`` plus the implicit term scaled by 1, 1/2, 1/4, 0 at ``attempt`` 0-3."""
-    scale = 0.5 ** attempt if attempt < IMPLICIT_TRIES - 1 else 0.0
-    for k in range(mass_matrix.shape[0]):
-        mass_matrix[k] = base[k] + scale * implicit_part[k]
+def fastest_turn(cvel, body_ids):  # pragma: no cover - compiled
+    """The largest angular speed (rad/s) of the bones ``body_ids``, from ``cvel`` (MjData.cvel, after ``mj_step1``)."""
+    fastest = 0.0
+    for b in body_ids:
+        fastest = max(fastest, cvel[b, 0] ** 2 + cvel[b, 1] ** 2 + cvel[b, 2] ** 2)
+    return np.sqrt(fastest)
 
 
-@numba.njit(nogil=True, cache=True)
-def _implicit_accepted(pivot_inverse, dry_pivot_inverse, floor):  # pragma: no cover - compiled
-    """Whether every pivot of the factorised matrix is at least ``floor`` times the dry body's."""
-    for k in range(pivot_inverse.shape[0]):
-        if not (0.0 < pivot_inverse[k] * floor <= dry_pivot_inverse[k]):
-            return False
-    return True
-
-
-IMPLICIT_TRIES = 4
-"""The implicit term at full, half, a quarter, then none, until the matrix keeps its pivots."""
-_REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M", "qLDiagInv")
+_REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M")
 
 if library.LIBRARY is not None:
     from v2sf_sim.hydrodynamics.library import FACTOR_M, STEP1, STEP2
 
     @numba.njit(nogil=True)
-    def _reactive_steps(model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot, mass_matrix,
-                        pivot_inverse, root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
-                        coefficients, caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass,
-                        sec_bone, sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, floor, hold, guarded,
-                        fallbacks):  # pragma: no cover - compiled
-        base, implicit_part = np.empty(mass_matrix[0].shape[0]), np.empty(mass_matrix[0].shape[0])
-        dry = np.empty(pivot_inverse[0].shape[0])
-        held = np.empty((datas.shape[0], body_ids.shape[0], 6))  # the drag, held over ``hold`` MuJoCo steps
-        for step in range(steps):
+    def _reactive_steps(model, fine_model, datas, active, steps, xipos, xmat, cvel, com, qvel, xfrc, cdof, cdof_dot,
+                        mass_matrix, root, body_ids, body_mass, body_inertia, panel_bone, panel_centre, panel_normal,
+                        panel_area, coefficients, caps, fine_caps, dof_bone, row_adr, row_nnz, col_ind, edge_bone,
+                        edge_offset, edge_mass, sec_bone, sec_offset, sec_mass, sec_length, sec_roll, max_turn,
+                        substeps, guarded, refined):  # pragma: no cover - compiled
+        for _ in range(steps):
             for e in range(datas.shape[0]):
                 if not active[e]:
                     continue
                 STEP1(model, datas[e])
-                if step % hold == 0:
+                n, stepper, step_caps = 1, model, caps
+                if fastest_turn(cvel[e], body_ids) * caps[2] > max_turn:
+                    n, stepper, step_caps = substeps, fine_model, fine_caps
+                    refined[e] += 1
+                for k in range(n):
+                    if n > 1:
+                        STEP1(stepper, datas[e])
                     guarded[e] += _panel_drag(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], body_ids, body_mass,
                                               body_inertia, panel_bone, panel_centre, panel_normal, panel_area,
-                                              coefficients, caps, xfrc[e])
-                    for i in range(body_ids.shape[0]):
-                        for k in range(6):
-                            held[e, i, k] = xfrc[e][body_ids[i], k]
-                else:
-                    for i in range(body_ids.shape[0]):
-                        for k in range(6):
-                            xfrc[e][body_ids[i], k] = held[e, i, k]
-                dry[:] = pivot_inverse[e]
-                implicit_part[:] = 0.0
-                _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e], mass_matrix[e],
-                          body_ids, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset, edge_mass, sec_bone,
-                          sec_offset, sec_mass, sec_length, sec_roll, implicit_dt, implicit_part, xfrc[e])
-                if implicit_dt > 0.0:
-                    base[:] = mass_matrix[e]
-                    for attempt in range(IMPLICIT_TRIES):
-                        _implicit_try(mass_matrix[e], base, implicit_part, attempt)
-                        FACTOR_M(model, datas[e])
-                        if attempt == IMPLICIT_TRIES - 1 or _implicit_accepted(pivot_inverse[e], dry, floor):
-                            break
-                        fallbacks[e] += 1
-                else:
-                    FACTOR_M(model, datas[e])
-                STEP2(model, datas[e])
+                                              coefficients, step_caps, xfrc[e])
+                    _reactive(xipos[e], xmat[e], cvel[e], com[e][root], qvel[e], cdof[e], cdof_dot[e],
+                              mass_matrix[e], body_ids, dof_bone, row_adr, row_nnz, col_ind, edge_bone, edge_offset,
+                              edge_mass, sec_bone, sec_offset, sec_mass, sec_length, sec_roll, xfrc[e])
+                    FACTOR_M(stepper, datas[e])
+                    STEP2(stepper, datas[e])
 
 
 class ReactiveHydrodynamics:
     """Elongated-body reactive forces with added mass in the dynamics, plus resistive panels, on one fish."""
 
     name = "reactive"
-    version = "1.2"
+    version = "1.3"
 
     def __init__(self, fish: FishModel, preset: ReactivePreset = REACTIVE, mesh: trimesh.Trimesh | None = None) -> None:
         self.preset = preset
@@ -459,26 +321,24 @@ class ReactiveHydrodynamics:
                         model.M_colind.astype(np.int64))
         self._views = library.BatchViews(_REACTIVE_ARRAYS)
         apply_preset(model, fish.preset, self.added_mass_matrix())
-        if preset.drag_once:  # held over the physics step: its caps per physics step
-            self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)
-        model.opt.timestep = fish.preset.timestep_s / preset.substeps
-        self._implicit_dt = model.opt.timestep if preset.implicit else 0.0
-        self._hold = preset.substeps if preset.drag_once else 1
-        self.fallbacks = 0
-        """Factorisations retried with a smaller implicit term (the matrix lost a pivot), since construction."""
-        if not preset.drag_once:
-            self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # after the step: its caps are per step
+        self.resistive = PanelHydrodynamics(fish, preset.resistive, mesh)  # its caps sized for the physics step
+        self._fine_model = copy.copy(model)  # the same fish, stepped at 1/substeps of the physics step
+        self._fine_model.opt.timestep = model.opt.timestep / preset.substeps
+        *_, caps = self.resistive.drag_arguments
+        self._fine_caps = caps.copy()
+        self._fine_caps[2] = self._fine_model.opt.timestep
+        self._counting = threading.Lock()  # simulator threads advance their slices at once
+        self.refined = 0
+        """Physics steps taken as ``substeps`` MuJoCo steps (a bone turned too fast for one), since construction."""
 
     def _geometry(self) -> tuple:
         edge, section = self.trailing_edge, self.section
         return (self._dof_bone, *self._sparse, edge.bone, edge.offset_m, edge.added_mass_kg_m, section.bone,
                 section.offset_m, section.added_mass_kg_m, section.length_m, section.roll_inertia_kg_m)
 
-    def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray, implicit_dt: float = 0.0,
-                      implicit_part: np.ndarray | None = None) -> None:
-        implicit_part = mass_matrix if implicit_part is None else implicit_part
+    def _add_reactive(self, data: mujoco.MjData, mass_matrix: np.ndarray, out: np.ndarray) -> None:
         _reactive(data.xipos, data.xmat, data.cvel, data.subtree_com[self._root], data.qvel, data.cdof, data.cdof_dot,
-                  mass_matrix, self._body_ids, *self._geometry(), implicit_dt, implicit_part, out)
+                  mass_matrix, self._body_ids, *self._geometry(), out)
 
     def reactive_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """(n_bones, 6) the reactive force and torque on each bone (about its centre of mass, world axes) at the
@@ -493,46 +353,34 @@ class ReactiveHydrodynamics:
         if data is None:
             data = mujoco.MjData(self._model)
             mujoco.mj_forward(self._model, data)
-        return self._dense(data, 0.0)
-
-    def implicit_matrix(self, data: mujoco.MjData) -> np.ndarray:
-        """(nv, nv) what a physics step adds to the mass matrix besides the added inertia at the state of
-        ``data``: ``-dt`` times the symmetric part of the derivative of the reactive generalised forces in the
-        joint velocities (zero when the preset is not ``implicit``)."""
-        return self._dense(data, self._implicit_dt) - self._dense(data, 0.0)
-
-    def _dense(self, data: mujoco.MjData, implicit_dt: float) -> np.ndarray:
         sparse = np.zeros_like(data.M)
-        self._add_reactive(data, sparse, np.zeros_like(data.xfrc_applied), implicit_dt)
+        self._add_reactive(data, sparse, np.zeros_like(data.xfrc_applied))
         dense = np.zeros((self._model.nv, self._model.nv))
         mujoco.mju_sparse2dense(dense, sparse, self._model.M_rownnz, self._model.M_rowadr, self._model.M_colind)
         return dense + np.tril(dense, -1).T
 
+    def substeps_of(self, data: mujoco.MjData) -> int:
+        """The MuJoCo steps the physics step beginning at ``data``'s state (after ``mj_step1``) is taken as."""
+        turn = fastest_turn(data.cvel, self._body_ids) * self._model.opt.timestep
+        return self.preset.substeps if turn > self.preset.max_turn_rad else 1
+
     def physics_step(self, data: mujoco.MjData) -> int:
-        """One physics step of one ``MjData`` (``substeps`` MuJoCo steps, from Python; :meth:`advance` is the
-        fast path); the number of MuJoCo steps at which the runaway guard bound."""
-        guarded, held = 0, None
-        for substep in range(self.preset.substeps):
-            mujoco.mj_step1(self._model, data)
-            if substep % self._hold == 0:
-                guarded += self.resistive.drag(data)
-                held = data.xfrc_applied[self._body_ids].copy()
-            else:
-                data.xfrc_applied[self._body_ids] = held
-            dry, implicit_part = data.qLDiagInv.copy(), np.zeros_like(data.M)
-            self._add_reactive(data, data.M, data.xfrc_applied, self._implicit_dt, implicit_part)
-            if self._implicit_dt > 0.0:
-                base = data.M.copy()
-                for attempt in range(IMPLICIT_TRIES):
-                    _implicit_try(data.M, base, implicit_part, attempt)
-                    mujoco.mj_factorM(self._model, data)
-                    if attempt == IMPLICIT_TRIES - 1 or _implicit_accepted(data.qLDiagInv, dry,
-                                                                            self.preset.pivot_floor):
-                        break
-                    self.fallbacks += 1
-            else:
-                mujoco.mj_factorM(self._model, data)
-            mujoco.mj_step2(self._model, data)
+        """One physics step of one ``MjData`` (one MuJoCo step, or ``substeps`` where a bone turns fast; from
+        Python, :meth:`advance` is the fast path); the number of MuJoCo steps at which the runaway guard bound."""
+        root, *constants, caps = self.resistive.drag_arguments
+        mujoco.mj_step1(self._model, data)
+        n = self.substeps_of(data)
+        stepper, step_caps = (self._model, caps) if n == 1 else (self._fine_model, self._fine_caps)
+        self.refined += n > 1
+        guarded = 0
+        for _ in range(n):
+            if n > 1:
+                mujoco.mj_step1(stepper, data)
+            guarded += _panel_drag(data.xipos, data.xmat, data.cvel, data.subtree_com[root], data.qvel, *constants,
+                                   step_caps, data.xfrc_applied)
+            self._add_reactive(data, data.M, data.xfrc_applied)
+            mujoco.mj_factorM(stepper, data)
+            mujoco.mj_step2(stepper, data)
         return guarded
 
     def advance(self, data: Sequence[mujoco.MjData], steps: int, active: np.ndarray | None = None) -> np.ndarray:
@@ -542,9 +390,10 @@ class ReactiveHydrodynamics:
         if not library.compiled():
             return library.python_steps(self, data, steps, active)
         addresses, *arrays = self._views(data)
-        guarded, fallbacks = np.zeros(len(data), np.int64), np.zeros(len(data), np.int64)
-        _reactive_steps(self._model._address, addresses, active, steps * self.preset.substeps, *arrays,
-                        *self.resistive.drag_arguments, *self._geometry(), self._implicit_dt, self.preset.pivot_floor,
-                        self._hold, guarded, fallbacks)
-        self.fallbacks += int(fallbacks.sum())
+        guarded, refined = np.zeros(len(data), np.int64), np.zeros(len(data), np.int64)
+        _reactive_steps(self._model._address, self._fine_model._address, addresses, active, steps, *arrays,
+                        *self.resistive.drag_arguments, self._fine_caps, *self._geometry(), self.preset.max_turn_rad,
+                        self.preset.substeps, guarded, refined)
+        with self._counting:
+            self.refined += int(refined.sum())
         return guarded
