@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from v2sf_data.behavior.segmentation_kernels import segment_window
 from v2sf_data.recording import Camera, Tank
 
 
@@ -81,12 +82,17 @@ class Background:
     """``image[row::step, column::step]`` by ``(step, row, column)``: the candidate search's strided reads,
     copied once per background instead of once per frame."""
 
-    def strided(self, v0: int, v1: int, u0: int, u1: int, step: int) -> np.ndarray:
-        """``image[v0:v1:step, u0:u1:step]`` (rows contiguous), cut from a grid kept for the next frames."""
-        key = (step, v0 % step, u0 % step)
+    def grid(self, step: int, row: int, column: int) -> np.ndarray:
+        """``image[row::step, column::step]`` (C-contiguous), copied once per background."""
+        key = (step, row, column)
         grid = self._grids.get(key)
         if grid is None:
-            grid = self._grids[key] = np.ascontiguousarray(self.image[key[1] :: step, key[2] :: step])
+            grid = self._grids[key] = np.ascontiguousarray(self.image[row::step, column::step])
+        return grid
+
+    def strided(self, v0: int, v1: int, u0: int, u1: int, step: int) -> np.ndarray:
+        """``image[v0:v1:step, u0:u1:step]`` (rows contiguous), cut from a grid kept for the next frames."""
+        grid = self.grid(step, v0 % step, u0 % step)
         rows, columns = (max(0, -(-(end - begin) // step)) for begin, end in ((v0, v1), (u0, u1)))
         return grid[v0 // step : v0 // step + rows, u0 // step : u0 // step + columns]
 
@@ -163,9 +169,14 @@ class Blob:
 
 
 def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | None = None,
-              body_length_px: float | None = None, preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Blob | None:
+              body_length_px: float | None = None, preset: SegmentationPreset = DEFAULT_SEGMENTATION,
+              compiled: bool = True) -> Blob | None:
     """The fish in one grey frame: the largest dark blob in the water or, once tracked (``previous``
-    centroid and ``body_length_px`` known), the largest one near the previous centroid. None if none."""
+    centroid and ``body_length_px`` known), the largest one near the previous centroid. None if none.
+
+    ``compiled``: each window's search as one numba pass (:mod:`.segmentation_kernels`, the default);
+    False: the same steps through OpenCV and NumPy (the reference; the same blob, bit for bit)."""
+    find_in = _find_in_compiled if compiled else _find_in
     if frame.shape != background.image.shape:
         raise ValueError(f"frame of {frame.shape} pixels does not match the background's {background.image.shape}")
     if previous is not None and body_length_px:
@@ -173,10 +184,10 @@ def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | 
         u0, v0 = (max(int(c - half), 0) for c in previous)
         u1, v1 = min(int(previous[0] + half) + 1, frame.shape[1]), min(int(previous[1] + half) + 1, frame.shape[0])
         if u1 > u0 and v1 > v0:
-            blob = _find_in(frame, background, (u0, v0, u1, v1), previous, body_length_px, preset)
+            blob = find_in(frame, background, (u0, v0, u1, v1), previous, body_length_px, preset)
             if blob is not None and not _touches(blob, (u0, v0, u1, v1), frame.shape):
                 return blob
-    return _find_in(frame, background, (0, 0, frame.shape[1], frame.shape[0]), previous, body_length_px, preset)
+    return find_in(frame, background, (0, 0, frame.shape[1], frame.shape[0]), previous, body_length_px, preset)
 
 
 def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, int]) -> bool:
@@ -275,3 +286,21 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     cut = bool(bbox[0] == 0 or bbox[1] == 0 or bbox[2] == width - 1 or bbox[3] == height - 1)
     centroid = np.array([moments["m10"], moments["m01"]]) / moments["m00"] + (x0, y0)
     return Blob(outline[:, 0, :].astype(float) + (x0, y0), centroid, float(moments["m00"]), bbox, cut)
+
+
+def _find_in_compiled(frame: np.ndarray, background: Background, window: tuple[int, int, int, int],
+                      previous: np.ndarray | None, body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
+    """:func:`_find_in` as one compiled pass (:func:`.segmentation_kernels.segment_window`)."""
+    u0, v0, u1, v1 = window
+    step = _coarse_step(body_length_px, frame.shape, preset)
+    tracked = previous is not None and bool(body_length_px)
+    pu, pv = (float(previous[0]), float(previous[1])) if tracked else (0.0, 0.0)
+    contour, cu, cv, area, *bbox = segment_window(
+        frame, background.image, background.grid(step, v0 % step, u0 % step), v0 // step, u0 // step, u0, v0, u1, v1,
+        step, background.threshold, tracked, pu, pv, preset.gate_bl * (body_length_px or 0.0), preset.min_area_px,
+        preset.body_fraction)
+    if not len(contour):
+        return None
+    height, width = frame.shape
+    cut = bool(bbox[0] == 0 or bbox[1] == 0 or bbox[2] == width - 1 or bbox[3] == height - 1)
+    return Blob(contour, np.array([cu, cv]), area, tuple(bbox), cut)
