@@ -216,6 +216,7 @@ class FrameReader:
         with _open(self.path) as container:
             stream = container.streams.video[0]
             start = None
+            ticks = (stream.time_base.numerator, stream.time_base.denominator) if stream.time_base is not None else None
             frames = container.decode(stream)
             while True:
                 try:
@@ -227,14 +228,15 @@ class FrameReader:
                         raise VideoError(f"{self.path}: cannot decode the first frame ({exc})") from None
                     self.error = f"decoding stopped after frame {self.frames_read}: {exc}"
                     break
-                if frame.pts is None or stream.time_base is None:  # raw streams: times from the frame rate
+                pts = frame.pts
+                if pts is None or ticks is None:  # raw streams: times from the frame rate
                     rate = float(stream.average_rate or stream.guessed_rate or 0) or None
                     if rate is None:
                         raise VideoError(f"{self.path}: frames carry no timestamps and the stream no frame rate")
                     t = self.frames_read / rate
                 else:
-                    start = frame.pts if start is None else start
-                    t = float((frame.pts - start) * stream.time_base)
+                    start = pts if start is None else start
+                    t = (pts - start) * ticks[0] / ticks[1]  # float(Fraction)'s value: one correctly rounded division
                 self.frames_read += 1
                 if self.on_decoded is not None:
                     self.on_decoded(frame)

@@ -82,17 +82,12 @@ class Background:
     """``image[row::step, column::step]`` by ``(step, row, column)``: the candidate search's strided reads,
     copied once per background instead of once per frame."""
 
-    def grid(self, step: int, row: int, column: int) -> np.ndarray:
-        """``image[row::step, column::step]`` (C-contiguous), copied once per background."""
-        key = (step, row, column)
-        grid = self._grids.get(key)
-        if grid is None:
-            grid = self._grids[key] = np.ascontiguousarray(self.image[row::step, column::step])
-        return grid
-
     def strided(self, v0: int, v1: int, u0: int, u1: int, step: int) -> np.ndarray:
         """``image[v0:v1:step, u0:u1:step]`` (rows contiguous), cut from a grid kept for the next frames."""
-        grid = self.grid(step, v0 % step, u0 % step)
+        key = (step, v0 % step, u0 % step)
+        grid = self._grids.get(key)
+        if grid is None:
+            grid = self._grids[key] = np.ascontiguousarray(self.image[key[1] :: step, key[2] :: step])
         rows, columns = (max(0, -(-(end - begin) // step)) for begin, end in ((v0, v1), (u0, u1)))
         return grid[v0 // step : v0 // step + rows, u0 // step : u0 // step + columns]
 
@@ -295,10 +290,9 @@ def _find_in_compiled(frame: np.ndarray, background: Background, window: tuple[i
     step = _coarse_step(body_length_px, frame.shape, preset)
     tracked = previous is not None and bool(body_length_px)
     pu, pv = (float(previous[0]), float(previous[1])) if tracked else (0.0, 0.0)
-    contour, cu, cv, area, *bbox = segment_window(
-        frame, background.image, background.grid(step, v0 % step, u0 % step), v0 // step, u0 // step, u0, v0, u1, v1,
-        step, background.threshold, tracked, pu, pv, preset.gate_bl * (body_length_px or 0.0), preset.min_area_px,
-        preset.body_fraction)
+    contour, cu, cv, area, *bbox = segment_window(frame, background.image, u0, v0, u1, v1, step, background.threshold,
+                                                  tracked, pu, pv, preset.gate_bl * (body_length_px or 0.0),
+                                                  preset.min_area_px, preset.body_fraction)
     if not len(contour):
         return None
     height, width = frame.shape

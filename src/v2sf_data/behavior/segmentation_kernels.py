@@ -55,32 +55,37 @@ def _limit(threshold):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def coarse_regions(frame, grid, gv, gu, v0, u0, rows, columns, step, threshold):  # pragma: no cover - compiled
+def coarse_regions(frame, image, v0, u0, rows, columns, step, threshold):  # pragma: no cover - compiled
     """The candidate search on ``rows x columns`` samples: ``frame[v0 + r step, u0 + c step]`` against
-    ``grid[gv + r, gu + c]`` (the background's own samples there).
+    the background ``image`` there (read in place: a strided copy of it per background and window
+    phase cost more than reading it).
 
     Returns ``coarse (rows, columns) uint8`` (background minus frame, saturated at 0), and the
     8-connected regions of ``coarse > threshold`` in OpenCV's label order: ``runs (n, 4) int64``
     (row, first column, last column, region) and ``stats (m, 7) int64`` per region (area, left,
     top, right, bottom, sum of columns, sum of rows)."""
     coarse = np.empty((rows, columns), np.uint8)
-    capacity = rows * ((columns + 1) // 2)  # runs are separated by a pixel at least
+    hits = np.zeros(rows, np.int64)
+    limit = _limit(threshold)
+    for r in range(rows):  # the samples (each a cache line away from the last: this pass is memory-bound)
+        source = frame[v0 + r * step]
+        sampled = image[v0 + r * step]
+        line = coarse[r]
+        count = 0
+        for c in range(columns):
+            d = max(np.int16(sampled[u0 + c * step]) - np.int16(source[u0 + c * step]), np.int16(0))
+            line[c] = d
+            count += d > limit
+        hits[r] = count
+    capacity = hits.sum()  # a run holds a candidate at least (a bound of the whole window's size costs page faults)
     run_row, run_first, run_last = np.empty(capacity, np.int64), np.empty(capacity, np.int64), np.empty(capacity, np.int64)
     parent = np.empty(capacity, np.int64)
-    limit = _limit(threshold)
     n_runs = 0
     previous_start = previous_end = 0  # the runs of the row before: [previous_start, previous_end)
     for r in range(rows):
-        source = frame[v0 + r * step]
-        sampled = grid[gv + r]
-        line = coarse[r]
-        hits = 0
-        for c in range(columns):
-            d = max(np.int16(sampled[gu + c]) - np.int16(source[u0 + c * step]), np.int16(0))
-            line[c] = d
-            hits += d > limit
         row_start = n_runs
-        if hits:
+        if hits[r]:
+            line = coarse[r]
             inside = False
             for c in range(columns):
                 hit = np.int16(line[c]) > limit
@@ -328,17 +333,16 @@ def contour_moments(points):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, nogil=True)
-def segment_window(frame, image, grid, gv, gu, u0, v0, u1, v1, step, threshold, tracked, pu, pv, gate_px,
+def segment_window(frame, image, u0, v0, u1, v1, step, threshold, tracked, pu, pv, gate_px,
                    min_area_px, body_fraction):  # pragma: no cover - compiled
     """:func:`v2sf_data.behavior.segmentation._find_in` on the window ``[u0, u1) x [v0, v1)`` of a grey
-    ``frame (H, W) uint8`` against the background ``image (H, W) uint8`` and its strided ``grid`` (from
-    ``(gv, gu)``). Returns ``(contour (k, 2) float64 (u, v), u_centroid, v_centroid, area, u_min, v_min,
+    ``frame (H, W) uint8`` against the background ``image (H, W) uint8``. Returns ``(contour (k, 2) float64 (u, v), u_centroid, v_centroid, area, u_min, v_min,
     u_max, v_max)``; k = 0: no fish."""
     rows, columns = -(-(v1 - v0) // step), -(-(u1 - u0) // step)
     nothing = (np.empty((0, 2)), 0.0, 0.0, 0.0, 0, 0, 0, 0)
     if rows <= 0 or columns <= 0:
         return nothing
-    coarse, runs, stats = coarse_regions(frame, grid, gv, gu, v0, u0, rows, columns, step, threshold)
+    coarse, runs, stats = coarse_regions(frame, image, v0, u0, rows, columns, step, threshold)
     chosen = choose_region(stats, step, u0, v0, tracked, pu, pv, gate_px, min_area_px)
     if chosen < 0:
         return nothing

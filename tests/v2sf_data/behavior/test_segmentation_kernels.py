@@ -33,7 +33,7 @@ def _as_opencv_stats(stats: np.ndarray) -> np.ndarray:
 def test_the_regions_are_opencvs_in_its_label_order(mask, level):
     grid = np.where(mask, level + 1 + np.arange(mask.size).reshape(mask.shape) % 7, level).astype(np.uint8)
     frame = np.zeros_like(grid)
-    coarse, runs, stats = kernels.coarse_regions(frame, grid, 0, 0, 0, 0, *mask.shape, 1, level + 0.5)
+    coarse, runs, stats = kernels.coarse_regions(frame, grid, 0, 0, *mask.shape, 1, level + 0.5)
     np.testing.assert_array_equal(coarse, cv2.subtract(grid, frame))
     reference, centroids = _opencv_regions(mask)
     np.testing.assert_array_equal(_as_opencv_stats(stats), reference)
@@ -54,8 +54,7 @@ def test_the_strided_search_reads_what_the_reference_reads(image, frame, step, v
     v0, u0 = min(v0, height - 1), min(u0, width - 1)
     background = Background(image, np.ones(image.shape, bool), threshold)
     rows, columns = -(-(height - v0) // step), -(-(width - u0) // step)
-    coarse, _, stats = kernels.coarse_regions(frame, background.grid(step, v0 % step, u0 % step), v0 // step, u0 // step,
-                                              v0, u0, rows, columns, step, threshold)
+    coarse, _, stats = kernels.coarse_regions(frame, image, v0, u0, rows, columns, step, threshold)
     reference = cv2.subtract(background.strided(v0, height, u0, width, step), frame[v0::step, u0::step].copy())
     np.testing.assert_array_equal(coarse, reference)
     np.testing.assert_array_equal(_as_opencv_stats(stats), _opencv_regions(reference > threshold)[0])
@@ -183,8 +182,8 @@ def test_the_kernels_run_as_python_give_the_compiled_results(seed):
     mask = rng.random((24, 30)) < 0.45
     grid = np.where(mask, 40, 0).astype(np.uint8)
     frame = np.zeros_like(grid)
-    compiled = kernels.coarse_regions(frame, grid, 0, 0, 0, 0, *mask.shape, 1, 20.0)
-    in_python = kernels.coarse_regions.py_func(frame, grid, 0, 0, 0, 0, *mask.shape, 1, 20.0)
+    compiled = kernels.coarse_regions(frame, grid, 0, 0, *mask.shape, 1, 20.0)
+    in_python = kernels.coarse_regions.py_func(frame, grid, 0, 0, *mask.shape, 1, 20.0)
     for a, b in zip(compiled, in_python):
         np.testing.assert_array_equal(a, b)
     coarse, runs, stats = compiled
@@ -199,7 +198,7 @@ def test_the_kernels_run_as_python_give_the_compiled_results(seed):
     np.testing.assert_array_equal(_compiled_largest(mask, kernels.largest_outer_contour.py_func), points)
     assert kernels.contour_moments(points) == kernels.contour_moments.py_func(points)
     scene, background = _scene(seed)
-    window = (background.image, background.grid(2, 0, 0), 0, 0, 0, 0, scene.shape[1], scene.shape[0], 2,
+    window = (background.image, 0, 0, scene.shape[1], scene.shape[0], 2,
               background.threshold, False, 0.0, 0.0, 0.0, 12, 0.45)
     for a, b in zip(kernels.segment_window(scene, *window), kernels.segment_window.py_func(scene, *window)):
         np.testing.assert_array_equal(a, b)
