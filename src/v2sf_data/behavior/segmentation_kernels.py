@@ -364,3 +364,41 @@ def segment_window(frame, image, u0, v0, u1, v1, step, threshold, tracked, pu, p
         v_min, v_max = min(v_min, points[i, 1]), max(v_max, points[i, 1])
         contour[i, 0], contour[i, 1] = float(points[i, 0]) + x0, float(points[i, 1]) + y0
     return contour, m10 / m00 + x0, m01 / m00 + y0, m00, u_min + x0, v_min + y0, u_max + x0, v_max + y0
+
+
+@numba.njit(cache=True, nogil=True)
+def count_residuals(frame, median, mask, step, counts):  # pragma: no cover - compiled
+    """Add to ``counts (256,)`` the ``|frame - median|`` of every ``step``-th row and column where ``mask``."""
+    for r in range(0, frame.shape[0], step):
+        for c in range(0, frame.shape[1], step):
+            if mask[r, c]:
+                counts[abs(np.int16(frame[r, c]) - np.int16(median[r, c]))] += 1
+
+
+@numba.njit(cache=True, nogil=True)
+def histogram_median(counts):  # pragma: no cover - compiled
+    """``np.median`` of the values whose ``counts`` are given (the mean of the two middle ones for an even
+    count; NaN for none)."""
+    n = counts.sum()
+    if n == 0:
+        return np.nan
+    low_rank, high_rank = (n - 1) // 2, n // 2
+    low = high = -1
+    seen = 0
+    for value in range(counts.shape[0]):
+        seen += counts[value]
+        if low < 0 and seen > low_rank:
+            low = value
+        if seen > high_rank:
+            high = value
+            break
+    return (low + high) / 2
+
+
+@numba.njit(cache=True, nogil=True)
+def zero_outside(image, mask):  # pragma: no cover - compiled
+    """``image`` set to 0 where not ``mask``, in place (``cv2.bitwise_and(image, image, mask=mask)``)."""
+    for r in range(image.shape[0]):
+        line, inside = image[r], mask[r]
+        for c in range(image.shape[1]):
+            line[c] = line[c] if inside[c] else np.uint8(0)

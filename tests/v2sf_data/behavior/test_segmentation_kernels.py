@@ -197,8 +197,41 @@ def test_the_kernels_run_as_python_give_the_compiled_results(seed):
     points = _compiled_largest(mask)
     np.testing.assert_array_equal(_compiled_largest(mask, kernels.largest_outer_contour.py_func), points)
     assert kernels.contour_moments(points) == kernels.contour_moments.py_func(points)
+    counts = [np.zeros(256, np.int64), np.zeros(256, np.int64)]
+    kernels.count_residuals(grid, frame + 3, mask, 2, counts[0])
+    kernels.count_residuals.py_func(grid, frame + 3, mask, 2, counts[1])
+    np.testing.assert_array_equal(*counts)
+    zeroed = [grid.copy(), grid.copy()]
+    kernels.zero_outside(zeroed[0], mask)
+    kernels.zero_outside.py_func(zeroed[1], mask)
+    np.testing.assert_array_equal(*zeroed)
     scene, background = _scene(seed)
     window = (background.image, 0, 0, scene.shape[1], scene.shape[0], 2,
               background.threshold, False, 0.0, 0.0, 0.0, 12, 0.45)
     for a, b in zip(kernels.segment_window(scene, *window), kernels.segment_window.py_func(scene, *window)):
         np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 9).flatmap(lambda n: st.tuples(st.integers(1, 40), st.integers(1, 40)).flatmap(
+    lambda shape: st.tuples(arrays(np.uint8, (n, *shape)), arrays(np.bool_, shape)))))
+def test_the_background_noise_and_mask_are_the_numpy_ones(frames_and_mask):
+    from v2sf_data.behavior.segmentation import NOISE_SAMPLE_STEP, _median
+
+    frames, mask = frames_and_mask
+    mask[0, 0] = True
+    background = Background.from_frames(list(frames), mask)
+    median = _median(list(frames), mask.any(axis=1))
+    grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2
+    residual = np.stack([frame[grid][mask[grid]] for frame in frames]).astype(np.int16) - median[grid][mask[grid]]
+    assert background.threshold == 6.0 * (1.4826 * float(np.median(np.abs(residual))) + 0.5)
+    np.testing.assert_array_equal(background.image, cv2.bitwise_and(median, median, mask=mask.astype(np.uint8)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.int64, 256, elements=st.integers(0, 3)))
+def test_the_histogram_median_is_numpys(counts):
+    values = np.repeat(np.arange(256), counts)
+    expected = np.median(values) if len(values) else np.nan
+    np.testing.assert_equal(kernels.histogram_median(counts), expected)
+    np.testing.assert_equal(kernels.histogram_median.py_func(counts), expected)
