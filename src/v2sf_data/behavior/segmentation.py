@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from v2sf_data.behavior.segmentation_kernels import count_residuals, histogram_median, segment_window, zero_outside
+from v2sf_data.behavior.segmentation_kernels import histogram_median, segment_window
 from v2sf_data.recording import Camera, Tank
 
 
@@ -101,12 +101,13 @@ class Background:
             raise ValueError(f"frames of {frames[0].shape} do not match the view's {mask.shape} pixels; "
                              "is the calibration in recording.json for this video?")
         median = _median(frames, mask.any(axis=1))  # rows without water stay 0, as the mask leaves them
-        counts = np.zeros(256, np.int64)  # |frame - median| on every k-th row and column: the noise (a histogram
-        for frame in frames:              # median: np.median's value, without sorting 0.6 M residuals)
-            count_residuals(frame, median, mask, NOISE_SAMPLE_STEP, counts)
+        grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2  # every k-th row and column sets the noise
+        inside = mask[grid]
+        residual = np.stack([frame[grid][inside] for frame in frames]).astype(np.int16) - median[grid][inside]
+        counts = np.bincount(np.abs(residual).ravel(), minlength=256)  # np.median's value without sorting 0.6 M values
         sigma = 1.4826 * float(histogram_median(counts)) + 0.5  # MAD; +0.5: quantised grey levels
-        zero_outside(median, mask)
-        return cls(median, mask, preset.noise_threshold * sigma)
+        image = cv2.bitwise_and(median, median, mask=mask.astype(np.uint8))
+        return cls(image, mask, preset.noise_threshold * sigma)
 
 
 MEDIAN_BAND_ROWS = 32

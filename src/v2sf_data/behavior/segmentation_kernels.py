@@ -367,15 +367,6 @@ def segment_window(frame, image, u0, v0, u1, v1, step, threshold, tracked, pu, p
 
 
 @numba.njit(cache=True, nogil=True)
-def count_residuals(frame, median, mask, step, counts):  # pragma: no cover - compiled
-    """Add to ``counts (256,)`` the ``|frame - median|`` of every ``step``-th row and column where ``mask``."""
-    for r in range(0, frame.shape[0], step):
-        for c in range(0, frame.shape[1], step):
-            if mask[r, c]:
-                counts[abs(np.int16(frame[r, c]) - np.int16(median[r, c]))] += 1
-
-
-@numba.njit(cache=True, nogil=True)
 def histogram_median(counts):  # pragma: no cover - compiled
     """``np.median`` of the values whose ``counts`` are given (the mean of the two middle ones for an even
     count; NaN for none)."""
@@ -394,11 +385,3 @@ def histogram_median(counts):  # pragma: no cover - compiled
             break
     return (low + high) / 2
 
-
-@numba.njit(cache=True, nogil=True)
-def zero_outside(image, mask):  # pragma: no cover - compiled
-    """``image`` set to 0 where not ``mask``, in place (``cv2.bitwise_and(image, image, mask=mask)``)."""
-    for r in range(image.shape[0]):
-        line, inside = image[r], mask[r]
-        for c in range(image.shape[1]):
-            line[c] = line[c] if inside[c] else np.uint8(0)

@@ -197,14 +197,6 @@ def test_the_kernels_run_as_python_give_the_compiled_results(seed):
     points = _compiled_largest(mask)
     np.testing.assert_array_equal(_compiled_largest(mask, kernels.largest_outer_contour.py_func), points)
     assert kernels.contour_moments(points) == kernels.contour_moments.py_func(points)
-    counts = [np.zeros(256, np.int64), np.zeros(256, np.int64)]
-    kernels.count_residuals(grid, frame + 3, mask, 2, counts[0])
-    kernels.count_residuals.py_func(grid, frame + 3, mask, 2, counts[1])
-    np.testing.assert_array_equal(*counts)
-    zeroed = [grid.copy(), grid.copy()]
-    kernels.zero_outside(zeroed[0], mask)
-    kernels.zero_outside.py_func(zeroed[1], mask)
-    np.testing.assert_array_equal(*zeroed)
     scene, background = _scene(seed)
     window = (background.image, 0, 0, scene.shape[1], scene.shape[0], 2,
               background.threshold, False, 0.0, 0.0, 0.0, 12, 0.45)
@@ -215,7 +207,7 @@ def test_the_kernels_run_as_python_give_the_compiled_results(seed):
 @settings(max_examples=60, deadline=None)
 @given(st.integers(3, 9).flatmap(lambda n: st.tuples(st.integers(1, 40), st.integers(1, 40)).flatmap(
     lambda shape: st.tuples(arrays(np.uint8, (n, *shape)), arrays(np.bool_, shape)))))
-def test_the_background_noise_and_mask_are_the_numpy_ones(frames_and_mask):
+def test_the_background_noise_is_the_numpy_median(frames_and_mask):
     from v2sf_data.behavior.segmentation import NOISE_SAMPLE_STEP, _median
 
     frames, mask = frames_and_mask
