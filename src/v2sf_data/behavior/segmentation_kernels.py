@@ -213,10 +213,10 @@ def body_mask(frame, image, x0, y0, x1, y1, threshold):  # pragma: no cover - co
 
 
 @numba.njit(cache=True, nogil=True)
-def _follow(flat, width, start, x, y, points, store):  # pragma: no cover - compiled
+def _follow(flat, width, start, x, y, points):  # pragma: no cover - compiled
     """OpenCV's ``icvFetchContour`` of the outer border starting at ``flat[start]`` (padded box of row
-    length ``width``; the point ``(x, y)``), marking the pixels as it does; with ``store``, the points
-    (box coordinates) go into ``points``. Returns the number of points and twice the signed area."""
+    length ``width``; the point ``(x, y)``), marking the pixels as it does; the first ``len(points)``
+    points (box coordinates) go into ``points``. Returns the number of points and twice the signed area."""
     deltas = np.empty(16, np.int64)
     for s in range(16):
         deltas[s] = _DU[s] + _DV[s] * width
@@ -228,7 +228,7 @@ def _follow(flat, width, start, x, y, points, store):  # pragma: no cover - comp
             break
     if s == s_end:  # a single pixel
         flat[start] = _MARK_RIGHT
-        if store:
+        if points.shape[0]:
             points[0, 0], points[0, 1] = x, y
         return 1, 0
     n, twice_area = 0, 0
@@ -246,7 +246,7 @@ def _follow(flat, width, start, x, y, points, store):  # pragma: no cover - comp
             flat[i3] = _MARK_RIGHT
         elif flat[i3] == 1:
             flat[i3] = _MARK_BORDER
-        if store:
+        if n < points.shape[0]:
             points[n, 0], points[n, 1] = x, y
         n += 1
         nx, ny = x + _DU[s], y + _DV[s]
@@ -269,17 +269,23 @@ def largest_outer_contour(mask, first, last):  # pragma: no cover - compiled
     flat = mask.reshape(height * width)
     words = flat.view(np.uint64)  # rows are whole words (body_mask)
     best_area, best_start, best_x, best_y, best_n = -1, -1, 0, 0, 0
-    dummy = np.empty((1, 2), np.int64)
+    capacity = 4 * (height + width)  # the points of a contour up to this long are kept as it is followed
+    current, best = np.empty((capacity, 2), np.int64), np.empty((capacity, 2), np.int64)
     for y in range(1, height - 1):
         if first[y] > last[y]:
             continue
         row = y * width
         previous, border_x = 0, 0  # OpenCV's prev and lnbd.x (this row's last border pixel met)
         x = first[y]
-        while x <= last[y]:
-            if (x & 7) == 0 and words[(row + x) >> 3] == np.uint64(np.uint8(previous)) * _BYTES:
-                x += 8  # eight pixels alike: nothing happens there
-                continue
+        end = last[y]
+        while x <= end:
+            if (x & 7) == 0:  # whole words of pixels alike: nothing happens there
+                word, alike = (row + x) >> 3, np.uint64(np.uint8(previous)) * _BYTES
+                while x <= end and words[word] == alike:
+                    x += 8
+                    word += 1
+                if x > end:
+                    break
             p = flat[row + x]
             if p == previous:
                 x += 1
@@ -298,15 +304,18 @@ def largest_outer_contour(mask, first, last):  # pragma: no cover - compiled
                 x += 1
                 continue
             border_x = x
-            n, twice_area = _follow(flat, width, row + x, x - 1, y - 1, dummy, False)
+            n, twice_area = _follow(flat, width, row + x, x - 1, y - 1, current)
             area = abs(twice_area)
             if area >= best_area:
                 best_area, best_start, best_x, best_y, best_n = area, row + x, x - 1, y - 1, n
+                if n <= capacity:
+                    best[:n] = current[:n]
             previous = flat[row + x]
             x += 1
+    if best_n <= capacity:
+        return best[:best_n].copy()
     points = np.empty((best_n, 2), np.int64)
-    if best_start >= 0:
-        _follow(flat, width, best_start, best_x, best_y, points, True)  # again, storing (it reads no marks)
+    _follow(flat, width, best_start, best_x, best_y, points)  # a longer one again, storing (it reads no marks)
     return points
 
 

@@ -133,6 +133,15 @@ def test_equal_contours_resolve_as_opencv_lists_them():
     assert _compiled_largest(mask)[0].tolist() == [12, 24]
 
 
+def test_a_contour_longer_than_the_kept_points_is_followed_again():
+    mask = np.zeros((40, 41), bool)
+    mask[0] = True
+    mask[:, ::2] = True  # a comb: each tooth is followed down and up, 1,600 points in a 40 x 41 box
+    points = _compiled_largest(mask)
+    assert len(points) > 4 * (mask.shape[0] + 2 + mask.shape[1] + 2)
+    np.testing.assert_array_equal(points, _opencv_largest(mask))
+
+
 def _scene(seed: int, shape=(240, 320)) -> tuple[np.ndarray, Background]:
     """A noisy tank with a dark fish-like ellipse, a few dark specks and a faint second blob."""
     rng = np.random.default_rng(seed)
