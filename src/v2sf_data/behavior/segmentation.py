@@ -173,8 +173,9 @@ def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | 
     ``compiled``: each window's search as one numba pass (:mod:`.segmentation_kernels`, the default);
     False: the same steps through OpenCV and NumPy (the reference; the same blob, bit for bit)."""
     find_in = _find_in_compiled if compiled else _find_in
-    if frame.shape != background.image.shape:
-        raise ValueError(f"frame of {frame.shape} pixels does not match the background's {background.image.shape}")
+    if frame.dtype != np.uint8 or frame.shape != background.image.shape:
+        raise ValueError(f"frame of {frame.shape} {frame.dtype} does not match the background's "
+                         f"{background.image.shape} uint8 grey levels; pass FrameReader(..., luma=True)'s frames")
     if previous is not None and body_length_px:
         half = preset.window_bl * body_length_px
         u0, v0 = (max(int(c - half), 0) for c in previous)
@@ -285,7 +286,8 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
 
 
 def _find_in_compiled(frame: np.ndarray, background: Background, window: tuple[int, int, int, int],
-                      previous: np.ndarray | None, body_length_px: float | None, preset: SegmentationPreset) -> Blob | None:
+                      previous: np.ndarray | None, body_length_px: float | None,
+                      preset: SegmentationPreset) -> Blob | None:
     """:func:`_find_in` as one compiled pass (:func:`.segmentation_kernels.segment_window`)."""
     u0, v0, u1, v1 = window
     step = _coarse_step(body_length_px, frame.shape, preset)

@@ -19,6 +19,9 @@ gives, bit for bit (``tests/v2sf_data/behavior/test_segmentation_kernels.py``):
   start point are the same; the largest by area wins, the last found among equals (OpenCV lists
   the outer contours last found first, and ``max`` keeps the first);
 - the contour's area and moments are OpenCV's integer-point formulas, summed in its order.
+
+Also here: :func:`histogram_median`, ``np.median`` of values given by their histogram (the
+background's noise).
 """
 
 from __future__ import annotations
@@ -46,9 +49,9 @@ def _find(parent, i):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, nogil=True)
 def _limit(threshold):  # pragma: no cover - compiled
-    """The int16 ``limit`` such that ``d > limit`` is ``d > threshold`` for every grey-level difference
-    ``d`` in [-255, 255] computed without saturation where saturation would make it 0 (OpenCV floors the
-    threshold of an 8-bit image; below 0 every pixel passes, even one brighter than the background)."""
+    """The int16 ``limit`` such that ``b - f > limit`` (unsaturated, in [-255, 255]) is OpenCV's
+    ``threshold(subtract(b, f), threshold)`` (saturated at 0; an 8-bit threshold is floored): below 0
+    every pixel passes, even one brighter than the background."""
     if threshold < 0:
         return np.int16(-256)
     return np.int16(min(np.floor(threshold), 255.0))
@@ -78,8 +81,8 @@ def coarse_regions(frame, image, v0, u0, rows, columns, step, threshold):  # pra
             count += d > limit
         hits[r] = count
     capacity = hits.sum()  # a run holds a candidate at least (a bound of the whole window's size costs page faults)
-    run_row, run_first, run_last = np.empty(capacity, np.int64), np.empty(capacity, np.int64), np.empty(capacity, np.int64)
-    parent = np.empty(capacity, np.int64)
+    run_row, run_first = np.empty(capacity, np.int64), np.empty(capacity, np.int64)
+    run_last, parent = np.empty(capacity, np.int64), np.empty(capacity, np.int64)
     n_runs = 0
     previous_start = previous_end = 0  # the runs of the row before: [previous_start, previous_end)
     for r in range(rows):
@@ -345,8 +348,9 @@ def contour_moments(points):  # pragma: no cover - compiled
 def segment_window(frame, image, u0, v0, u1, v1, step, threshold, tracked, pu, pv, gate_px,
                    min_area_px, body_fraction):  # pragma: no cover - compiled
     """:func:`v2sf_data.behavior.segmentation._find_in` on the window ``[u0, u1) x [v0, v1)`` of a grey
-    ``frame (H, W) uint8`` against the background ``image (H, W) uint8``. Returns ``(contour (k, 2) float64 (u, v), u_centroid, v_centroid, area, u_min, v_min,
-    u_max, v_max)``; k = 0: no fish."""
+    ``frame (H, W) uint8`` against the background ``image (H, W) uint8``. Returns ``(contour (k, 2)
+    float64 (u, v) px, u_centroid, v_centroid (px), area (px^2), u_min, v_min, u_max, v_max)``; k = 0:
+    no fish."""
     rows, columns = -(-(v1 - v0) // step), -(-(u1 - u0) // step)
     nothing = (np.empty((0, 2)), 0.0, 0.0, 0.0, 0, 0, 0, 0)
     if rows <= 0 or columns <= 0:

@@ -171,7 +171,8 @@ def test_find_fish_compiled_is_the_reference(seed, body_length_px, tracked):
     if reference is not None:
         np.testing.assert_array_equal(compiled.contour, reference.contour)
         np.testing.assert_array_equal(compiled.centroid, reference.centroid)
-        assert (compiled.area, compiled.bbox, compiled.cut_by_edge) == (reference.area, reference.bbox, reference.cut_by_edge)
+        assert compiled.area == reference.area and compiled.bbox == reference.bbox
+        assert compiled.cut_by_edge == reference.cut_by_edge
 
 
 def test_find_fish_compiled_on_a_strided_frame_view():
@@ -236,3 +237,11 @@ def test_the_histogram_median_is_numpys(counts):
     expected = np.median(values) if len(values) else np.nan
     np.testing.assert_equal(kernels.histogram_median(counts), expected)
     np.testing.assert_equal(kernels.histogram_median.py_func(counts), expected)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_frame_of_another_size_or_type_is_refused_by_name(compiled):
+    frame, background = _scene(3)
+    for bad in (frame[:-1], frame.astype(np.float64)):
+        with pytest.raises(ValueError, match="does not match the background's"):
+            find_fish(bad, background, compiled=compiled)
