@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from v2sf_data.behavior.segmentation_kernels import histogram_median, segment_window
 from v2sf_data.recording import Camera, Tank
 
 
@@ -103,7 +104,8 @@ class Background:
         grid = (slice(None, None, NOISE_SAMPLE_STEP),) * 2  # every k-th row and column sets the noise
         inside = mask[grid]
         residual = np.stack([frame[grid][inside] for frame in frames]).astype(np.int16) - median[grid][inside]
-        sigma = 1.4826 * float(np.median(np.abs(residual))) + 0.5  # MAD; +0.5: quantised grey levels
+        counts = np.bincount(np.abs(residual).ravel(), minlength=256)  # np.median's value without sorting 0.6 M values
+        sigma = 1.4826 * float(histogram_median(counts)) + 0.5  # MAD; +0.5: quantised grey levels
         image = cv2.bitwise_and(median, median, mask=mask.astype(np.uint8))
         return cls(image, mask, preset.noise_threshold * sigma)
 
@@ -163,20 +165,26 @@ class Blob:
 
 
 def find_fish(frame: np.ndarray, background: Background, previous: np.ndarray | None = None,
-              body_length_px: float | None = None, preset: SegmentationPreset = DEFAULT_SEGMENTATION) -> Blob | None:
+              body_length_px: float | None = None, preset: SegmentationPreset = DEFAULT_SEGMENTATION,
+              compiled: bool = True) -> Blob | None:
     """The fish in one grey frame: the largest dark blob in the water or, once tracked (``previous``
-    centroid and ``body_length_px`` known), the largest one near the previous centroid. None if none."""
-    if frame.shape != background.image.shape:
-        raise ValueError(f"frame of {frame.shape} pixels does not match the background's {background.image.shape}")
+    centroid and ``body_length_px`` known), the largest one near the previous centroid. None if none.
+
+    ``compiled``: each window's search as one numba pass (:mod:`.segmentation_kernels`, the default);
+    False: the same steps through OpenCV and NumPy (the reference; the same blob, bit for bit)."""
+    find_in = _find_in_compiled if compiled else _find_in
+    if frame.dtype != np.uint8 or frame.shape != background.image.shape:
+        raise ValueError(f"frame of {frame.shape} {frame.dtype} does not match the background's "
+                         f"{background.image.shape} uint8 grey levels; pass FrameReader(..., luma=True)'s frames")
     if previous is not None and body_length_px:
         half = preset.window_bl * body_length_px
         u0, v0 = (max(int(c - half), 0) for c in previous)
         u1, v1 = min(int(previous[0] + half) + 1, frame.shape[1]), min(int(previous[1] + half) + 1, frame.shape[0])
         if u1 > u0 and v1 > v0:
-            blob = _find_in(frame, background, (u0, v0, u1, v1), previous, body_length_px, preset)
+            blob = find_in(frame, background, (u0, v0, u1, v1), previous, body_length_px, preset)
             if blob is not None and not _touches(blob, (u0, v0, u1, v1), frame.shape):
                 return blob
-    return _find_in(frame, background, (0, 0, frame.shape[1], frame.shape[0]), previous, body_length_px, preset)
+    return find_in(frame, background, (0, 0, frame.shape[1], frame.shape[0]), previous, body_length_px, preset)
 
 
 def _touches(blob: Blob, window: tuple[int, int, int, int], shape: tuple[int, int]) -> bool:
@@ -275,3 +283,21 @@ def _find_in(frame: np.ndarray, background: Background, window: tuple[int, int, 
     cut = bool(bbox[0] == 0 or bbox[1] == 0 or bbox[2] == width - 1 or bbox[3] == height - 1)
     centroid = np.array([moments["m10"], moments["m01"]]) / moments["m00"] + (x0, y0)
     return Blob(outline[:, 0, :].astype(float) + (x0, y0), centroid, float(moments["m00"]), bbox, cut)
+
+
+def _find_in_compiled(frame: np.ndarray, background: Background, window: tuple[int, int, int, int],
+                      previous: np.ndarray | None, body_length_px: float | None,
+                      preset: SegmentationPreset) -> Blob | None:
+    """:func:`_find_in` as one compiled pass (:func:`.segmentation_kernels.segment_window`)."""
+    u0, v0, u1, v1 = window
+    step = _coarse_step(body_length_px, frame.shape, preset)
+    tracked = previous is not None and bool(body_length_px)
+    pu, pv = (float(previous[0]), float(previous[1])) if tracked else (0.0, 0.0)
+    contour, cu, cv, area, *bbox = segment_window(frame, background.image, u0, v0, u1, v1, step, background.threshold,
+                                                  tracked, pu, pv, preset.gate_bl * (body_length_px or 0.0),
+                                                  preset.min_area_px, preset.body_fraction)
+    if not len(contour):
+        return None
+    height, width = frame.shape
+    cut = bool(bbox[0] == 0 or bbox[1] == 0 or bbox[2] == width - 1 or bbox[3] == height - 1)
+    return Blob(contour, np.array([cu, cv]), area, tuple(bbox), cut)
