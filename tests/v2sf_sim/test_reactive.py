@@ -161,16 +161,6 @@ def test_a_thousand_random_steps_without_a_blowup_on_a_deep_and_a_long_body(tmp_
         assert blowups == 0, species
 
 
-def _generalised_reactive_force(fish, hydro, qpos, qvel):
-    data = mujoco.MjData(fish.model)
-    data.qpos[:], data.qvel[:] = qpos, qvel
-    mujoco.mj_forward(fish.model, data)
-    wrench, force = hydro.reactive_wrench(data), np.zeros(fish.model.nv)
-    for bone, body in enumerate(fish.bone_body_ids):
-        mujoco.mj_applyFT(fish.model, data, wrench[bone, :3], wrench[bone, 3:], data.xipos[body], body, force)
-    return force
-
-
 def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library(bluegill, monkeypatch):
     """On random targets that make some physics steps one MuJoCo step and some two."""
     fish = load_fish_model(bluegill)
@@ -195,6 +185,13 @@ def test_the_compiled_batch_path_steps_exactly_as_python_and_without_the_library
         np.testing.assert_array_equal(a.qvel, c.qvel)
     assert 0 < hydro.refined < 3 * 5 * 4 * 2  # both kinds of physics step were taken, on each path alike
     assert hydro.refined % 3 == 0
+
+
+def _with_timestep(model, timestep):
+    """A copy of ``model`` stepping ``timestep`` seconds."""
+    fine = copy.copy(model)
+    fine.opt.timestep = timestep
+    return fine
 
 
 def _by_hand(hydro, data, model, caps):
@@ -226,7 +223,7 @@ def test_a_physics_step_is_one_mujoco_step_unless_a_bone_turns_fast(bluegill, sp
     if turn == 1:
         _by_hand(hydro, by_hand, fish.model, caps)
     else:
-        fine = replace_timestep(fish.model, PAPER_PHYSICS.timestep_s / REACTIVE.substeps)
+        fine = _with_timestep(fish.model, PAPER_PHYSICS.timestep_s / REACTIVE.substeps)
         fine_caps = caps.copy()
         fine_caps[2] = fine.opt.timestep
         for _ in range(REACTIVE.substeps):
@@ -234,12 +231,6 @@ def test_a_physics_step_is_one_mujoco_step_unless_a_bone_turns_fast(bluegill, sp
     np.testing.assert_array_equal(stepped.qpos, by_hand.qpos)
     np.testing.assert_array_equal(stepped.qvel, by_hand.qvel)
     assert hydro.refined == (turn > 1)
-
-
-def replace_timestep(model, timestep):
-    fine = copy.copy(model)
-    fine.opt.timestep = timestep
-    return fine
 
 
 def test_swimming_is_stepped_once_per_physics_step_and_random_targets_finer(bluegill):
