@@ -265,6 +265,13 @@ def fastest_turn(cvel, body_ids):  # pragma: no cover - compiled
     return np.sqrt(fastest)
 
 
+@numba.njit(nogil=True, cache=True)
+def _split(cvel, body_ids, timestep, max_turn, substeps):  # pragma: no cover - compiled
+    """The MuJoCo steps a physics step of ``timestep`` s beginning at ``cvel`` is taken as: ``substeps`` where a
+    bone would turn more than ``max_turn`` rad in it, else 1."""
+    return substeps if fastest_turn(cvel, body_ids) * timestep > max_turn else 1
+
+
 _REACTIVE_ARRAYS = PANEL_ARRAYS + ("cdof", "cdof_dot", "M")
 
 if library.LIBRARY is not None:
@@ -282,7 +289,7 @@ if library.LIBRARY is not None:
                     continue
                 STEP1(model, datas[e])
                 n, stepper, step_caps = 1, model, caps
-                if fastest_turn(cvel[e], body_ids) * caps[2] > max_turn:
+                if _split(cvel[e], body_ids, caps[2], max_turn, substeps) > 1:  # caps[2]: the physics step (s)
                     n, stepper, step_caps = substeps, fine_model, fine_caps
                     refined[e] += 1
                 for k in range(n):
@@ -361,8 +368,8 @@ class ReactiveHydrodynamics:
 
     def substeps_of(self, data: mujoco.MjData) -> int:
         """The MuJoCo steps the physics step beginning at ``data``'s state (after ``mj_step1``) is taken as."""
-        turn = fastest_turn(data.cvel, self._body_ids) * self._model.opt.timestep
-        return self.preset.substeps if turn > self.preset.max_turn_rad else 1
+        return _split(data.cvel, self._body_ids, self._model.opt.timestep, self.preset.max_turn_rad,
+                      self.preset.substeps)
 
     def physics_step(self, data: mujoco.MjData) -> int:
         """One physics step of one ``MjData`` (one MuJoCo step, or ``substeps`` where a bone turns fast; from
@@ -371,7 +378,9 @@ class ReactiveHydrodynamics:
         mujoco.mj_step1(self._model, data)
         n = self.substeps_of(data)
         stepper, step_caps = (self._model, caps) if n == 1 else (self._fine_model, self._fine_caps)
-        self.refined += n > 1
+        if n > 1:
+            with self._counting:
+                self.refined += 1
         guarded = 0
         for _ in range(n):
             if n > 1:
