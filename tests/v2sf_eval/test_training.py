@@ -99,6 +99,7 @@ from v2sf_eval.policy import MAX_TRAINING_ENTRIES, PolicyError
 from v2sf_eval.training.methods import TrainingRequest, merge_policies, merged_training, train
 from v2sf_eval.training.ppo import PAPER_PPO, train_ppo
 from v2sf_sim.envs.batch import FishBatch
+from v2sf_sim.hydrodynamics import PanelHydrodynamics
 
 SMALL_PPO = replace(PAPER_PPO, n_envs=4, horizon=32, mini_batches=2)
 
@@ -162,7 +163,7 @@ def test_the_train_command_lists_every_method():
 
 
 def test_train_writes_a_policy_saying_how_it_was_trained_and_refuses_to_overwrite_a_run(tiny_dataset, trained_fish,
-                                                                                       tmp_path):
+                                                                                       tmp_path, monkeypatch):
     out = tmp_path / "blm_rl.safetensors"
     request = TrainingRequest("blm_rl", "trajectory_following", trained_fish[0], out, source=tiny_dataset, steps=1,
                               threads=1, progress=False)
@@ -177,6 +178,12 @@ def test_train_writes_a_policy_saying_how_it_was_trained_and_refuses_to_overwrit
         train(request)
     with pytest.raises(ValueError, match="other seed"):
         train(replace(request, seed=1), resume=True)
+    recorded = f"panel {PanelHydrodynamics.version}"
+    assert training["hydrodynamics"] == recorded
+    with monkeypatch.context() as patched:  # the same fluid model in another version: not the same run
+        patched.setattr(PanelHydrodynamics, "version", PanelHydrodynamics.version + ".1")
+        with pytest.raises(ValueError, match=rf"other hydrodynamics \(hydrodynamics='{recorded}'\)"):
+            train(request, resume=True)
     other = tmp_path / "other.safetensors"
     train(replace(request, fish_id=trained_fish[1], out=other))
     merged = load_policy(merge_policies([out, other], tmp_path / "merged.safetensors", name="blm_rl"))

@@ -50,7 +50,7 @@ from v2sf_eval.policy import MLPPolicy
 from v2sf_eval.training.checkpoints import load_checkpoint, save_checkpoint
 from v2sf_eval.training.networks import HIDDEN_LAYERS, OBSERVATION_CLIP, mean_network, to_policy_network
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, hydrodynamics_label
 
 BLM_IL = "blm_il"
 
@@ -378,7 +378,7 @@ def run_identity(method: str, fish_id: str, task: str, seed: int, source: str | 
                  hydrodynamics: str, starts: Sequence[int] | None, **presets: object) -> dict[str, Any]:
     """What a checkpoint must match to be continued."""
     return {"method": method, "fish_id": fish_id, "task": task, "seed": int(seed),
-            "source": None if source is None else str(source), "hydrodynamics": hydrodynamics,
+            "source": None if source is None else str(source), "hydrodynamics": hydrodynamics_label(hydrodynamics),
             "starts": None if starts is None else [int(s) for s in starts],
             **{name: asdict(preset) for name, preset in presets.items()}}
 

@@ -44,7 +44,7 @@ from v2sf_eval.training.motion_prior import reference_features
 from v2sf_eval.training.training_log import TrainingLog
 from v2sf_sim.controllers import BLMController
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS, hydrodynamics_label
 from v2sf_sim.tasks import task_type
 from v2sf_sim.rov.vehicle import ACTION_SPACE as CAPTURE_ACTION_SPACE
 from v2sf_sim.tasks.rov_capture import DEFAULT_VARIANT, capture_preset
@@ -88,7 +88,7 @@ class TrainingRequest:
         """What a resumed run must share with the run it continues (``steps`` may grow)."""
         return {"method": self.method, "task": self.task, "fish_id": self.fish_id,
                 "source": None if self.source is None else str(self.source),
-                "hydrodynamics": self.hydrodynamics, "reward": self.reward, "seed": self.seed,
+                "hydrodynamics": hydrodynamics_label(self.hydrodynamics), "reward": self.reward, "seed": self.seed,
                 "prey": None if self.prey is None else str(self.prey)}
 
 
@@ -318,12 +318,11 @@ def train(request: TrainingRequest, resume: bool = False) -> Path:
         if new_run and [path.name for path in run_dir.iterdir()] == [RUN_FILE]:
             shutil.rmtree(run_dir)  # failed before training wrote anything (e.g. a fish without an asset)
         raise
-    hydro = HYDRODYNAMICS[request.hydrodynamics]
     reward = (f"{request.reward or DEFAULT_VARIANT}: {chosen.reward_label}" if chosen.reward_label
               else reward_name(request.task, request.reward))
     training = {"task": request.task, "reward": reward,
                 "episodes": f"{TRAINING_POOL} (held out from the benchmark windows)",
-                "hydrodynamics": f"{hydro.name} {hydro.version}", "code": f"video2swimfish {version('video2swimfish')}",
+                "hydrodynamics": identity["hydrodynamics"], "code": f"video2swimfish {version('video2swimfish')}",
                 **trained.details}
     metadata = PolicyMetadata(name=f"{chosen.name} ({request.fish_id})", authors=("video2swimfish",),
                               method=chosen.name, licence="MIT", training_steps=trained.steps,

@@ -49,8 +49,16 @@ HYDRODYNAMICS = {"reactive": ReactiveHydrodynamics, "panel": PanelHydrodynamics,
 DEFAULT_HYDRODYNAMICS = "panel"
 
 __all__ = ["DEFAULT_HYDRODYNAMICS", "HYDRODYNAMICS", "PAPER_PANELS", "Hydrodynamics", "InertiaBoxHydrodynamics",
-           "PanelHydrodynamics", "PanelPreset", "ReactiveHydrodynamics", "ReactivePreset", "make_hydrodynamics",
-           "panels_from_mesh"]
+           "PanelHydrodynamics", "PanelPreset", "ReactiveHydrodynamics", "ReactivePreset", "hydrodynamics_label",
+           "make_hydrodynamics", "panels_from_mesh"]
+
+
+def hydrodynamics_label(name: str) -> str:
+    """``"<name> <version>"`` of the fluid model ``name`` (one of :data:`HYDRODYNAMICS`), e.g. ``"panel 1.0"``: how
+    training runs and policy files record the physics they ran under."""
+    if name not in HYDRODYNAMICS:
+        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
+    return f"{name} {HYDRODYNAMICS[name].version}"
 
 
 def make_hydrodynamics(name: str, fish: FishModel) -> Hydrodynamics:
