@@ -13,7 +13,8 @@ Per fish of the dataset, under each fluid model:
    truth's midlines and its body plan's caudal fin, over its cruising beats, with its cruising frequency and
    speed);
 5. with ``--size-range``, the same own-gait stride and Strouhal number for the 30 body-plan fish of 1.6-31 cm
-   (each with a gait drawn from its species' ranges; see ``plan_own_gait``);
+   (each with a gait drawn from its species' ranges; see ``plan_own_gait``); with ``--amplitude-sweep``, the
+   same for some of them with their drawn tail amplitude scaled 0.7-1.3x;
 6. the batched throughput (``--batch`` environments, Task 1, uniform random actions of the default ``blm`` space,
    then of the ``joint`` space, which turns the bones fast enough for ``reactive`` to step most physics steps
    twice) of ``reactive`` on the fish with the most bones, as a ratio to ``panel`` in ``--rounds`` alternating
@@ -135,14 +136,14 @@ def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequenc
     return speed, frequency, amplitude
 
 
-def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
-                  seconds: float, preset: CPGPreset = PAPER_CPG) -> dict:
-    """A body-plan fish of the size-range set with a gait of its own: an individual drawn from its species'
-    ranges (seeded by its index), 10 s of its cruising curvature, the CPG fitted to it exactly as the build
-    fits a dataset twin's, and that wave played open loop (started at the fish's own speed) under each model.
-    Returns the fish's own stride and Strouhal number and, per model, the twin's stride and Strouhal number."""
+def own_gait(fish_index: int, species: str, length_m: float, seconds: float, amplitude_scale: float = 1.0):
+    """A body-plan fish of the size-range set with a gait of its own: an individual drawn from its species' ranges
+    (seeded by its index; its tail amplitude times ``amplitude_scale``, its drawn stride kept, as the tank draws
+    them independently) and ``seconds`` of its straight cruising. Returns ``(swim, curvature (T, stations) kappa*BL,
+    {"stride": BL per beat, "St": its Strouhal number})``."""
     plan = BODY_PLANS[species]
     fish = draw_individual(plan, length_m, np.random.default_rng(1000 + fish_index))
+    fish = replace(fish, tail_amplitude=fish.tail_amplitude * amplitude_scale)
     speed = fish.stride_bl * fish.cruise_hz * length_m
     t = np.arange(round(seconds / CONTROL_DT_S)) * CONTROL_DT_S
     n = len(t)
@@ -150,11 +151,19 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
                 phase=2 * np.pi * fish.cruise_hz * t, tail_beat_hz=np.full(n, fish.cruise_hz),
                 amplitude=np.full(n, fish.tail_amplitude), bias=np.zeros(n),
                 behaviour=np.full(n, int(Behaviour.CRUISE), np.int8), speed_m_s=np.full(n, speed))
-    kappa = curvature(plan, fish, swim, STATIONS)
-    fin = plan.caudal_fin.length
-    own = {"stride": fish.stride_bl, "St": fish.cruise_hz * trailing_edge_amplitude_bl(
-        midline(plan, fish, swim)[:, :, :2], swim.centroid[:, :2], fin, length_m, fish.cruise_hz, CONTROL_DT_S)
-        / (fish.stride_bl * fish.cruise_hz)}
+    excursion = trailing_edge_amplitude_bl(midline(plan, fish, swim)[:, :, :2], swim.centroid[:, :2],
+                                           plan.caudal_fin.length, length_m, fish.cruise_hz, CONTROL_DT_S)
+    return swim, curvature(plan, fish, swim, STATIONS), {"stride": fish.stride_bl,
+                                                         "St": excursion / fish.stride_bl}
+
+
+def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
+                  seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0) -> dict:
+    """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
+    twin's, and that wave played open loop (started at the fish's own speed) under each model. Returns the
+    fish's own stride and Strouhal number and, per model, the twin's stride and Strouhal number."""
+    swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
+    speed, n, fin = float(swim.speed_m_s[0]), len(swim.t), BODY_PLANS[species].caudal_fin.length
     params = fit_cpg(kappa, np.ones(n, bool), preset)
     asset = plan_asset(species, length_m, folder, caudal_fin=True)
     model_fish = load_fish_model(asset)
@@ -181,6 +190,37 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     return own
 
 
+REAL_STROUHAL = (0.2, 0.45)
+"""The issue's Strouhal band of cruising fish."""
+
+
+def target_bound() -> None:
+    """The most size-range fish any model can bring within +-25% of their stride while its twins sit in the
+    Strouhal band, if it reproduces each fish's trailing-edge excursion and its Strouhal number is one value per
+    body form (its stride then follows the amplitude, as ``--amplitude-sweep`` measures): the twin's stride over
+    the fish's is then own St / the model's St, whatever that value is, chosen here at its best for each form."""
+    own: dict[str, list[float]] = {}
+    for index, (_, species, length) in enumerate(size_range_set()):
+        own.setdefault(species, []).append(own_gait(index, species, length, 10.0)[2]["St"])
+    low, high = REAL_STROUHAL
+    print("| body form | own St of its fish | best model St in the band: fish within +-25% | best model St at all |")
+    print("|---|---|---|---|")
+    within = {"band": 0, "any": 0}
+    for species, values in own.items():
+        values = np.array(values)
+        def best(candidates):
+            counts = [int(np.sum(np.abs(values / c - 1) <= 0.25)) for c in candidates]
+            return max(counts), candidates[int(np.argmax(counts))]
+        band, anywhere = best(np.linspace(low, high, 501)), best(np.linspace(0.05, high, 801))
+        within["band"] += band[0]
+        within["any"] += anywhere[0]
+        print(f"| {species} | {', '.join(f'{v:.3f}' for v in values)} | {band[0]} of {len(values)} at {band[1]:.3f} "
+              f"| {anywhere[0]} at {anywhere[1]:.3f} |")
+    n = sum(len(values) for values in own.values())
+    print(f"\nat best {within['band']} of {n} fish within +-25% with every twin in St {low}-{high}; "
+          f"{within['any']} of {n} with the model's St anywhere")
+
+
 def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG) -> None:
     """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
@@ -205,6 +245,29 @@ def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPE
 
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
 """Multiples of the fish's own tail-beat frequency."""
+AMPLITUDE_SWEEP = (0.7, 0.85, 1.0, 1.15, 1.3)
+"""Multiples of a size-range fish's drawn tail amplitude."""
+
+
+def amplitude_sweep(fish_ids: list[str], models: tuple[str, ...], seconds: float,
+                    preset: CPGPreset = PAPER_CPG) -> None:
+    """Stride and Strouhal number of size-range fish whose drawn tail amplitude is scaled (``AMPLITUDE_SWEEP``):
+    a physical model's stride follows the amplitude (St roughly constant), the tank's drawn stride does not."""
+    chosen = {fish_id: (index, species, length) for index, (fish_id, species, length) in enumerate(size_range_set())
+              if fish_id in fish_ids}
+    if unknown := sorted(set(fish_ids) - set(chosen)):
+        raise SystemExit(f"--amplitude-sweep: {', '.join(unknown)} not in the size-range set "
+                         f"({', '.join(fish_id for fish_id, _, _ in size_range_set())})")
+    print("| fish | model | " + " | ".join(f"{k:.2f}x A: stride, St (own St)" for k in AMPLITUDE_SWEEP) + " |")
+    print("|---|---|" + "---|" * len(AMPLITUDE_SWEEP))
+    with tempfile.TemporaryDirectory() as folder:
+        for fish_id, (index, species, length) in chosen.items():
+            runs = [plan_own_gait(index, species, length, Path(folder) / f"{fish_id}_{k}", models, seconds, preset, k)
+                    for k in AMPLITUDE_SWEEP]
+            for m in models:
+                cells = " | ".join(f"{run[m][0]:.3f}, {run[m][1]:.2f} ({run['St']:.2f})" for run in runs)
+                print(f"| {fish_id} | {m} | {cells} |", flush=True)
+    print_tally()
 
 
 def sweep(fish_ids: list[str], source, seconds: float, models: tuple[str, ...] = MODELS,
@@ -240,6 +303,12 @@ def main() -> None:
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
+    parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
+                        help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
+                             "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
+    parser.add_argument("--target-bound", action="store_true",
+                        help="only the most size-range fish a faithful model with one St per body form can bring "
+                             "within +-25% of their stride inside the Strouhal band (no simulation)")
     parser.add_argument("--cpg-fit", default=PAPER_CPG.name, choices=sorted(CPG_PRESETS),
                         help="the CPG fit whose wave is played (default: the paper's, the build's cpg.json)")
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
@@ -272,6 +341,13 @@ def main() -> None:
         return
     if args.size_range:
         size_range(models, args.swim_seconds, preset)
+        return
+    if args.target_bound:
+        target_bound()
+        return
+    if args.amplitude_sweep is not None:
+        amplitude_sweep(args.amplitude_sweep or ["lake_sturgeon_004", "brown_trout_004", "bluegill_004"], models,
+                        args.swim_seconds, preset)
         return
     if args.sweep is not None:
         sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds,
