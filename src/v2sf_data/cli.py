@@ -61,6 +61,8 @@ def _video_scale(text: str) -> float:
 def _synth(args: argparse.Namespace) -> None:
     from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize_set  # heavy: cv2, av
 
+    if args.encoding is not None and args.layout != "release":
+        raise ValueError("--encoding chooses the release layout's single-keyframe encoding; add --layout release or drop it")
     chosen = {"fish_per_species": args.fish_per_species, "seconds": args.seconds, "scale": args.scale, "seed": args.seed}
     chosen = {key: value for key, value in chosen.items() if value is not None}
     if args.mini and (chosen or args.species):
@@ -80,14 +82,22 @@ def _synth(args: argparse.Namespace) -> None:
         synthesize_set(args.out, settings, species, args.workers, executor=executor)
 
 
+RELEASE_ENCODINGS = ("ultrafast", "camera")
+"""The names of :data:`v2sf_data.video.SINGLE_KEYFRAME_ENCODINGS` (not imported here: it loads PyAV)."""
+DEFAULT_RELEASE_ENCODING = RELEASE_ENCODINGS[0]
+
+
 def _synth_release(args: argparse.Namespace, settings: SynthSettings, species: tuple[str, ...]) -> None:
     """``synth --layout release``: the public release's names and encoding (one keyframe per video)."""
     from v2sf_data.synth.release import is_release_fish_complete, synthesize_release
+    from v2sf_data.video import SINGLE_KEYFRAME_ENCODINGS
 
+    settings = replace(settings, encoder=SINGLE_KEYFRAME_ENCODINGS[args.encoding or DEFAULT_RELEASE_ENCODING])
     requests = settings.requests(species)
     done = sum(is_release_fish_complete(args.out, request) for request in requests)
     print(f"{len(requests)} fish in the release layout under {args.out}: {done} already there, making "
-          f"{len(requests) - done} ({settings.seconds:g} s each at scale {settings.scale:.3g}, one keyframe, seed {settings.seed})")
+          f"{len(requests) - done} ({settings.seconds:g} s each at scale {settings.scale:.3g}, one keyframe, "
+          f"{args.encoding or DEFAULT_RELEASE_ENCODING} encoding, seed {settings.seed})")
     with executor_from_arguments(args) as executor:
         synthesize_release(args.out, settings, species, args.workers, executor=executor)
 
@@ -313,6 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="recordings: OUT/<species>/<fish_id>/ (default); release: the public release's "
                        "OUT/data/raw_videos/<species>/top<NNN>.mp4 + front<NNN>.mp4, one keyframe per video "
                        "(--scale 1: full 2736x1824 resolution), truth in OUT/synthetic_truth/")
+    synth.add_argument("--encoding", choices=RELEASE_ENCODINGS, default=None,
+                       help=f"--layout release only: H.264 {RELEASE_ENCODINGS[0]} (the fastest to decode: CAVLC, no "
+                       f"deblocking; default) or {RELEASE_ENCODINGS[1]} (High profile with CABAC and deblocking, as "
+                       "cameras write it; slower to decode)")
 
     extract = add_command(commands, "extract", _extract,
                           "Extract the fish's 30 Hz behaviour (path, heading, speed, curvature, quality) and body length "

@@ -72,6 +72,31 @@ def test_synth_release_layout(tmp_path):
     assert [f.fish_id for f in scan_release(tmp_path).fish] == ["catfish_001"]
 
 
+def test_synth_release_encodings_by_name(tmp_path, capsys):
+    """``--encoding camera``: High profile (CABAC, deblocking) with one keyframe; the default, ultrafast, is
+    Constrained Baseline; the names are the encoder table's own."""
+    import av
+
+    from v2sf_data.cli import RELEASE_ENCODINGS
+    from v2sf_data.video import SINGLE_KEYFRAME_ENCODINGS
+
+    assert set(RELEASE_ENCODINGS) == set(SINGLE_KEYFRAME_ENCODINGS)
+    profiles = {}
+    for encoding in (None, "camera"):
+        out = tmp_path / str(encoding)
+        main(["synth", str(out), "--layout", "release", "--species", "catfish", "--seconds", "0.5", "--scale", "0.1",
+              "--workers", "1"] + (["--encoding", encoding] if encoding else []))
+        top = out / RAW_VIDEO_DIR / "catfish" / "top001.mp4"
+        assert video_info(top).n_keyframes == 1
+        with av.open(str(top)) as container:
+            profiles[encoding] = container.streams.video[0].profile
+    assert profiles == {None: "Constrained Baseline", "camera": "High"}
+    assert "camera encoding" in capsys.readouterr().out
+    assert main(["synth", str(tmp_path / "recordings"), "--encoding", "camera", "--seconds", "0.5", "--scale", "0.1"]) != 0
+    assert not (tmp_path / "recordings").exists()
+    assert "--encoding chooses the release layout's" in capsys.readouterr().err
+
+
 def test_streaming_background_holds_a_bounded_lag():
     mask = view_mask(release_cameras(64, 48, "catfish")["top"], PAPER_TANK)
     frames = [(k / 32, np.full((48, 64), 100 + k % 7, np.uint8)) for k in range(200)]

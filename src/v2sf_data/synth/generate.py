@@ -28,7 +28,7 @@ from v2sf_data.recording import (FRONT_VIDEO, PAPER_TANK, RECORDING_FILE, TOP_VI
 from v2sf_data.synth import kinematics, render
 from v2sf_data.synth.species import BODY_PLANS, BodyPlan, draw_body_length
 from v2sf_data.synth.truth import Truth
-from v2sf_data.video import DEFAULT_ENCODER, SINGLE_KEYFRAME, EncoderSettings, VideoWriter
+from v2sf_data.video import DEFAULT_ENCODER, EncoderSettings, VideoWriter
 
 GENERATOR_NAME = "v2sf-synth"
 GENERATOR_VERSION = "1.0"
@@ -50,12 +50,13 @@ class SynthSettings:
     scale: float = 1 / 3
     """Image scale of the paper's 2736 x 1824 cameras."""
     seed: int = 0
-    single_keyframe: bool = False
-    """Encode each video with one keyframe at t = 0, as the public release is (seeking is O(n))."""
+    encoder: EncoderSettings = DEFAULT_ENCODER
+    """How each video is encoded (:data:`v2sf_data.video.SINGLE_KEYFRAME`: one keyframe at t = 0, as the public
+    release is)."""
 
     def requests(self, species: tuple[str, ...] = SPECIES) -> list[SynthRequest]:
         """One request per fish, species by species, fish numbers from 1."""
-        return [SynthRequest(name, number, self.seconds, self.scale, self.seed, self.single_keyframe)
+        return [SynthRequest(name, number, self.seconds, self.scale, self.seed, self.encoder)
                 for name in species for number in range(1, self.fish_per_species + 1)]
 
 
@@ -72,7 +73,7 @@ class SynthRequest:
     seconds: float
     scale: float
     seed: int
-    single_keyframe: bool = False
+    encoder: EncoderSettings = DEFAULT_ENCODER
 
 
 def fish_seed(request: SynthRequest) -> list[int]:
@@ -113,7 +114,7 @@ def synthesize(out: str | os.PathLike, request: SynthRequest, tank: Tank = PAPER
     cameras = render.paper_cameras(plan, tank, request.scale)
     try:
         _write_videos(partial, n_frames, plan, fish, swim, tank, cameras, request.scale, markings_rng, scene_rng,
-                      SINGLE_KEYFRAME if request.single_keyframe else DEFAULT_ENCODER)
+                      request.encoder)
     except BaseException:
         shutil.rmtree(partial, ignore_errors=True)
         raise

@@ -43,9 +43,10 @@ def is_release_fish_complete(out: Path, request: SynthRequest) -> bool:
 
 
 def synthesize_release_fish(out: Path, request: SynthRequest) -> Path:
-    """Make one fish (single keyframe) and move its videos to their release names; returns its truth folder."""
+    """Make one fish (its encoder's, with a single keyframe whatever that says) and move its videos to their
+    release names; returns its truth folder."""
     out = Path(out)
-    folder = synthesize(out / TRUTH_DIR, replace(request, single_keyframe=True))
+    folder = synthesize(out / TRUTH_DIR, replace(request, encoder=replace(request.encoder, keyframe_interval_s=None)))
     for (view, name), target in zip(_VIEWS, release_videos(out, request).values()):
         source = folder / name
         if source.is_file():  # a fish made but not yet moved (an interrupted run) is moved now
