@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
-from sim_stability import shake
+from sim_stability import shake, split_share
 from loaders import list_fish
 from v2sf_data.contracts import CONTROL_DT_S, FREE_SWIMMING, STATIONS, TRAJECTORY_FOLLOWING, parse_fish_id
 from v2sf_data.synth.kinematics import Behaviour, Swim, curvature, draw_individual, midline
@@ -409,7 +409,7 @@ def refined_share(fish_id: str, source, action_space: str, steps: int) -> float:
     for _ in range(steps):
         batch.step(rng.uniform(-1.0, 1.0, (1, batch.action_space.shape[0])))
     batch.close()
-    return batch.sim.hydrodynamics.refined / (steps * batch.sim.preset.decimation)
+    return split_share(batch.sim, steps)
 
 
 if __name__ == "__main__":

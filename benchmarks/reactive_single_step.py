@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim_stability import split_share  # this folder is on the path
 from v2sf_sim.assets.synthetic import plan_asset, size_range_set
 from v2sf_sim.hydrodynamics.reactive import REACTIVE, ReactiveHydrodynamics, fastest_turn
 from v2sf_sim.simulator import FishSimulator
@@ -34,7 +35,7 @@ def shake(asset_dir: str, variant: str, steps: int, scale: float = 1.0, seed: in
     fastest turn per physics step in rad) of ``steps`` random control steps under ``variant``, the targets
     uniform over ``scale`` times each hinge's range."""
     sim = FishSimulator(asset_dir, 1, "reactive")
-    sim.hydrodynamics = hydro = ReactiveHydrodynamics(sim.fish, VARIANTS[variant])  # re-applies the drives
+    sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, VARIANTS[variant])  # re-applies the drives
     sim.reset(0)
     low, high = sim.model.actuator_ctrlrange.T
     rng = np.random.default_rng(seed)
@@ -45,7 +46,7 @@ def shake(asset_dir: str, variant: str, steps: int, scale: float = 1.0, seed: in
             sim.reset(0)
         turns.append(fastest_turn(sim.data[0].cvel, sim.fish.bone_body_ids) * sim.model.opt.timestep)
     sim.close()
-    return blowups, hydro.refined / (steps * sim.preset.decimation), np.percentile(turns, [50, 90, 99])
+    return blowups, split_share(sim, steps), np.percentile(turns, [50, 90, 99])
 
 
 def main() -> None:

@@ -49,6 +49,12 @@ def shake(asset_dir: str, hydrodynamics: str, steps: int, seed: int = 0) -> tupl
     return blowups, fastest, sim.fish.n_bones, steps / (time.perf_counter() - start)
 
 
+def split_share(sim: FishSimulator, control_steps: int) -> float:
+    """The share of the physics steps of ``control_steps`` control steps that ``sim``'s fluid model took as two
+    MuJoCo steps (``reactive``'s step split, a bone turning fast; 0 for the other models)."""
+    return getattr(sim.hydrodynamics, "refined", 0) / (control_steps * sim.preset.decimation)
+
+
 def shake_twin(fish_id: str, source: str, hydrodynamics: str, action_space: str, steps: int, seed: int = 0
                ) -> tuple[int, float, float]:
     """(blow-ups, max joint speed rad/s, share of physics steps taken as two MuJoCo steps) of ``steps`` control
@@ -65,8 +71,7 @@ def shake_twin(fish_id: str, source: str, hydrodynamics: str, action_space: str,
             episode = (episode + 1) % batch.n_episodes
             batch.reset_env(0, episode)
     batch.close()
-    refined = getattr(batch.sim.hydrodynamics, "refined", 0) / (steps * batch.sim.preset.decimation)
-    return blowups, fastest, refined
+    return blowups, fastest, split_share(batch.sim, steps)
 
 
 def main() -> None:
