@@ -128,9 +128,10 @@ def run_episodes(capture: RovCapture, actor, episodes: int, seed: int, keep: boo
 def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: str | os.PathLike | None = None,
                      source: str | os.PathLike | None = None, episodes: int = 50, seed: int = 1000,
                      n_envs: int = 10, keep: bool = False, variant: str | None = None
-                     ) -> tuple[CaptureResult, list[Episode]]:
+                     ) -> tuple[CaptureResult, list[Episode], FishModel]:
     """Success rate (Wilson 95% interval) of ``policy_path`` catching ``fish_id`` on its benchmark starts under the
-    task's preset ``variant`` (None: ``basket``)."""
+    task's preset ``variant`` (None: ``basket``), its episodes (with every step's body poses where ``keep``) and
+    the combined model they ran on (to record or draw them)."""
     preset = capture_preset(variant)
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
@@ -149,7 +150,7 @@ def evaluate_capture(policy_path: str | os.PathLike, fish_id: str, prey_path: st
                          (float(interval.low), float(interval.high)), variant or DEFAULT_VARIANT,
                          float(np.mean(steps)) if steps else None, seed, str(policy_path),
                          None if prey_path is None else str(prey_path), None if source is None else str(source),
-                         shown, capture.n_envs), runs
+                         shown, capture.n_envs), runs, capture.fish
 
 
 def read_capture_result(path: str | os.PathLike) -> dict | None:

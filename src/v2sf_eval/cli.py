@@ -316,7 +316,7 @@ def _capture(args: argparse.Namespace) -> None:
     from v2sf_eval.training.methods import RUN_SUFFIX
     from v2sf_eval.viz import open_command
 
-    result, runs = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
+    result, runs, fish = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
                                     keep=bool(args.record or args.figure), variant=args.reward)
     report = result.to_json()
     log = args.policy.with_name(args.policy.stem + RUN_SUFFIX) / "log.csv"
@@ -327,15 +327,10 @@ def _capture(args: argparse.Namespace) -> None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
     shown = runs[result.shown_episode]
-    if args.record or args.figure:
-        from v2sf_sim.rov.world import combined_model
-        from v2sf_sim.twin import load_twin
-
-        fish = combined_model(load_twin(args.fish, args.source).require_asset())
-        if args.record:
-            print(f"recorded prey episode {shown.prey_episode}: {open_command(record_capture(shown, fish.model, fish.bone_body_ids, args.record))}")
-        if args.figure:
-            print(f"figure: {capture_figure(shown, fish.model, fish.bone_body_ids, args.figure)}")
+    if args.record:
+        print(f"recorded prey episode {shown.prey_episode}: {open_command(record_capture(shown, fish.model, fish.bone_body_ids, args.record))}")
+    if args.figure:
+        print(f"figure: {capture_figure(shown, fish.model, fish.bone_body_ids, args.figure)}")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -104,18 +104,15 @@ def test_a_tiny_training_run_writes_a_loadable_policy_and_resumes(trained, fish_
 
 def test_the_evaluation_is_deterministic_and_its_interval_holds_the_rate(trained, fish_id, tiny_dataset, tmp_path):
     request, path = trained
-    first, runs = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=2, keep=True)
-    again, _ = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=3)
+    first, runs, fish = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=2, keep=True)
+    again, _, _ = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=3, n_envs=3)
     assert replace(first, n_envs=0) == replace(again, n_envs=0) and first.episodes == 3 and len(runs) == 3
     assert first.ci95[0] <= first.success_rate <= first.ci95[1]
     assert all(len(run.body_pos) == run.steps for run in runs)
     json.dumps(first.to_json(), allow_nan=False)
     with pytest.raises(PolicyError, match="not rov_capture"):
         evaluate_capture(request.prey, fish_id, None, tiny_dataset, episodes=1)
-    from v2sf_sim.rov.world import combined_model
-    from v2sf_sim.twin import load_twin
-
-    fish = combined_model(load_twin(fish_id, tiny_dataset).require_asset())
+    assert fish.model.nbody > len(fish.bone_body_ids)  # the combined model: the vehicle's bodies too
     assert record_capture(runs[0], fish.model, fish.bone_body_ids, tmp_path / "c.rrd").stat().st_size > 1000
     assert capture_figure(runs[0], fish.model, fish.bone_body_ids, tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -140,10 +137,12 @@ def test_view_writes_the_recording_of_a_capture_result_by_running_its_episode_ag
     request, path = trained
     report = tmp_path / "capture.json"
     assert main(["capture", str(path), "--fish", fish_id, "--prey", str(request.prey), "--source", str(tiny_dataset),
-                 "--episodes", "2", "--json", str(report)]) == 0
+                 "--episodes", "2", "--json", str(report), "--record", str(tmp_path / "shown.rrd"),
+                 "--figure", str(tmp_path / "shown.png")]) == 0
+    assert (tmp_path / "shown.rrd").stat().st_size > 1000 and (tmp_path / "shown.png").read_bytes()[:4] == b"\x89PNG"
     result = read_capture_result(report)
     assert result["kind"] == "rov_capture" and result["policy"] == str(path)
-    _, runs = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=2, keep=True)
+    _, runs, _ = evaluate_capture(path, fish_id, request.prey, tiny_dataset, episodes=2, keep=True)
     again, _ = replay(result, 1)
     assert again.steps == runs[1].steps and np.array_equal(again.body_pos[-1], runs[1].body_pos[-1])  # bit for bit
     out = tmp_path / "capture.rrd"
