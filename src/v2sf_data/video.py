@@ -50,8 +50,8 @@ SINGLE_KEYFRAME = EncoderSettings(keyframe_interval_s=None)
 O(n)), in the fastest-decoding H.264 there is (``ultrafast``: CAVLC entropy coding, no in-loop deblocking)."""
 CAMERA_SINGLE_KEYFRAME = EncoderSettings(preset="veryfast", keyframe_interval_s=None)
 """One keyframe at t = 0 in H.264 as cameras and archive encoders write it: High profile with CABAC entropy
-coding and the in-loop deblocking filter (x264 ``veryfast``). It decodes about 1.5x slower a frame than
-:data:`SINGLE_KEYFRAME` at a third of its bytes (docs/extraction.md); the release's codec is not documented."""
+coding and the in-loop deblocking filter (x264 ``veryfast``). It decodes 1.5x slower a frame than
+:data:`SINGLE_KEYFRAME` at a quarter of its bytes (docs/extraction.md); the release's codec is not documented."""
 SINGLE_KEYFRAME_ENCODINGS = {"ultrafast": SINGLE_KEYFRAME, "camera": CAMERA_SINGLE_KEYFRAME}
 """The single-keyframe encodings of release-shaped synthetic videos, by name."""
 
