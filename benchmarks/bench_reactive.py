@@ -33,6 +33,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake, split_share
@@ -46,7 +47,7 @@ from v2sf_sim.calibration import calibrate, joint_decoder
 from v2sf_sim.controllers import (CPG_PRESETS, PAPER_CPG, CPGController, CPGPreset, CurvatureDecoder, StartingShape,
                                   fit_cpg)
 from v2sf_sim.envs.batch import FishBatch
-from v2sf_sim.physics import load_fish_model
+from v2sf_sim.physics import PAPER_PHYSICS, PhysicsPreset, load_fish_model
 from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
 
@@ -157,11 +158,25 @@ def own_gait(fish_index: int, species: str, length_m: float, seconds: float, amp
                                                          "St": excursion / fish.stride_bl}
 
 
+def drive_inverse(targets: np.ndarray, physics: PhysicsPreset = PAPER_PHYSICS) -> np.ndarray:
+    """``targets (T, nu)`` rad, an open-loop sequence of hinge targets one control step apart, turned into the
+    commands under which the drives' nominal dynamics (``I q'' = kp (u - q) - kv q'``, ``kp = wn^2 I``, ``kv / kp =
+    tau``: ``PhysicsPreset``) would follow them exactly: ``u = q* + tau q*' + q*'' / wn^2`` (a cubic spline's
+    derivatives). The water's loads and the chain's coupling are left out: the feed-forward of a computed-torque
+    controller, for measuring what the drives' lag costs."""
+    t = np.arange(len(targets)) * CONTROL_DT_S
+    spline = CubicSpline(t, targets, axis=0)
+    wn = 2 * np.pi * physics.drive_natural_hz
+    return targets + physics.drive_time_constant_s * spline(t, 1) + spline(t, 2) / wn ** 2
+
+
 def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
-                  seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0) -> dict:
+                  seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0,
+                  feedforward: bool = False) -> dict:
     """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
-    twin's, and that wave played open loop (started at the fish's own speed) under each model. Returns the
-    fish's own stride and Strouhal number and, per model, the twin's stride and Strouhal number."""
+    twin's, and that wave played open loop (started at the fish's own speed) under each model; ``feedforward``:
+    its hinge targets through ``drive_inverse`` (clipped to the hinges' range). Returns the fish's own stride and
+    Strouhal number and, per model, the twin's stride and Strouhal number."""
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
     speed, n, fin = float(swim.speed_m_s[0]), len(swim.t), BODY_PLANS[species].caudal_fin.length
     params = fit_cpg(kappa, np.ones(n, bool), preset)
@@ -169,17 +184,20 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     model_fish = load_fish_model(asset)
     decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
     start = decode(kappa[:1])[0]
+    controller = CPGController(params, 1, decode)
+    controller.reset(0, StartingShape(kappa[0], start))
+    targets = np.array([controller.step(np.zeros((1, 3)))[0] for _ in range(n + 2)])  # open loop: time alone
+    commands = drive_inverse(targets)[:n] if feedforward else targets[:n]
     for model in models:
         sim = FishSimulator(asset, 1, model)
-        controller = CPGController(params, 1, decode)
-        controller.reset(0, StartingShape(kappa[0], start))
+        commands = np.clip(commands, *sim.model.actuator_ctrlrange.T)
         qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
         qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
         qvel[0] = speed  # the snout points along +x at rest
         sim.reset(0, qpos, qvel)
         positions, midlines = [], []
-        for _ in range(n):
-            sim.step(controller.step(np.zeros((1, 3))))
+        for command in commands:
+            sim.step(command[None])
             state = sim.body_state()
             positions.append(state.position[0].copy())
             midlines.append(state.midline[0].copy())
@@ -221,14 +239,16 @@ def target_bound() -> None:
           f"{within['any']} of {n} with the model's St anywhere")
 
 
-def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG) -> None:
+def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG,
+               feedforward: bool = False) -> None:
     """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
     print("|---|---|---|---|" + "---|---|" * len(models))
     ratios = {m: [] for m in models}
     with tempfile.TemporaryDirectory() as folder:
         for index, (fish_id, species, length) in enumerate(size_range_set()):
-            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset)
+            own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset,
+                                feedforward=feedforward)
             cells = []
             for m in models:
                 stride, strouhal = own[m]
@@ -303,6 +323,9 @@ def main() -> None:
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
+    parser.add_argument("--drive-feedforward", action="store_true",
+                        help="--size-range: the hinge targets through the drives' inverted nominal dynamics "
+                             "(drive_inverse): what the drives' lag costs the excursion and the stride")
     parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
                              "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
@@ -340,7 +363,7 @@ def main() -> None:
     if args.skip_simulation:
         return
     if args.size_range:
-        size_range(models, args.swim_seconds, preset)
+        size_range(models, args.swim_seconds, preset, args.drive_feedforward)
         return
     if args.target_bound:
         target_bound()
