@@ -47,6 +47,7 @@ from v2sf_sim.calibration import calibrate, joint_decoder
 from v2sf_sim.controllers import (CPG_PRESETS, PAPER_CPG, CPGController, CPGPreset, CurvatureDecoder, StartingShape,
                                   fit_cpg)
 from v2sf_sim.envs.batch import FishBatch
+from v2sf_sim.hydrodynamics.reactive import REACTIVE, ReactiveHydrodynamics, ReactivePreset
 from v2sf_sim.physics import PAPER_PHYSICS, PhysicsPreset, load_fish_model
 from v2sf_sim.simulator import FishSimulator
 from v2sf_sim.twin import load_twin
@@ -172,11 +173,12 @@ def drive_inverse(targets: np.ndarray, physics: PhysicsPreset = PAPER_PHYSICS) -
 
 def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
                   seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0,
-                  feedforward: bool = False) -> dict:
+                  feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> dict:
     """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
     twin's, and that wave played open loop (started at the fish's own speed) under each model; ``feedforward``:
-    its hinge targets through ``drive_inverse`` (clipped to the hinges' range). Returns the fish's own stride and
-    Strouhal number and, per model, the twin's stride and Strouhal number."""
+    its hinge targets through ``drive_inverse`` (clipped to the hinges' range); ``reactive``: the preset of the
+    ``reactive`` model. Returns the fish's own stride and Strouhal number and, per model, the twin's stride and
+    Strouhal number."""
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
     speed, n, fin = float(swim.speed_m_s[0]), len(swim.t), BODY_PLANS[species].caudal_fin.length
     params = fit_cpg(kappa, np.ones(n, bool), preset)
@@ -190,6 +192,8 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     commands = drive_inverse(targets)[:n] if feedforward else targets[:n]
     for model in models:
         sim = FishSimulator(asset, 1, model)
+        if model == "reactive" and reactive != REACTIVE:
+            sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, reactive)  # re-applies the drives on its added mass
         commands = np.clip(commands, *sim.model.actuator_ctrlrange.T)
         qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
         qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
@@ -240,26 +244,28 @@ def target_bound() -> None:
 
 
 def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG,
-               feedforward: bool = False) -> None:
+               feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> None:
     """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
     print("|---|---|---|---|" + "---|---|" * len(models))
-    ratios = {m: [] for m in models}
+    ratios, strouhal = {m: [] for m in models}, {m: [] for m in models}
     with tempfile.TemporaryDirectory() as folder:
         for index, (fish_id, species, length) in enumerate(size_range_set()):
             own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset,
-                                feedforward=feedforward)
+                                feedforward=feedforward, reactive=reactive)
             cells = []
             for m in models:
-                stride, strouhal = own[m]
+                stride, strouhal_number = own[m]
                 ratios[m].append(stride / own["stride"])
-                cells.append(f"{stride:.3f} ({stride / own['stride']:.2f}) | {strouhal:.2f}")
+                strouhal[m].append(strouhal_number)
+                cells.append(f"{stride:.3f} ({stride / own['stride']:.2f}) | {strouhal_number:.2f}")
             print(f"| {fish_id} | {length * 100:.1f} | {own['stride']:.2f} | {own['St']:.2f} | " + " | ".join(cells) + " |",
                   flush=True)
     for m in models:
-        r = np.array(ratios[m])
+        r, st = np.array(ratios[m]), np.array(strouhal[m])
         print(f"\n{m}: stride / own stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
-              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish")
+              f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish; St {st.min():.2f}-{st.max():.2f}, "
+              f"{np.sum((st >= REAL_STROUHAL[0]) & (st <= REAL_STROUHAL[1]))} of {len(st)} in {REAL_STROUHAL[0]}-{REAL_STROUHAL[1]}")
     print_tally()
 
 
@@ -326,6 +332,9 @@ def main() -> None:
     parser.add_argument("--drive-feedforward", action="store_true",
                         help="--size-range: the hinge targets through the drives' inverted nominal dynamics "
                              "(drive_inverse): what the drives' lag costs the excursion and the stride")
+    parser.add_argument("--friction-scale", type=float, default=1.0, metavar="K",
+                        help="--size-range: reactive's skin-friction coefficient times K (an exploration of a "
+                             "boundary-layer-thinning factor; not a preset)")
     parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
                              "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
@@ -363,7 +372,9 @@ def main() -> None:
     if args.skip_simulation:
         return
     if args.size_range:
-        size_range(models, args.swim_seconds, preset, args.drive_feedforward)
+        friction = REACTIVE.resistive.tangential_coefficient * args.friction_scale
+        size_range(models, args.swim_seconds, preset, args.drive_feedforward,
+                   replace(REACTIVE, resistive=replace(REACTIVE.resistive, tangential_coefficient=friction)))
         return
     if args.target_bound:
         target_bound()
