@@ -33,7 +33,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from bench_sim import env_rate  # the simulator's benchmarks' own timing and shaking (this folder is on the path)
 from sim_stability import shake, split_share
@@ -113,16 +112,20 @@ def twin_cpg(twin, preset: CPGPreset):
 
 
 def open_loop(fish_id: str, source, hydrodynamics: str, seconds: float, frequency_scale: float = 1.0,
-              preset: CPGPreset = PAPER_CPG) -> tuple[float, float, float]:
+              preset: CPGPreset = PAPER_CPG, feedforward: bool = False, reactive: ReactivePreset = REACTIVE
+              ) -> tuple[float, float, float]:
     """(speed BL/s, tail-beat frequency Hz, peak-to-peak tail excursion BL) of zero-action CPG swimming, the
-    fish's own wave (fitted with ``preset``) played ``frequency_scale`` times faster."""
+    fish's own wave (fitted with ``preset``) played ``frequency_scale`` times faster; ``feedforward``: through
+    ``FeedForwardCPG``; ``reactive``: the preset of the ``reactive`` model."""
     batch = FishBatch(FREE_SWIMMING, fish_id, "cpg", source, hydrodynamics)
+    with_reactive(batch.sim, reactive)
     params = twin_cpg(batch.twin, preset)
-    if frequency_scale != 1.0 or preset != PAPER_CPG:
+    if frequency_scale != 1.0 or preset != PAPER_CPG or feedforward:
         frequency = params.frequency_hz * frequency_scale
         if frequency_scale != 1.0:
             params = replace(params, frequency_hz=frequency, frequency_bounds_hz=(frequency, frequency))
-        batch.controller = CPGController(params, 1, batch.decode)
+        batch.controller = (FeedForwardCPG(params, 1, batch.decode, batch.sim.preset) if feedforward
+                            else CPGController(params, 1, batch.decode))
     batch.reset_env(0, 0)
     steps = round(seconds / CONTROL_DT_S)
     positions, midlines = [], []
@@ -159,16 +162,30 @@ def own_gait(fish_index: int, species: str, length_m: float, seconds: float, amp
                                                          "St": excursion / fish.stride_bl}
 
 
-def drive_inverse(targets: np.ndarray, physics: PhysicsPreset = PAPER_PHYSICS) -> np.ndarray:
-    """``targets (T, nu)`` rad, an open-loop sequence of hinge targets one control step apart, turned into the
-    commands under which the drives' nominal dynamics (``I q'' = kp (u - q) - kv q'``, ``kp = wn^2 I``, ``kv / kp =
-    tau``: ``PhysicsPreset``) would follow them exactly: ``u = q* + tau q*' + q*'' / wn^2`` (a cubic spline's
-    derivatives). The water's loads and the chain's coupling are left out: the feed-forward of a computed-torque
-    controller, for measuring what the drives' lag costs."""
-    t = np.arange(len(targets)) * CONTROL_DT_S
-    spline = CubicSpline(t, targets, axis=0)
-    wn = 2 * np.pi * physics.drive_natural_hz
-    return targets + physics.drive_time_constant_s * spline(t, 1) + spline(t, 2) / wn ** 2
+class FeedForwardCPG(CPGController):
+    """The CPG whose hinge targets are its wave put through the drives' inverted nominal dynamics
+    (``I q'' = kp (u - q) - kv q'``, ``kp = wn^2 I``, ``kv / kp = tau``: ``PhysicsPreset``): the wave term
+    ``sin(theta)`` becomes ``(1 - (w / wn)^2) sin(theta) + tau w cos(theta)``, ``w = 2 pi f``, so that drives with
+    no load would follow the wave exactly. The water's loads and the chain's coupling are left out: the
+    feed-forward of a computed-torque controller, for measuring what the drives' lag costs."""
+
+    def __init__(self, params, n_envs: int, decode, physics: PhysicsPreset = PAPER_PHYSICS) -> None:
+        super().__init__(params, n_envs, decode)
+        self.physics = physics
+
+    def step(self, action: np.ndarray) -> np.ndarray:
+        super().step(action)
+        scale, frequency, offset = self.values.T
+        w, wn = 2 * np.pi * frequency[:, None], 2 * np.pi * self.physics.drive_natural_hz
+        theta = self.phase[:, None] - self._phase_lag[None, :]
+        wave = (1 - (w / wn) ** 2) * np.sin(theta) + self.physics.drive_time_constant_s * w * np.cos(theta)
+        return self.decode(scale[:, None] * self._amplitude[None, :] * wave + self._bias[None, :] + offset[:, None])
+
+
+def with_reactive(sim: FishSimulator, reactive: ReactivePreset) -> None:
+    """``sim``'s ``reactive`` model under another preset (nothing for the default or another model)."""
+    if sim.hydrodynamics.name == "reactive" and reactive != REACTIVE:
+        sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, reactive)  # re-applies the drives on its added mass
 
 
 def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
@@ -176,7 +193,7 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
                   feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> dict:
     """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
     twin's, and that wave played open loop (started at the fish's own speed) under each model; ``feedforward``:
-    its hinge targets through ``drive_inverse`` (clipped to the hinges' range); ``reactive``: the preset of the
+    its hinge targets from ``FeedForwardCPG``; ``reactive``: the preset of the
     ``reactive`` model. Returns the fish's own stride and Strouhal number and, per model, the twin's stride and
     Strouhal number."""
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
@@ -186,22 +203,18 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     model_fish = load_fish_model(asset)
     decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
     start = decode(kappa[:1])[0]
-    controller = CPGController(params, 1, decode)
-    controller.reset(0, StartingShape(kappa[0], start))
-    targets = np.array([controller.step(np.zeros((1, 3)))[0] for _ in range(n + 2)])  # open loop: time alone
-    commands = drive_inverse(targets)[:n] if feedforward else targets[:n]
     for model in models:
         sim = FishSimulator(asset, 1, model)
-        if model == "reactive" and reactive != REACTIVE:
-            sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, reactive)  # re-applies the drives on its added mass
-        commands = np.clip(commands, *sim.model.actuator_ctrlrange.T)
+        with_reactive(sim, reactive)
+        controller = (FeedForwardCPG(params, 1, decode, sim.preset) if feedforward else CPGController(params, 1, decode))
+        controller.reset(0, StartingShape(kappa[0], start))
         qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
         qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
         qvel[0] = speed  # the snout points along +x at rest
         sim.reset(0, qpos, qvel)
         positions, midlines = [], []
-        for command in commands:
-            sim.step(command[None])
+        for _ in range(n):
+            sim.step(controller.step(np.zeros((1, 3))))
             state = sim.body_state()
             positions.append(state.position[0].copy())
             midlines.append(state.midline[0].copy())
@@ -330,11 +343,11 @@ def main() -> None:
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
                              "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
     parser.add_argument("--drive-feedforward", action="store_true",
-                        help="--size-range: the hinge targets through the drives' inverted nominal dynamics "
-                             "(drive_inverse): what the drives' lag costs the excursion and the stride")
+                        help="the mini-set and size-range tables: the CPG's hinge targets through the drives' inverted "
+                             "nominal dynamics (FeedForwardCPG): what the drives' lag costs the excursion and stride")
     parser.add_argument("--friction-scale", type=float, default=1.0, metavar="K",
-                        help="--size-range: reactive's skin-friction coefficient times K (an exploration of a "
-                             "boundary-layer-thinning factor; not a preset)")
+                        help="the mini-set and size-range tables: reactive's skin-friction coefficient times K (an "
+                             "exploration of a boundary-layer-thinning factor; not a preset)")
     parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
                              "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
@@ -347,6 +360,8 @@ def main() -> None:
     parser.add_argument("--no-throughput", action="store_true", help="skip the batched throughput")
     args = parser.parse_args()
     preset, models = CPG_PRESETS[args.cpg_fit], tuple(args.models)
+    friction = REACTIVE.resistive.tangential_coefficient * args.friction_scale
+    reactive = replace(REACTIVE, resistive=replace(REACTIVE.resistive, tangential_coefficient=friction))
     print(f"CPG fit: {preset.name}; models: {', '.join(models)}\n")
     if args.recordings:
         print("| fish | truth, cruising: trailing-edge amplitude (BL) | f (Hz) | speed (BL/s) | St |\n|---|---|---|---|---|")
@@ -372,9 +387,7 @@ def main() -> None:
     if args.skip_simulation:
         return
     if args.size_range:
-        friction = REACTIVE.resistive.tangential_coefficient * args.friction_scale
-        size_range(models, args.swim_seconds, preset, args.drive_feedforward,
-                   replace(REACTIVE, resistive=replace(REACTIVE.resistive, tangential_coefficient=friction)))
+        size_range(models, args.swim_seconds, preset, args.drive_feedforward, reactive)
         return
     if args.target_bound:
         target_bound()
@@ -399,7 +412,8 @@ def main() -> None:
         cells = []
         for model in models:
             speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds,
-                                                    preset=preset)
+                                                    preset=preset, feedforward=args.drive_feedforward,
+                                                    reactive=reactive)
             ratio = speed / record.swim_speed_bl_s
             ratios[model].append(ratio)
             blowups = shake(asset, model, args.random_steps)[0] if args.random_steps else "-"
