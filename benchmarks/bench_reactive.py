@@ -20,6 +20,11 @@ Per fish of the dataset, under each fluid model:
    twice) of ``reactive`` on the fish with the most bones, as a ratio to ``panel`` in ``--rounds`` alternating
    rounds of the same run.
 
+``--target-bound`` (no simulation) counts the size-range fish a model with a faithful excursion and one St per
+body form could bring within +-25% of their stride inside St 0.2-0.45. Two explorations, not presets, for the
+mini-set and size-range tables: ``--drive-feedforward`` (the CPG's targets through the drives' inverted nominal
+dynamics, ``FeedForwardCPG``) and ``--friction-scale K`` (``reactive``'s skin friction times K).
+
 ``--cpg-fit cruising 1`` plays the wave of that CPG fit (``v2sf_sim.controllers.CPG_PRESETS``) instead of the
 twin's own (``paper``: the build's), in every table (``--sweep`` included); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
 blow-up count and ``--no-throughput`` the timing.
@@ -192,10 +197,9 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
                   seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0,
                   feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> dict:
     """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
-    twin's, and that wave played open loop (started at the fish's own speed) under each model; ``feedforward``:
-    its hinge targets from ``FeedForwardCPG``; ``reactive``: the preset of the
-    ``reactive`` model. Returns the fish's own stride and Strouhal number and, per model, the twin's stride and
-    Strouhal number."""
+    twin's, and that wave played open loop (started at the fish's own speed) under each model (``feedforward``:
+    through ``FeedForwardCPG``; ``reactive``: the ``reactive`` model's preset). Returns the fish's own stride and
+    Strouhal number and, per model, the twin's stride and Strouhal number."""
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
     speed, n, fin = float(swim.speed_m_s[0]), len(swim.t), BODY_PLANS[species].caudal_fin.length
     params = fit_cpg(kappa, np.ones(n, bool), preset)

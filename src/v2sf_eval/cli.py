@@ -317,7 +317,7 @@ def _capture(args: argparse.Namespace) -> None:
     from v2sf_eval.viz import open_command
 
     result, runs, fish = evaluate_capture(args.policy, args.fish, args.prey, args.source, args.episodes, args.seed,
-                                    keep=bool(args.record or args.figure), variant=args.reward)
+                                          keep=bool(args.record or args.figure), variant=args.reward)
     report = result.to_json()
     log = args.policy.with_name(args.policy.stem + RUN_SUFFIX) / "log.csv"
     if log.is_file():
