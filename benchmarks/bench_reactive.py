@@ -363,6 +363,8 @@ def main() -> None:
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
     parser.add_argument("--no-throughput", action="store_true", help="skip the batched throughput")
     args = parser.parse_args()
+    if not args.friction_scale > 0:
+        parser.error(f"--friction-scale must be a positive factor, got {args.friction_scale}")
     preset, models = CPG_PRESETS[args.cpg_fit], tuple(args.models)
     friction = REACTIVE.resistive.tangential_coefficient * args.friction_scale
     reactive = replace(REACTIVE, resistive=replace(REACTIVE.resistive, tangential_coefficient=friction))
