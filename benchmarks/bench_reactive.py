@@ -23,7 +23,8 @@ Per fish of the dataset, under each fluid model:
 ``--target-bound`` (no simulation) counts the size-range fish a model with a faithful excursion and one St per
 body form could bring within +-25% of their stride inside St 0.2-0.45. Two explorations, not presets, for the
 mini-set and size-range tables: ``--drive-feedforward`` (the CPG's targets through the drives' inverted nominal
-dynamics, ``FeedForwardCPG``) and ``--friction-scale K`` (``reactive``'s skin friction times K).
+dynamics, ``FeedForwardCPG``) and ``--friction-scale K`` (``reactive``'s skin friction times K); and
+``--plan-assets``: the mini set's waves played on the body plans' exact assets instead of the twins' own.
 
 ``--cpg-fit cruising 1`` plays the wave of that CPG fit (``v2sf_sim.controllers.CPG_PRESETS``) instead of the
 twin's own (``paper``: the build's), in every table (``--sweep`` included); ``--models`` picks the fluid models, ``--random-steps 0`` skips the
@@ -193,40 +194,67 @@ def with_reactive(sim: FishSimulator, reactive: ReactivePreset) -> None:
         sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, reactive)  # re-applies the drives on its added mass
 
 
+def swim_on_asset(asset: Path, model: str, params, start_kappa: np.ndarray, speed_m_s: float, steps: int,
+                  feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> tuple[list, list]:
+    """``steps`` control steps of the CPG ``params`` played open loop (zero action; ``feedforward``: through
+    ``FeedForwardCPG``) on the asset ``asset`` under ``model`` (``reactive``: its preset), started in the shape of
+    ``start_kappa (20,)`` at ``speed_m_s`` along the snout; the bodies' positions and midlines, one per step."""
+    fish = load_fish_model(asset)
+    decode = CurvatureDecoder(fish, joint_decoder(calibrate(fish).phi))
+    start = decode(start_kappa[None])[0]
+    sim = FishSimulator(asset, 1, model)
+    with_reactive(sim, reactive)
+    controller = FeedForwardCPG(params, 1, decode, sim.preset) if feedforward else CPGController(params, 1, decode)
+    controller.reset(0, StartingShape(start_kappa, start))
+    qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
+    qpos[sim.model.jnt_qposadr[fish.yaw_joint_ids]] = start[fish.lateral_actuators]
+    qvel[0] = speed_m_s  # the snout points along +x at rest
+    sim.reset(0, qpos, qvel)
+    positions, midlines = [], []
+    for _ in range(steps):
+        sim.step(controller.step(np.zeros((1, 3))))
+        state = sim.body_state()
+        positions.append(state.position[0].copy())
+        midlines.append(state.midline[0].copy())
+    sim.close()
+    tally(sim, steps)
+    return positions, midlines
+
+
 def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, models: tuple[str, ...],
                   seconds: float, preset: CPGPreset = PAPER_CPG, amplitude_scale: float = 1.0,
                   feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> dict:
     """The size-range fish's own gait (``own_gait``), the CPG fitted to it exactly as the build fits a dataset
-    twin's, and that wave played open loop (started at the fish's own speed) under each model (``feedforward``:
-    through ``FeedForwardCPG``; ``reactive``: the ``reactive`` model's preset). Returns the fish's own stride and
-    Strouhal number and, per model, the twin's stride and Strouhal number."""
+    twin's, and that wave played open loop on the body plan's asset, started at the fish's own speed, under each
+    model (``swim_on_asset``). Returns the fish's own stride and Strouhal number and, per model, the twin's
+    stride and Strouhal number."""
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
-    speed, n, fin = float(swim.speed_m_s[0]), len(swim.t), BODY_PLANS[species].caudal_fin.length
-    params = fit_cpg(kappa, np.ones(n, bool), preset)
+    params = fit_cpg(kappa, np.ones(len(swim.t), bool), preset)
     asset = plan_asset(species, length_m, folder, caudal_fin=True)
-    model_fish = load_fish_model(asset)
-    decode = CurvatureDecoder(model_fish, joint_decoder(calibrate(model_fish).phi))
-    start = decode(kappa[:1])[0]
     for model in models:
-        sim = FishSimulator(asset, 1, model)
-        with_reactive(sim, reactive)
-        controller = (FeedForwardCPG(params, 1, decode, sim.preset) if feedforward else CPGController(params, 1, decode))
-        controller.reset(0, StartingShape(kappa[0], start))
-        qpos, qvel = sim.model.qpos0.copy(), np.zeros(sim.model.nv)
-        qpos[sim.model.jnt_qposadr[model_fish.yaw_joint_ids]] = start[model_fish.lateral_actuators]
-        qvel[0] = speed  # the snout points along +x at rest
-        sim.reset(0, qpos, qvel)
-        positions, midlines = [], []
-        for _ in range(n):
-            sim.step(controller.step(np.zeros((1, 3))))
-            state = sim.body_state()
-            positions.append(state.position[0].copy())
-            midlines.append(state.midline[0].copy())
-        sim.close()
-        tally(sim, n)
-        twin_speed, amplitude = swim_figures(positions, midlines, fin, length_m, params.frequency_hz)
+        positions, midlines = swim_on_asset(asset, model, params, kappa[0], float(swim.speed_m_s[0]), len(swim.t),
+                                            feedforward, reactive)
+        twin_speed, amplitude = swim_figures(positions, midlines, BODY_PLANS[species].caudal_fin.length, length_m,
+                                             params.frequency_hz)
         own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
     return own
+
+
+def on_plan_asset(fish_id: str, source, seconds: float, preset: CPGPreset, folder: Path, feedforward: bool = False,
+                  reactive: ReactivePreset = REACTIVE) -> tuple[float, float, float]:
+    """As ``open_loop`` under ``reactive``, but the twin's wave played on its body plan's exact asset (the plan's
+    body and caudal fin at the twin's measured length) instead of the twin's own, measured one: (speed BL/s,
+    frequency Hz, tail excursion BL)."""
+    twin = load_twin(fish_id, source)
+    params = twin_cpg(twin, preset)
+    species, length = parse_fish_id(fish_id)[0], twin.body_length_m
+    asset = plan_asset(species, length, folder / fish_id, caudal_fin=True)
+    start_kappa = twin.curvature[np.flatnonzero(twin.clean)[0]]
+    positions, midlines = swim_on_asset(asset, "reactive", params, start_kappa, twin.record.swim_speed_bl_s * length,
+                                        round(seconds / CONTROL_DT_S), feedforward, reactive)
+    speed, amplitude = swim_figures(positions, midlines, BODY_PLANS[species].caudal_fin.length, length,
+                                    params.frequency_hz)
+    return speed, params.frequency_hz, amplitude
 
 
 REAL_STROUHAL = (0.2, 0.45)
@@ -352,6 +380,9 @@ def main() -> None:
     parser.add_argument("--friction-scale", type=float, default=1.0, metavar="K",
                         help="the mini-set and size-range tables: reactive's skin-friction coefficient times K (an "
                              "exploration of a boundary-layer-thinning factor; not a preset)")
+    parser.add_argument("--plan-assets", action="store_true",
+                        help="the mini-set table: reactive swims each twin's wave on its body plan's exact asset (the "
+                             "plan's body and caudal fin at the twin's length) instead of the twin's measured one")
     parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
                              "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
@@ -408,6 +439,7 @@ def main() -> None:
         return
 
     fish = list_fish(source=args.source)
+    plan_folder = tempfile.TemporaryDirectory(prefix="bench_reactive_plans_")  # --plan-assets: the plans' assets
     print("| fish | BL (cm) | f (Hz) | real stride | CPG tail amplitude (kappa*BL) | " + " | ".join(
         f"{m} stride (ratio) | {m} St | {m} blow-ups" for m in models) + " |")
     print("|---|---|---|---|---|" + "---|---|---|" * len(models))
@@ -417,9 +449,13 @@ def main() -> None:
         asset, tail_amplitude = twin.asset_dir, max(twin_cpg(twin, preset).amplitude)
         cells = []
         for model in models:
-            speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds,
-                                                    preset=preset, feedforward=args.drive_feedforward,
-                                                    reactive=reactive)
+            if args.plan_assets and model == "reactive":
+                speed, frequency, amplitude = on_plan_asset(record.fish_id, args.source, args.swim_seconds, preset,
+                                                            Path(plan_folder.name), args.drive_feedforward, reactive)
+            else:
+                speed, frequency, amplitude = open_loop(record.fish_id, args.source, model, args.swim_seconds,
+                                                        preset=preset, feedforward=args.drive_feedforward,
+                                                        reactive=reactive)
             ratio = speed / record.swim_speed_bl_s
             ratios[model].append(ratio)
             blowups = shake(asset, model, args.random_steps)[0] if args.random_steps else "-"
