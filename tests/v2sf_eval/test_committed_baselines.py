@@ -41,3 +41,19 @@ def test_a_committed_baseline_scores_its_committed_numbers(tmp_path):
         assert episode["status"] == reference["status"]
         for name, value in reference["metrics"].items():
             assert episode["metrics"][name] == pytest.approx(value, rel=1e-6, abs=1e-9), name
+
+
+def test_every_committed_run_folder_records_the_physics_its_policy_file_says():
+    """``train_baselines.py`` skips a fish whose policy file is there only when its run folder's ``run.json``
+    records the same identity as the request, the fluid model's version included; the policy file's metadata
+    says which version trained it."""
+    import json
+
+    from v2sf_eval.policy import load
+
+    runs = sorted((ROOT / "baselines").rglob("*.run/run.json"))
+    assert runs
+    for run in runs:
+        policy = run.parent.with_name(run.parent.name[: -len(".run")] + ".safetensors")
+        recorded = json.loads(run.read_text())["hydrodynamics"]
+        assert recorded == load(policy).metadata.training["hydrodynamics"], run
