@@ -194,13 +194,20 @@ def with_reactive(sim: FishSimulator, reactive: ReactivePreset) -> None:
         sim.hydrodynamics = ReactiveHydrodynamics(sim.fish, reactive)  # re-applies the drives on its added mass
 
 
-def swim_on_asset(asset: Path, model: str, params, start_kappa: np.ndarray, speed_m_s: float, steps: int,
-                  feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> tuple[list, list]:
-    """``steps`` control steps of the CPG ``params`` played open loop (zero action; ``feedforward``: through
-    ``FeedForwardCPG``) on the asset ``asset`` under ``model`` (``reactive``: its preset), started in the shape of
-    ``start_kappa (20,)`` at ``speed_m_s`` along the snout; the bodies' positions and midlines, one per step."""
+def asset_decoder(asset: Path) -> CurvatureDecoder:
+    """The curvature-to-hinge decoder of the fish of ``asset``, through its own calibration."""
     fish = load_fish_model(asset)
-    decode = CurvatureDecoder(fish, joint_decoder(calibrate(fish).phi))
+    return CurvatureDecoder(fish, joint_decoder(calibrate(fish).phi))
+
+
+def swim_on_asset(asset: Path, decode: CurvatureDecoder, model: str, params, start_kappa: np.ndarray,
+                  speed_m_s: float, steps: int, feedforward: bool = False, reactive: ReactivePreset = REACTIVE
+                  ) -> tuple[list, list]:
+    """``steps`` control steps of the CPG ``params`` played open loop (zero action; ``feedforward``: through
+    ``FeedForwardCPG``) on the asset ``asset`` (its ``asset_decoder``) under ``model`` (``reactive``: its preset),
+    started in the shape of ``start_kappa (20,)`` at ``speed_m_s`` along the snout; the bodies' positions and
+    midlines, one per step."""
+    fish = decode.fish
     start = decode(start_kappa[None])[0]
     sim = FishSimulator(asset, 1, model)
     with_reactive(sim, reactive)
@@ -231,9 +238,10 @@ def plan_own_gait(fish_index: int, species: str, length_m: float, folder: Path, 
     swim, kappa, own = own_gait(fish_index, species, length_m, seconds, amplitude_scale)
     params = fit_cpg(kappa, np.ones(len(swim.t), bool), preset)
     asset = plan_asset(species, length_m, folder, caudal_fin=True)
+    decode = asset_decoder(asset)
     for model in models:
-        positions, midlines = swim_on_asset(asset, model, params, kappa[0], float(swim.speed_m_s[0]), len(swim.t),
-                                            feedforward, reactive)
+        positions, midlines = swim_on_asset(asset, decode, model, params, kappa[0], float(swim.speed_m_s[0]),
+                                            len(swim.t), feedforward, reactive)
         twin_speed, amplitude = swim_figures(positions, midlines, BODY_PLANS[species].caudal_fin.length, length_m,
                                              params.frequency_hz)
         own[model] = (twin_speed / params.frequency_hz, params.frequency_hz * amplitude / max(twin_speed, 1e-9))
@@ -250,8 +258,9 @@ def on_plan_asset(fish_id: str, source, seconds: float, preset: CPGPreset, folde
     species, length = parse_fish_id(fish_id)[0], twin.body_length_m
     asset = plan_asset(species, length, folder / fish_id, caudal_fin=True)
     start_kappa = twin.curvature[np.flatnonzero(twin.clean)[0]]
-    positions, midlines = swim_on_asset(asset, "reactive", params, start_kappa, twin.record.swim_speed_bl_s * length,
-                                        round(seconds / CONTROL_DT_S), feedforward, reactive)
+    positions, midlines = swim_on_asset(asset, asset_decoder(asset), "reactive", params, start_kappa,
+                                        twin.record.swim_speed_bl_s * length, round(seconds / CONTROL_DT_S),
+                                        feedforward, reactive)
     speed, amplitude = swim_figures(positions, midlines, BODY_PLANS[species].caudal_fin.length, length,
                                     params.frequency_hz)
     return speed, params.frequency_hz, amplitude
@@ -439,7 +448,7 @@ def main() -> None:
         return
 
     fish = list_fish(source=args.source)
-    plan_folder = tempfile.TemporaryDirectory(prefix="bench_reactive_plans_")  # --plan-assets: the plans' assets
+    plan_folder = tempfile.TemporaryDirectory(prefix="bench_reactive_plans_") if args.plan_assets else None
     print("| fish | BL (cm) | f (Hz) | real stride | CPG tail amplitude (kappa*BL) | " + " | ".join(
         f"{m} stride (ratio) | {m} St | {m} blow-ups" for m in models) + " |")
     print("|---|---|---|---|---|" + "---|---|---|" * len(models))

@@ -53,16 +53,18 @@ __all__ = ["DEFAULT_HYDRODYNAMICS", "HYDRODYNAMICS", "PAPER_PANELS", "Hydrodynam
            "make_hydrodynamics", "panels_from_mesh"]
 
 
+def _model_named(name: str) -> type:
+    if name not in HYDRODYNAMICS:
+        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
+    return HYDRODYNAMICS[name]
+
+
 def hydrodynamics_label(name: str) -> str:
     """``"<name> <version>"`` of the fluid model ``name`` (one of :data:`HYDRODYNAMICS`), e.g. ``"panel 1.0"``: how
     training runs and policy files record the physics they ran under."""
-    if name not in HYDRODYNAMICS:
-        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
-    return f"{name} {HYDRODYNAMICS[name].version}"
+    return f"{name} {_model_named(name).version}"
 
 
 def make_hydrodynamics(name: str, fish: FishModel) -> Hydrodynamics:
     """The fluid model ``name`` (one of :data:`HYDRODYNAMICS`) bound to ``fish``."""
-    if name not in HYDRODYNAMICS:
-        raise ValueError(f"unknown hydrodynamics {name!r}; choose one of {sorted(HYDRODYNAMICS)}")
-    return HYDRODYNAMICS[name](fish)
+    return _model_named(name)(fish)
