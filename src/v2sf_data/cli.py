@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -51,6 +52,16 @@ def _fish_id(text: str) -> str:
     return text
 
 
+def _crf(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 <= value <= 51:
+        raise argparse.ArgumentTypeError(f"--crf must be a number in 0-51 (x264's range), got {text!r}")
+    return value
+
+
 def _video_scale(text: str) -> float:
     value = positive_float(text)
     if value > 1:
@@ -61,8 +72,9 @@ def _video_scale(text: str) -> float:
 def _synth(args: argparse.Namespace) -> None:
     from v2sf_data.synth import MINI_SET, SynthSettings, is_complete, recording_dir, synthesize_set  # heavy: cv2, av
 
-    if args.encoding is not None and args.layout != "release":
-        raise ValueError("--encoding chooses the release layout's single-keyframe encoding; add --layout release or drop it")
+    for flag, value in (("--encoding", args.encoding), ("--crf", args.crf)):
+        if value is not None and args.layout != "release":
+            raise ValueError(f"{flag} chooses the release layout's single-keyframe encoding; add --layout release or drop it")
     chosen = {"fish_per_species": args.fish_per_species, "seconds": args.seconds, "scale": args.scale, "seed": args.seed}
     chosen = {key: value for key, value in chosen.items() if value is not None}
     if args.mini and (chosen or args.species):
@@ -92,12 +104,13 @@ def _synth_release(args: argparse.Namespace, settings: SynthSettings, species: t
     from v2sf_data.synth.release import is_release_fish_complete, synthesize_release
     from v2sf_data.video import SINGLE_KEYFRAME_ENCODINGS
 
-    settings = replace(settings, encoder=SINGLE_KEYFRAME_ENCODINGS[args.encoding or DEFAULT_RELEASE_ENCODING])
+    encoder = SINGLE_KEYFRAME_ENCODINGS[args.encoding or DEFAULT_RELEASE_ENCODING]
+    settings = replace(settings, encoder=encoder if args.crf is None else replace(encoder, crf=args.crf))
     requests = settings.requests(species)
     done = sum(is_release_fish_complete(args.out, request) for request in requests)
     print(f"{len(requests)} fish in the release layout under {args.out}: {done} already there, making "
           f"{len(requests) - done} ({settings.seconds:g} s each at scale {settings.scale:.3g}, one keyframe, "
-          f"{args.encoding or DEFAULT_RELEASE_ENCODING} encoding, seed {settings.seed})")
+          f"{args.encoding or DEFAULT_RELEASE_ENCODING} encoding at crf {settings.encoder.crf:g}, seed {settings.seed})")
     with executor_from_arguments(args) as executor:
         synthesize_release(args.out, settings, species, args.workers, executor=executor)
 
@@ -325,8 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
                        "(--scale 1: full 2736x1824 resolution), truth in OUT/synthetic_truth/")
     synth.add_argument("--encoding", choices=RELEASE_ENCODINGS, default=None,
                        help=f"--layout release only: H.264 {RELEASE_ENCODINGS[0]} (the fastest to decode: CAVLC, no "
-                       f"deblocking; default) or {RELEASE_ENCODINGS[1]} (High profile with CABAC and deblocking, as "
-                       "cameras write it; slower to decode)")
+                       f"deblocking; default, at crf 17.5: about the release's bytes a frame) or {RELEASE_ENCODINGS[1]} "
+                       "(High profile with CABAC and deblocking, as cameras write it; crf 20)")
+    synth.add_argument("--crf", type=_crf, default=None, metavar="Q",
+                       help="--layout release only: x264's constant rate factor instead of the encoding's own (lower: "
+                       "more bytes; at full resolution ultrafast writes about 10 KB a frame at 20, 16 at 18.5, 35 at 17.5)")
 
     extract = add_command(commands, "extract", _extract,
                           "Extract the fish's 30 Hz behaviour (path, heading, speed, curvature, quality) and body length "

@@ -13,7 +13,7 @@ from __future__ import annotations
 import io
 import os
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 from types import TracebackType
@@ -28,8 +28,8 @@ from v2sf_data.files import partial_path
 class EncoderSettings:
     """libx264 settings of every video this project writes."""
 
-    crf: int = 20
-    """Constant rate factor (lower = better quality; about 18 is visually lossless)."""
+    crf: float = 20
+    """Constant rate factor (lower = better quality and more bytes; about 18 is visually lossless)."""
     preset: str = "ultrafast"
     """x264 speed/compression trade-off."""
     keyframe_interval_s: float | None = 1.0
@@ -48,12 +48,17 @@ DEFAULT_ENCODER = EncoderSettings()
 SINGLE_KEYFRAME = EncoderSettings(keyframe_interval_s=None)
 """One keyframe at t = 0 and no scene-cut keyframes, as the public release's raw videos are (seeking is
 O(n)), in the fastest-decoding H.264 there is (``ultrafast``: CAVLC entropy coding, no in-loop deblocking)."""
+RELEASE_BYTES_CRF = 17.5
+"""The crf at which ``ultrafast`` codes the synthetic tank's full-resolution frames in about the release's bytes:
+35 KB a frame, where the release stores 28-34 (6.5 GB a species of 20 pairs of 150-180 s); crf 20 gives 10 KB."""
+RELEASE_SINGLE_KEYFRAME = replace(SINGLE_KEYFRAME, crf=RELEASE_BYTES_CRF)
+""":data:`SINGLE_KEYFRAME` at the release's bytes a frame: the cheapest H.264 to decode for that much data."""
 CAMERA_SINGLE_KEYFRAME = EncoderSettings(preset="veryfast", keyframe_interval_s=None)
 """One keyframe at t = 0 in H.264 as cameras and archive encoders write it: High profile with CABAC entropy
-coding and the in-loop deblocking filter (x264 ``veryfast``). It decodes 1.5x slower a frame than
+coding and the in-loop deblocking filter (x264 ``veryfast``). At crf 20 it decodes 1.5x slower a frame than
 :data:`SINGLE_KEYFRAME` at a quarter of its bytes (docs/extraction.md); the release's codec is not documented."""
-SINGLE_KEYFRAME_ENCODINGS = {"ultrafast": SINGLE_KEYFRAME, "camera": CAMERA_SINGLE_KEYFRAME}
-"""The single-keyframe encodings of release-shaped synthetic videos, by name."""
+SINGLE_KEYFRAME_ENCODINGS = {"ultrafast": RELEASE_SINGLE_KEYFRAME, "camera": CAMERA_SINGLE_KEYFRAME}
+"""The single-keyframe encodings of release-shaped synthetic videos, by name (``--crf`` sets another quality)."""
 
 
 class VideoWriter:

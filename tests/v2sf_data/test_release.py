@@ -74,27 +74,36 @@ def test_synth_release_layout(tmp_path):
 
 def test_synth_release_encodings_by_name(tmp_path, capsys):
     """``--encoding camera``: High profile (CABAC, deblocking) with one keyframe; the default, ultrafast, is
-    Constrained Baseline; the names are the encoder table's own."""
+    Constrained Baseline at the release's crf; ``--crf`` sets another quality (fewer bytes at a higher one);
+    the names are the encoder table's own."""
     import av
 
     from v2sf_data.cli import RELEASE_ENCODINGS
-    from v2sf_data.video import SINGLE_KEYFRAME_ENCODINGS
+    from v2sf_data.video import RELEASE_BYTES_CRF, SINGLE_KEYFRAME_ENCODINGS
 
     assert set(RELEASE_ENCODINGS) == set(SINGLE_KEYFRAME_ENCODINGS)
-    profiles = {}
-    for encoding in (None, "camera"):
-        out = tmp_path / str(encoding)
+    profiles, sizes = {}, {}
+    for name, flags in (("default", []), ("camera", ["--encoding", "camera"]), ("crf 30", ["--crf", "30"])):
+        out = tmp_path / name.replace(" ", "-")
         main(["synth", str(out), "--layout", "release", "--species", "catfish", "--seconds", "0.5", "--scale", "0.1",
-              "--workers", "1"] + (["--encoding", encoding] if encoding else []))
+              "--workers", "1", *flags])
         top = out / RAW_VIDEO_DIR / "catfish" / "top001.mp4"
         assert video_info(top).n_keyframes == 1
         with av.open(str(top)) as container:
-            profiles[encoding] = container.streams.video[0].profile
-    assert profiles == {None: "Constrained Baseline", "camera": "High"}
-    assert "camera encoding" in capsys.readouterr().out
-    assert main(["synth", str(tmp_path / "recordings"), "--encoding", "camera", "--seconds", "0.5", "--scale", "0.1"]) != 0
-    assert not (tmp_path / "recordings").exists()
-    assert "--encoding chooses the release layout's" in capsys.readouterr().err
+            profiles[name] = container.streams.video[0].profile
+        sizes[name] = top.stat().st_size
+    assert profiles == {"default": "Constrained Baseline", "camera": "High", "crf 30": "Constrained Baseline"}
+    assert sizes["crf 30"] < sizes["default"]  # the same frames at a lower quality
+    printed = capsys.readouterr().out
+    assert f"ultrafast encoding at crf {RELEASE_BYTES_CRF:g}" in printed and "camera encoding at crf 20" in printed
+    assert "ultrafast encoding at crf 30" in printed
+    for flag in (["--encoding", "camera"], ["--crf", "18"]):
+        assert main(["synth", str(tmp_path / "recordings"), *flag, "--seconds", "0.5", "--scale", "0.1"]) != 0
+        assert not (tmp_path / "recordings").exists()
+        assert f"{flag[0]} chooses the release layout's" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["synth", str(tmp_path / "bad"), "--layout", "release", "--crf", "52"])
+    assert "--crf must be a number in 0-51" in capsys.readouterr().err
 
 
 def test_streaming_background_holds_a_bounded_lag():
