@@ -48,7 +48,7 @@ from v2sf_eval.results.store import list_results, read_result
 from v2sf_eval.runner import EvaluationRequest, evaluate
 from v2sf_eval.training.fan_out import train_runs
 from v2sf_eval.training.methods import METHODS, TrainingRequest, merge_policies
-from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS
+from v2sf_sim.hydrodynamics import DEFAULT_HYDRODYNAMICS, HYDRODYNAMICS, hydrodynamics_label
 
 RESULTS = "results"
 SITE = "site"
@@ -123,7 +123,7 @@ def train_methods(methods: list[str], args: argparse.Namespace,
             paths.append(run.out)
         write_text_atomic(summary_file, json.dumps({
             "method": method, "task": METHODS[method].paper_task, "reward": args.reward, "seed": args.seed,
-            "steps": args.steps, "hydrodynamics": args.hydrodynamics, "source": args.source,
+            "steps": args.steps, "hydrodynamics": hydrodynamics_label(args.hydrodynamics), "source": args.source,
             "fish": summaries}, indent=2) + "\n")
         trained[method] = paths, summaries
     return trained

@@ -57,3 +57,14 @@ def test_every_committed_run_folder_records_the_physics_its_policy_file_says():
         policy = run.parent.with_name(run.parent.name[: -len(".run")] + ".safetensors")
         recorded = json.loads(run.read_text())["hydrodynamics"]
         assert recorded == load(policy).metadata.training["hydrodynamics"], run
+
+
+def test_every_committed_training_summary_records_the_physics_of_its_run_folders():
+    """``training.json`` names the fluid model with its version, as each of its fish's ``run.json`` does."""
+    import json
+
+    summaries = sorted((ROOT / "baselines").rglob("training.json"))
+    assert summaries
+    for summary in summaries:
+        runs = {json.loads(run.read_text())["hydrodynamics"] for run in summary.parent.rglob("*.run/run.json")}
+        assert runs == {json.loads(summary.read_text())["hydrodynamics"]}, summary
