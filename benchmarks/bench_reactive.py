@@ -302,12 +302,13 @@ def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPE
     """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
     print("|---|---|---|---|" + "---|---|" * len(models))
-    ratios, strouhal = {m: [] for m in models}, {m: [] for m in models}
+    ratios, strouhal, own_strouhal = {m: [] for m in models}, {m: [] for m in models}, []
     with tempfile.TemporaryDirectory() as folder:
         for index, (fish_id, species, length) in enumerate(size_range_set()):
             own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset,
                                 feedforward=feedforward, reactive=reactive)
             cells = []
+            own_strouhal.append(own["St"])
             for m in models:
                 stride, strouhal_number = own[m]
                 ratios[m].append(stride / own["stride"])
@@ -319,7 +320,10 @@ def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPE
         r, st = np.array(ratios[m]), np.array(strouhal[m])
         print(f"\n{m}: stride / own stride median {np.median(r):.2f}, median |error| {np.median(np.abs(r - 1)):.2f}, "
               f"within +-25%: {np.mean(np.abs(r - 1) <= 0.25):.0%} of {len(r)} fish; St {st.min():.2f}-{st.max():.2f}, "
-              f"{np.sum((st >= REAL_STROUHAL[0]) & (st <= REAL_STROUHAL[1]))} of {len(st)} in {REAL_STROUHAL[0]}-{REAL_STROUHAL[1]}")
+              f"{np.sum((st >= REAL_STROUHAL[0]) & (st <= REAL_STROUHAL[1]))} of {len(st)} in {REAL_STROUHAL[0]}-{REAL_STROUHAL[1]}; "
+              f"St / own St median {np.median(st / own_strouhal):.2f}, within +-25%: "
+              f"{np.sum(np.abs(st / own_strouhal - 1) <= 0.25)}; stride and St both within +-25% of own: "
+              f"{np.sum((np.abs(r - 1) <= 0.25) & (np.abs(st / own_strouhal - 1) <= 0.25))} of {len(r)}")
     print_tally()
 
 
