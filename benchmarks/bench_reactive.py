@@ -297,16 +297,34 @@ def target_bound() -> None:
           f"{within['any']} of {n} with the model's St anywhere")
 
 
+def species_strouhal_scales(seconds: float) -> list[float]:
+    """Per size-range fish, the factor on its drawn tail amplitude that puts its own St at its species' median
+    own St, its drawn stride kept: the gait a tank would draw whose fish of one body form share their St, as a
+    physical model's twins do (``--amplitude-sweep``). Two passes, as St is nearly proportional to the amplitude."""
+    fish = list(enumerate(size_range_set()))
+    drawn = [own_gait(index, species, length, seconds)[2]["St"] for index, (_, species, length) in fish]
+    median = {species: float(np.median([st for st, (_, (_, s, _)) in zip(drawn, fish) if s == species]))
+              for species in {species for _, (_, species, _) in fish}}
+    scales = []
+    for st, (index, (_, species, length)) in zip(drawn, fish):
+        scale = median[species] / st
+        scale *= median[species] / own_gait(index, species, length, seconds, scale)[2]["St"]
+        scales.append(scale)
+    return scales
+
+
 def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPER_CPG,
-               feedforward: bool = False, reactive: ReactivePreset = REACTIVE) -> None:
-    """The own-gait table of the 30 body-plan fish (``plan_own_gait``)."""
+               feedforward: bool = False, reactive: ReactivePreset = REACTIVE, species_strouhal: bool = False) -> None:
+    """The own-gait table of the 30 body-plan fish (``plan_own_gait``); ``species_strouhal``: their amplitudes
+    re-drawn so the fish of a species share their own St (``species_strouhal_scales``)."""
+    scales = species_strouhal_scales(seconds) if species_strouhal else [1.0] * len(size_range_set())
     print("| fish | BL (cm) | own stride | own St | " + " | ".join(f"{m} stride (ratio) | {m} St" for m in models) + " |")
     print("|---|---|---|---|" + "---|---|" * len(models))
     ratios, strouhal, own_strouhal = {m: [] for m in models}, {m: [] for m in models}, []
     with tempfile.TemporaryDirectory() as folder:
         for index, (fish_id, species, length) in enumerate(size_range_set()):
             own = plan_own_gait(index, species, length, Path(folder) / fish_id, models, seconds, preset,
-                                feedforward=feedforward, reactive=reactive)
+                                scales[index], feedforward=feedforward, reactive=reactive)
             cells = []
             own_strouhal.append(own["St"])
             for m in models:
@@ -393,6 +411,9 @@ def main() -> None:
     parser.add_argument("--friction-scale", type=float, default=1.0, metavar="K",
                         help="the mini-set and size-range tables: reactive's skin-friction coefficient times K (an "
                              "exploration of a boundary-layer-thinning factor; not a preset)")
+    parser.add_argument("--species-strouhal", action="store_true",
+                        help="the size-range table: each fish's tail amplitude re-drawn so its own St is its species' "
+                             "median own St, its stride kept (an exploration of a tank whose gaits share St by body form)")
     parser.add_argument("--plan-assets", action="store_true",
                         help="the mini-set table: reactive swims each twin's wave on its body plan's exact asset (the "
                              "plan's body and caudal fin at the twin's length) instead of the twin's measured one")
@@ -437,7 +458,7 @@ def main() -> None:
     if args.skip_simulation:
         return
     if args.size_range:
-        size_range(models, args.swim_seconds, preset, args.drive_feedforward, reactive)
+        size_range(models, args.swim_seconds, preset, args.drive_feedforward, reactive, args.species_strouhal)
         return
     if args.target_bound:
         target_bound()
