@@ -106,6 +106,30 @@ def test_synth_release_encodings_by_name(tmp_path, capsys):
     assert "--crf must be a number in 0-51" in capsys.readouterr().err
 
 
+def test_synth_release_refuses_a_fish_made_with_other_encoder_settings(tmp_path, capsys):
+    """A fish already made is kept when asked for again with the same settings, and refused (one line, nothing
+    touched) when asked for with another ``--crf`` or ``--encoding``, or when its settings were never recorded."""
+    from v2sf_data.synth.release import ENCODING_FILE
+
+    def synth(*flags: str) -> int:
+        return main(["synth", str(tmp_path), "--layout", "release", "--species", "catfish", "--seconds", "0.5",
+                     "--scale", "0.1", "--workers", "1", *flags])
+
+    assert synth() == 0
+    top = tmp_path / RAW_VIDEO_DIR / "catfish" / "top001.mp4"
+    made = sha256_file(top)
+    capsys.readouterr()
+    assert synth() == 0 and "1 already there, making 0" in capsys.readouterr().out
+    for flags in (["--crf", "30"], ["--encoding", "camera"]):
+        assert synth(*flags) != 0
+        error = capsys.readouterr().err
+        assert "catfish_001" in error and "was made with encoder settings" in error and "remove" in error
+        assert len(error.strip().splitlines()) == 1
+    (tmp_path / TRUTH_DIR / "catfish" / "catfish_001" / ENCODING_FILE).unlink()
+    assert synth() != 0 and "unrecorded encoder settings" in capsys.readouterr().err
+    assert sha256_file(top) == made
+
+
 def test_streaming_background_holds_a_bounded_lag():
     mask = view_mask(release_cameras(64, 48, "catfish")["top"], PAPER_TANK)
     frames = [(k / 32, np.full((48, 64), 100 + k % 7, np.uint8)) for k in range(200)]

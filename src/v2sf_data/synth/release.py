@@ -3,15 +3,17 @@
 ``OUT/data/raw_videos/<species>/top<NNN>.mp4`` and ``front<NNN>.mp4`` at 32 fps with a single
 keyframe at t = 0, as the release's raw videos are, and a ``README.md`` at the root; the
 ground truth of each fish lies outside the release layout, in
-``OUT/synthetic_truth/<species>/<fish_id>/`` (``recording.json`` and ``truth.npz``), so
-allow patterns on ``data/`` never fetch it and the build never sees it. Scale 1 gives the
-release's full 2736 x 1824 resolution.
+``OUT/synthetic_truth/<species>/<fish_id>/`` (``recording.json``, ``truth.npz`` and
+``encoding.json``, the encoder settings its videos were made with), so allow patterns on ``data/``
+never fetch it and the build never sees it. Scale 1 gives the release's full 2736 x 1824 resolution.
+A fish already made with other encoder settings is refused, never kept as if it were the one asked for.
 """
 
 from __future__ import annotations
 
+import json
 import os
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from v2sf_data.contracts import SPECIES
@@ -25,6 +27,8 @@ from v2sf_data.synth.generate import SynthRequest, SynthSettings, is_complete, s
 TRUTH_DIR = "synthetic_truth"
 """Where a release-shaped synthetic set keeps each fish's truth (not part of the release layout)."""
 _VIEWS = (("top", TOP_VIDEO), ("front", FRONT_VIDEO))
+ENCODING_FILE = "encoding.json"
+"""In a fish's truth folder: the encoder settings its two videos were made with."""
 
 
 def release_videos(out: Path, request: SynthRequest) -> dict[str, Path]:
@@ -38,8 +42,22 @@ def truth_dir(out: Path, request: SynthRequest) -> Path:
     return out / TRUTH_DIR / request.species / f"{request.species}_{request.number:03d}"
 
 
+def _encoding(request: SynthRequest) -> dict:
+    """The encoder settings of ``request``'s videos (one keyframe, whatever its encoder says)."""
+    return asdict(replace(request.encoder, keyframe_interval_s=None))
+
+
 def is_release_fish_complete(out: Path, request: SynthRequest) -> bool:
-    return is_complete(truth_dir(out, request)) and all(path.is_file() for path in release_videos(out, request).values())
+    """Whether the fish is made; ValueError when it was made with other encoder settings than ``request``'s."""
+    folder = truth_dir(out, request)
+    if not (is_complete(folder) and all(path.is_file() for path in release_videos(out, request).values())):
+        return False
+    recorded = json.loads((folder / ENCODING_FILE).read_text()) if (folder / ENCODING_FILE).is_file() else None
+    if recorded != _encoding(request):
+        made = "unrecorded encoder settings (an older synth)" if recorded is None else f"encoder settings {recorded}"
+        raise ValueError(f"{folder.name} under {out} was made with {made}, not {_encoding(request)}; remove {folder} "
+                         f"and its two videos in {release_videos(out, request)['top'].parent}, or write to another OUT")
+    return True
 
 
 def synthesize_release_fish(out: Path, request: SynthRequest) -> Path:
@@ -47,6 +65,8 @@ def synthesize_release_fish(out: Path, request: SynthRequest) -> Path:
     release names; returns its truth folder."""
     out = Path(out)
     folder = synthesize(out / TRUTH_DIR, replace(request, encoder=replace(request.encoder, keyframe_interval_s=None)))
+    if not (folder / ENCODING_FILE).is_file():
+        write_text_atomic(folder / ENCODING_FILE, json.dumps(_encoding(request)) + "\n")
     for (view, name), target in zip(_VIEWS, release_videos(out, request).values()):
         source = folder / name
         if source.is_file():  # a fish made but not yet moved (an interrupted run) is moved now
