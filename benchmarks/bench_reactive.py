@@ -270,14 +270,26 @@ REAL_STROUHAL = (0.2, 0.45)
 """The issue's Strouhal band of cruising fish."""
 
 
+def own_strouhal(seconds: float) -> list[float]:
+    """Each size-range fish's own St (``own_gait``: its drawn gait, ``seconds`` of it), in ``size_range_set``'s order."""
+    return [own_gait(index, species, length, seconds)[2]["St"]
+            for index, (_, species, length) in enumerate(size_range_set())]
+
+
+def by_species(values: list[float]) -> dict[str, list[float]]:
+    """``values``, one per size-range fish in ``size_range_set``'s order, grouped by species."""
+    grouped: dict[str, list[float]] = {}
+    for value, (_, species, _) in zip(values, size_range_set()):
+        grouped.setdefault(species, []).append(value)
+    return grouped
+
+
 def target_bound() -> None:
     """The most size-range fish any model can bring within +-25% of their stride while its twins sit in the
     Strouhal band, if it reproduces each fish's trailing-edge excursion and its Strouhal number is one value per
     body form (its stride then follows the amplitude, as ``--amplitude-sweep`` measures): the twin's stride over
     the fish's is then own St / the model's St, whatever that value is, chosen here at its best for each form."""
-    own: dict[str, list[float]] = {}
-    for index, (_, species, length) in enumerate(size_range_set()):
-        own.setdefault(species, []).append(own_gait(index, species, length, 10.0)[2]["St"])
+    own = by_species(own_strouhal(10.0))
     low, high = REAL_STROUHAL
     print("| body form | own St of its fish | best model St in the band: fish within +-25% | best model St at all |")
     print("|---|---|---|---|")
@@ -301,12 +313,10 @@ def species_strouhal_scales(seconds: float) -> list[float]:
     """Per size-range fish, the factor on its drawn tail amplitude that puts its own St at its species' median
     own St, its drawn stride kept: the gait a tank would draw whose fish of one body form share their St, as a
     physical model's twins do (``--amplitude-sweep``). Two passes, as St is nearly proportional to the amplitude."""
-    fish = list(enumerate(size_range_set()))
-    drawn = [own_gait(index, species, length, seconds)[2]["St"] for index, (_, species, length) in fish]
-    median = {species: float(np.median([st for st, (_, (_, s, _)) in zip(drawn, fish) if s == species]))
-              for species in {species for _, (_, species, _) in fish}}
+    drawn = own_strouhal(seconds)
+    median = {species: float(np.median(values)) for species, values in by_species(drawn).items()}
     scales = []
-    for st, (index, (_, species, length)) in zip(drawn, fish):
+    for index, ((_, species, length), st) in enumerate(zip(size_range_set(), drawn)):
         scale = median[species] / st
         scale *= median[species] / own_gait(index, species, length, seconds, scale)[2]["St"]
         scales.append(scale)
@@ -345,6 +355,10 @@ def size_range(models: tuple[str, ...], seconds: float, preset: CPGPreset = PAPE
     print_tally()
 
 
+SWEEP_FISH = ("lake_sturgeon_001", "brown_trout_001", "bluegill_001")
+"""``--sweep``'s fish by default (mini set): the eel-like sturgeon, a trout, the deep bluegill."""
+AMPLITUDE_SWEEP_FISH = ("lake_sturgeon_004", "brown_trout_004", "bluegill_004")
+"""``--amplitude-sweep``'s fish by default (size-range set), one per body form of ``SWEEP_FISH``."""
 SWEEP = (0.6, 0.8, 1.0, 1.2, 1.4)
 """Multiples of the fish's own tail-beat frequency."""
 AMPLITUDE_SWEEP = (0.7, 0.85, 1.0, 1.15, 1.3)
@@ -404,7 +418,7 @@ def main() -> None:
                         help="only the own-gait table of the 30 body-plan fish of the size-range set (1.6-31 cm)")
     parser.add_argument("--sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the speed against the wave's frequency (0.6-1.4x the fish's own) of these fish "
-                             "(default: lake_sturgeon_001 brown_trout_001 bluegill_001)")
+                             f"(default: {' '.join(SWEEP_FISH)})")
     parser.add_argument("--drive-feedforward", action="store_true",
                         help="the mini-set and size-range tables: the CPG's hinge targets through the drives' inverted "
                              "nominal dynamics (FeedForwardCPG): what the drives' lag costs the excursion and stride")
@@ -419,7 +433,7 @@ def main() -> None:
                              "plan's body and caudal fin at the twin's length) instead of the twin's measured one")
     parser.add_argument("--amplitude-sweep", nargs="*", default=None, metavar="FISH_ID",
                         help="only the stride and St of these size-range fish with their drawn tail amplitude scaled "
-                             "0.7-1.3x (default: lake_sturgeon_004 brown_trout_004 bluegill_004)")
+                             f"0.7-1.3x (default: {' '.join(AMPLITUDE_SWEEP_FISH)})")
     parser.add_argument("--target-bound", action="store_true",
                         help="only the most size-range fish a faithful model with one St per body form can bring "
                              "within +-25% of their stride inside the Strouhal band (no simulation)")
@@ -464,11 +478,11 @@ def main() -> None:
         target_bound()
         return
     if args.amplitude_sweep is not None:
-        amplitude_sweep(args.amplitude_sweep or ["lake_sturgeon_004", "brown_trout_004", "bluegill_004"], models,
+        amplitude_sweep(args.amplitude_sweep or list(AMPLITUDE_SWEEP_FISH), models,
                         args.swim_seconds, preset)
         return
     if args.sweep is not None:
-        sweep(args.sweep or ["lake_sturgeon_001", "brown_trout_001", "bluegill_001"], args.source, args.swim_seconds,
+        sweep(args.sweep or list(SWEEP_FISH), args.source, args.swim_seconds,
               models, preset)
         return
 
