@@ -436,7 +436,7 @@ def main() -> None:
                              f"0.7-1.3x (default: {' '.join(AMPLITUDE_SWEEP_FISH)})")
     parser.add_argument("--target-bound", action="store_true",
                         help="only the most size-range fish a faithful model with one St per body form can bring "
-                             "within +-25% of their stride inside the Strouhal band (no simulation)")
+                             "within +-25%% of their stride inside the Strouhal band (no simulation)")
     parser.add_argument("--cpg-fit", default=PAPER_CPG.name, choices=sorted(CPG_PRESETS),
                         help="the CPG fit whose wave is played (default: the paper's, the build's cpg.json)")
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=MODELS)
