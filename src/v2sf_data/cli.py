@@ -338,8 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "(--scale 1: full 2736x1824 resolution), truth in OUT/synthetic_truth/")
     synth.add_argument("--encoding", choices=RELEASE_ENCODINGS, default=None,
                        help=f"--layout release only: H.264 {RELEASE_ENCODINGS[0]} (the fastest to decode: CAVLC, no "
-                       f"deblocking; default, at crf 17.5: about the release's bytes a frame) or {RELEASE_ENCODINGS[1]} "
-                       "(High profile with CABAC and deblocking, as cameras write it; crf 20)")
+                       f"deblocking; default, at about the release's bytes a frame) or {RELEASE_ENCODINGS[1]} "
+                       "(High profile with CABAC and deblocking, as cameras write it); synth prints the crf it uses")
     synth.add_argument("--crf", type=_crf, default=None, metavar="Q",
                        help="--layout release only: x264's constant rate factor instead of the encoding's own (lower: "
                        "more bytes; at full resolution ultrafast writes about 10 KB a frame at 20, 16 at 18.5, 35 at 17.5)")

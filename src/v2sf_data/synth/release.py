@@ -42,9 +42,9 @@ def truth_dir(out: Path, request: SynthRequest) -> Path:
     return out / TRUTH_DIR / request.species / f"{request.species}_{request.number:03d}"
 
 
-def _encoding(request: SynthRequest) -> dict:
-    """The encoder settings of ``request``'s videos (one keyframe, whatever its encoder says)."""
-    return asdict(replace(request.encoder, keyframe_interval_s=None))
+def _single_keyframe(request: SynthRequest) -> SynthRequest:
+    """``request`` with its encoder's single keyframe (whatever its encoder says): how its videos are made."""
+    return replace(request, encoder=replace(request.encoder, keyframe_interval_s=None))
 
 
 def is_release_fish_complete(out: Path, request: SynthRequest) -> bool:
@@ -52,10 +52,12 @@ def is_release_fish_complete(out: Path, request: SynthRequest) -> bool:
     folder = truth_dir(out, request)
     if not (is_complete(folder) and all(path.is_file() for path in release_videos(out, request).values())):
         return False
-    recorded = json.loads((folder / ENCODING_FILE).read_text()) if (folder / ENCODING_FILE).is_file() else None
-    if recorded != _encoding(request):
+    record = folder / ENCODING_FILE
+    recorded = json.loads(record.read_text()) if record.is_file() else None
+    wanted = asdict(_single_keyframe(request).encoder)
+    if recorded != wanted:
         made = "unrecorded encoder settings (an older synth)" if recorded is None else f"encoder settings {recorded}"
-        raise ValueError(f"{folder.name} under {out} was made with {made}, not {_encoding(request)}; remove {folder} "
+        raise ValueError(f"{folder.name} under {out} was made with {made}, not {wanted}; remove {folder} "
                          f"and its two videos in {release_videos(out, request)['top'].parent}, or write to another OUT")
     return True
 
@@ -64,9 +66,10 @@ def synthesize_release_fish(out: Path, request: SynthRequest) -> Path:
     """Make one fish (its encoder's, with a single keyframe whatever that says) and move its videos to their
     release names; returns its truth folder."""
     out = Path(out)
-    folder = synthesize(out / TRUTH_DIR, replace(request, encoder=replace(request.encoder, keyframe_interval_s=None)))
+    made = _single_keyframe(request)
+    folder = synthesize(out / TRUTH_DIR, made)
     if not (folder / ENCODING_FILE).is_file():
-        write_text_atomic(folder / ENCODING_FILE, json.dumps(_encoding(request)) + "\n")
+        write_text_atomic(folder / ENCODING_FILE, json.dumps(asdict(made.encoder)) + "\n")
     for (view, name), target in zip(_VIEWS, release_videos(out, request).values()):
         source = folder / name
         if source.is_file():  # a fish made but not yet moved (an interrupted run) is moved now
